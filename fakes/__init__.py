@@ -1,0 +1,1 @@
+"""Fake ArduPlane-like autopilots over MAVLink/UDP, standing in for ArduPlane SITL."""

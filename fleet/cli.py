@@ -1,0 +1,53 @@
+"""The `fleet` command line: parses arguments and hands each subcommand to its module.
+
+Each module in `fleet.commands` exposes `register(subparsers)`; its heavy imports happen inside
+the handler, so `fleet sim` never loads Rerun or pymavlink and `fleet --help` is instant.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+
+from fleet import __version__
+from fleet.commands import replay, run, sim, view
+from fleet.errors import FleetError
+
+COMMANDS = (run, sim, view, replay)
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that exits with status 2 and a one-line message on bad arguments."""
+
+    def error(self, message: str) -> None:  # noqa: D401 - argparse API
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="fleet", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"fleet {__version__}")
+    parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    for module in COMMANDS:
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    level = logging.WARNING - 10 * min(args.verbose, 2)
+    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        return int(args.func(args) or 0)
+    except FleetError as exc:
+        print(f"fleet {args.command}: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print(f"fleet {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Subcommands of the `fleet` CLI, one module each."""
