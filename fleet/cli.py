@@ -7,14 +7,14 @@ the handler, so `fleet sim` never loads Rerun or pymavlink and `fleet --help` is
 from __future__ import annotations
 
 import argparse
+import importlib
 import logging
 import sys
 
 from fleet import __version__
-from fleet.commands import replay, run, sim, view
 from fleet.errors import FleetError
 
-COMMANDS = (run, sim, view, replay)
+COMMANDS = ("sim", "view")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -29,8 +29,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"fleet {__version__}")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    for module in COMMANDS:
-        module.register(sub)
+    for name in COMMANDS:
+        importlib.import_module(f"fleet.commands.{name}").register(sub)
     return parser
 
 

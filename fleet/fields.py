@@ -1,0 +1,402 @@
+"""Scalar fields sigma(r) over the plane: value, gradient and a bound on the Hessian.
+
+Every field takes points of shape (..., 2) in metres ENU and returns values of shape (...) and
+gradients of shape (..., 2), so one call serves one robot, a swarm or a batch of swarms.
+`hessian_bound` is sup ||H_sigma||_2, the paper's 2M in eq. (5); Prop. 2.3 bounds
+|L_hat - L| by M*D = hessian_bound/2 * D.
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+
+from fleet.errors import FleetError
+
+
+class FieldError(FleetError):
+    """A field specification or query that cannot be honoured."""
+
+
+class Field(Protocol):
+    """The interface every field model offers."""
+
+    hessian_bound: float
+    source: np.ndarray | None
+    extent: tuple[float, float, float, float] | None
+
+    def value(self, points: np.ndarray) -> np.ndarray:
+        """sigma at `points` (..., 2) metres; returns (...)."""
+        ...
+
+    def gradient(self, points: np.ndarray) -> np.ndarray:
+        """grad sigma at `points` (..., 2) metres; returns (..., 2) per metre."""
+        ...
+
+
+def _points(points) -> np.ndarray:
+    p = np.asarray(points, dtype=float)
+    if p.shape[-1:] != (2,):
+        raise FieldError(f"points must have shape (..., 2), got {p.shape}")
+    return p
+
+
+@dataclass(frozen=True)
+class GaussianField:
+    """sigma(r) = peak * exp(-1/2 (r - c)^T S^-1 (r - c)), S the covariance (metres^2).
+
+    The Hessian is sigma * (S^-1 d d^T S^-1 - S^-1); its norm is largest at the centre, where it
+    is peak * lambda_max(S^-1) (away from it the factor is at most 2 e^-1.5 < 1).
+    """
+
+    peak: float = 1.0
+    centre: tuple[float, float] = (0.0, 0.0)
+    covariance: tuple[tuple[float, float], tuple[float, float]] = ((100.0, 0.0), (0.0, 100.0))
+    _precision: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        cov = np.asarray(self.covariance, dtype=float)
+        if cov.shape != (2, 2) or not np.allclose(cov, cov.T):
+            raise FieldError(
+                f"gaussian covariance must be a symmetric 2x2 matrix, got {cov.tolist()}"
+            )
+        if np.linalg.eigvalsh(cov).min() <= 0:
+            raise FieldError(f"gaussian covariance must be positive definite, got {cov.tolist()}")
+        if self.peak <= 0:
+            raise FieldError(f"gaussian peak must be positive, got {self.peak}")
+        object.__setattr__(self, "_precision", np.linalg.inv(cov))
+
+    @classmethod
+    def isotropic(cls, peak: float = 1.0, centre=(0.0, 0.0), std: float = 10.0) -> GaussianField:
+        """A round Gaussian of standard deviation `std` metres."""
+        if std <= 0:
+            raise FieldError(f"gaussian std must be positive, got {std}")
+        s2 = float(std) ** 2
+        return cls(peak=float(peak), centre=_pair(centre), covariance=((s2, 0.0), (0.0, s2)))
+
+    @property
+    def source(self) -> np.ndarray:
+        return np.asarray(self.centre, dtype=float)
+
+    @property
+    def extent(self) -> None:
+        return None
+
+    @property
+    def hessian_bound(self) -> float:
+        return float(self.peak * np.linalg.eigvalsh(self._precision).max())
+
+    def value(self, points) -> np.ndarray:
+        d = _points(points) - self.source
+        q = np.einsum("...i,ij,...j->...", d, self._precision, d)
+        return self.peak * np.exp(-0.5 * q)
+
+    def gradient(self, points) -> np.ndarray:
+        d = _points(points) - self.source
+        return -self.value(points)[..., None] * (d @ self._precision)
+
+
+@dataclass(frozen=True)
+class QuadraticField:
+    """sigma(r) = peak - (r - c)^T A (r - c), A symmetric positive definite (per metre^2).
+
+    Its Hessian is -2A everywhere, so the bound is 2 lambda_max(A).
+    """
+
+    peak: float
+    centre: tuple[float, float]
+    matrix: tuple[tuple[float, float], tuple[float, float]]
+
+    def __post_init__(self) -> None:
+        a = np.asarray(self.matrix, dtype=float)
+        if a.shape != (2, 2) or not np.allclose(a, a.T):
+            raise FieldError(f"quadratic matrix must be a symmetric 2x2 matrix, got {a.tolist()}")
+        if np.linalg.eigvalsh(a).min() <= 0:
+            raise FieldError(
+                f"quadratic matrix must be positive definite (a maximum), got {a.tolist()}"
+            )
+
+    @property
+    def source(self) -> np.ndarray:
+        return np.asarray(self.centre, dtype=float)
+
+    @property
+    def extent(self) -> None:
+        return None
+
+    @property
+    def hessian_bound(self) -> float:
+        return float(2.0 * np.linalg.eigvalsh(np.asarray(self.matrix)).max())
+
+    def value(self, points) -> np.ndarray:
+        d = _points(points) - self.source
+        return self.peak - np.einsum("...i,ij,...j->...", d, np.asarray(self.matrix), d)
+
+    def gradient(self, points) -> np.ndarray:
+        d = _points(points) - self.source
+        return -2.0 * d @ np.asarray(self.matrix)
+
+
+@dataclass(frozen=True)
+class GaussianSumField:
+    """A sum of Gaussians (several plumes). The source is the highest-valued component centre
+    refined by gradient ascent; the Hessian bound is the sum of the components' bounds."""
+
+    components: tuple[GaussianField, ...]
+
+    def __post_init__(self) -> None:
+        if not self.components:
+            raise FieldError("gaussian_sum needs at least one component")
+
+    @property
+    def extent(self) -> None:
+        return None
+
+    @property
+    def hessian_bound(self) -> float:
+        return float(sum(c.hessian_bound for c in self.components))
+
+    @property
+    def source(self) -> np.ndarray:
+        centres = np.array([c.source for c in self.components])
+        r = centres[np.argmax(self.value(centres))].copy()
+        step = 1.0 / self.hessian_bound
+        for _ in range(2000):
+            g = self.gradient(r)
+            r = r + step * g
+            if np.linalg.norm(g) * step < 1e-9:
+                break
+        return r
+
+    def value(self, points) -> np.ndarray:
+        p = _points(points)
+        return sum(c.value(p) for c in self.components)
+
+    def gradient(self, points) -> np.ndarray:
+        p = _points(points)
+        return sum(c.gradient(p) for c in self.components)
+
+
+@dataclass(frozen=True)
+class GridField:
+    """A field sampled on a regular grid, bilinearly interpolated.
+
+    `values` has shape (rows, cols): row 0 is the southern edge (y = ymin), column 0 the western
+    edge (x = xmin); `extent` = (xmin, xmax, ymin, ymax) metres. Outside the extent a query raises
+    FieldError unless `fill` is given, in which case it returns `fill` (gradient 0). The Hessian
+    bound is estimated from the grid's second differences (bilinear interpolation itself is only
+    piecewise smooth, so this is the bound of the sampled field, not of the interpolant).
+    """
+
+    values: np.ndarray
+    extent: tuple[float, float, float, float]
+    fill: float | None = None
+    name: str = "grid"
+
+    def __post_init__(self) -> None:
+        v = np.asarray(self.values, dtype=float)
+        if v.ndim != 2 or min(v.shape) < 2:
+            raise FieldError(
+                f"{self.name}: grid must be 2-D with at least 2x2 samples, got {v.shape}"
+            )
+        if not np.all(np.isfinite(v)):
+            raise FieldError(f"{self.name}: grid contains NaN or infinite values")
+        xmin, xmax, ymin, ymax = (float(e) for e in self.extent)
+        if not (xmax > xmin and ymax > ymin):
+            raise FieldError(f"{self.name}: extent must be [xmin, xmax, ymin, ymax] with max > min")
+        object.__setattr__(self, "values", v)
+        object.__setattr__(self, "extent", (xmin, xmax, ymin, ymax))
+
+    @classmethod
+    def from_file(cls, path, extent, fill: float | None = None) -> GridField:
+        """Load a grid from a `.npy` array or a `.csv` of numbers (rows south to north)."""
+        path = Path(path)
+        try:
+            if path.suffix == ".npy":
+                values = np.load(path, allow_pickle=False)
+            elif path.suffix == ".csv":
+                with path.open(newline="") as fh:
+                    values = np.array([[float(x) for x in row] for row in csv.reader(fh) if row])
+            else:
+                raise FieldError(f"{path}: grid files must be .npy or .csv, not '{path.suffix}'")
+        except FieldError:
+            raise
+        except (OSError, ValueError) as exc:
+            raise FieldError(f"{path}: cannot read grid: {exc}") from None
+        return cls(values=values, extent=tuple(extent), fill=fill, name=str(path))
+
+    @property
+    def spacing(self) -> tuple[float, float]:
+        xmin, xmax, ymin, ymax = self.extent
+        rows, cols = self.values.shape
+        return (xmax - xmin) / (cols - 1), (ymax - ymin) / (rows - 1)
+
+    @property
+    def source(self) -> np.ndarray:
+        row, col = np.unravel_index(np.argmax(self.values), self.values.shape)
+        hx, hy = self.spacing
+        return np.array([self.extent[0] + col * hx, self.extent[2] + row * hy])
+
+    @property
+    def hessian_bound(self) -> float:
+        v = self.values
+        hx, hy = self.spacing
+        bounds = [0.0]
+        if v.shape[1] >= 3:
+            bounds.append(np.abs(np.diff(v, 2, axis=1)).max() / hx**2)
+        if v.shape[0] >= 3:
+            bounds.append(np.abs(np.diff(v, 2, axis=0)).max() / hy**2)
+        bounds.append(np.abs(np.diff(np.diff(v, axis=0), axis=1)).max() / (hx * hy))
+        return float(np.sqrt(2.0) * max(bounds))
+
+    def _locate(self, points):
+        p = _points(points)
+        xmin, xmax, ymin, ymax = self.extent
+        x, y = p[..., 0], p[..., 1]
+        inside = (x >= xmin) & (x <= xmax) & (y >= ymin) & (y <= ymax)
+        if self.fill is None and not np.all(inside):
+            bad = p[~inside][0]
+            raise FieldError(
+                f"{self.name}: point ({bad[0]:.1f}, {bad[1]:.1f}) m is outside the grid extent "
+                f"{list(self.extent)} and no fill value is declared"
+            )
+        hx, hy = self.spacing
+        rows, cols = self.values.shape
+        fx = np.clip((p[..., 0] - xmin) / hx, 0.0, cols - 1)
+        fy = np.clip((p[..., 1] - ymin) / hy, 0.0, rows - 1)
+        i = np.minimum(fx.astype(int), cols - 2)
+        j = np.minimum(fy.astype(int), rows - 2)
+        return inside, fx - i, fy - j, i, j
+
+    def value(self, points) -> np.ndarray:
+        inside, tx, ty, i, j = self._locate(points)
+        v = self.values
+        out = (
+            v[j, i] * (1 - tx) * (1 - ty)
+            + v[j, i + 1] * tx * (1 - ty)
+            + v[j + 1, i] * (1 - tx) * ty
+            + v[j + 1, i + 1] * tx * ty
+        )
+        return np.where(inside, out, self.fill if self.fill is not None else 0.0)
+
+    def gradient(self, points) -> np.ndarray:
+        inside, tx, ty, i, j = self._locate(points)
+        v = self.values
+        hx, hy = self.spacing
+        gx = ((v[j, i + 1] - v[j, i]) * (1 - ty) + (v[j + 1, i + 1] - v[j + 1, i]) * ty) / hx
+        gy = ((v[j + 1, i] - v[j, i]) * (1 - tx) + (v[j + 1, i + 1] - v[j, i + 1]) * tx) / hy
+        g = np.stack([gx, gy], axis=-1)
+        return np.where(inside[..., None], g, 0.0)
+
+
+@dataclass
+class Sensor:
+    """The field read at positions, plus optional seeded Gaussian noise (same units as sigma)."""
+
+    field: Field
+    noise_std: float = 0.0
+    seed: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.noise_std < 0:
+            raise FieldError(f"sensor noise_std must be >= 0, got {self.noise_std}")
+        self._rng = np.random.default_rng(self.seed)
+
+    def read(self, points) -> np.ndarray:
+        """Readings at `points` (..., 2) metres ENU; returns (...)."""
+        values = self.field.value(points)
+        if self.noise_std > 0:
+            values = values + self._rng.normal(0.0, self.noise_std, np.shape(values))
+        return values
+
+
+def _pair(value, what: str = "centre") -> tuple[float, float]:
+    try:
+        x, y = (float(v) for v in value)
+    except (TypeError, ValueError):
+        raise FieldError(
+            f"{what} must be two numbers [east, north] in metres, got {value!r}"
+        ) from None
+    return x, y
+
+
+def _matrix(value, what: str) -> tuple[tuple[float, float], tuple[float, float]]:
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise FieldError(f"{what} must be a 2x2 matrix of numbers, got {value!r}") from None
+    if a.shape != (2, 2):
+        raise FieldError(f"{what} must be a 2x2 matrix, got shape {a.shape}")
+    return (float(a[0, 0]), float(a[0, 1])), (float(a[1, 0]), float(a[1, 1]))
+
+
+_KEYS = {
+    "gaussian": {"kind", "peak", "centre", "std", "covariance"},
+    "quadratic": {"kind", "peak", "centre", "matrix"},
+    "gaussian_sum": {"kind", "components"},
+    "grid": {"kind", "path", "extent", "fill"},
+}
+
+
+def _gaussian(spec: dict, where: str) -> GaussianField:
+    unknown = set(spec) - _KEYS["gaussian"]
+    if unknown:
+        raise FieldError(f"{where}: unknown key '{sorted(unknown)[0]}' for a gaussian field")
+    peak = float(spec.get("peak", 1.0))
+    centre = _pair(spec.get("centre", (0.0, 0.0)), f"{where}.centre")
+    if "covariance" in spec and "std" in spec:
+        raise FieldError(f"{where}: give either 'std' or 'covariance', not both")
+    if "covariance" in spec:
+        cov = _matrix(spec["covariance"], f"{where}.covariance")
+        return GaussianField(peak=peak, centre=centre, covariance=cov)
+    return GaussianField.isotropic(peak=peak, centre=centre, std=float(spec.get("std", 10.0)))
+
+
+def field_from_spec(spec: dict, base_dir: Path | None = None, where: str = "field") -> Field:
+    """Build a field from its mission-file table (`[field]`), e.g. {"kind": "gaussian", "std": 10}.
+
+    Kinds: gaussian (peak, centre, std | covariance), quadratic (peak, centre, matrix),
+    gaussian_sum (components: a list of gaussian tables), grid (path to .npy/.csv relative to
+    `base_dir`, extent [xmin, xmax, ymin, ymax] metres, optional fill).
+    """
+    if not isinstance(spec, dict):
+        raise FieldError(f"{where} must be a table, got {type(spec).__name__}")
+    kind = spec.get("kind", "gaussian")
+    if kind not in _KEYS:
+        raise FieldError(f"{where}.kind must be one of {sorted(_KEYS)}, got {kind!r}")
+    try:
+        if kind == "gaussian":
+            return _gaussian(spec, where)
+        unknown = set(spec) - _KEYS[kind]
+        if unknown:
+            raise FieldError(f"{where}: unknown key '{sorted(unknown)[0]}' for a {kind} field")
+        if kind == "quadratic":
+            return QuadraticField(
+                peak=float(spec.get("peak", 1.0)),
+                centre=_pair(spec.get("centre", (0.0, 0.0)), f"{where}.centre"),
+                matrix=_matrix(spec.get("matrix", ((1.0, 0.0), (0.0, 1.0))), f"{where}.matrix"),
+            )
+        if kind == "gaussian_sum":
+            comps = spec.get("components")
+            if not isinstance(comps, list) or not comps:
+                raise FieldError(f"{where}.components must be a non-empty list of gaussian tables")
+            return GaussianSumField(
+                tuple(_gaussian(c, f"{where}.components[{k}]") for k, c in enumerate(comps))
+            )
+        if "path" not in spec or "extent" not in spec:
+            raise FieldError(f"{where}: a grid field needs 'path' and 'extent'")
+        path = Path(spec["path"])
+        if base_dir is not None and not path.is_absolute():
+            path = Path(base_dir) / path
+        extent = spec["extent"]
+        if not isinstance(extent, list | tuple) or len(extent) != 4:
+            raise FieldError(f"{where}.extent must be [xmin, xmax, ymin, ymax], got {extent!r}")
+        fill = spec.get("fill")
+        return GridField.from_file(path, tuple(float(e) for e in extent),
+                                   None if fill is None else float(fill))
+    except (TypeError, ValueError) as exc:
+        raise FieldError(f"{where}: {exc}") from None

@@ -1,0 +1,88 @@
+"""What the station hands the recorder each control tick: one frozen record per tick.
+
+The same records come out of a replayed tlog, so a live run and its replay are logged by the
+same code and can be compared entity by entity.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class ControlFrame:
+    """The swarm and the control law at one tick, for the live vehicles only.
+
+    Attributes:
+        t_vehicle: seconds of vehicle (simulation) time since the mission started.
+        t_wall: seconds of wall-clock time since the mission started.
+        ids: (N,) int system ids of the vehicles in this frame.
+        positions: (N, 2) metres ENU around the mission origin.
+        headings: (N,) radians, the paper's angle alpha (counter-clockwise from East).
+        altitudes: (N,) metres above the origin.
+        values: (N,) field readings sigma(r_i) used by the controller.
+        centroid: (2,) metres ENU.
+        l_hat: (2,) ascending direction L_hat (paper eq. 4), field units per metre.
+        m_d: (2,) unit guiding direction actually flown (the previous one when L_hat ~ 0).
+        m_d_valid: False when |L_hat| was too small and m_d is the held previous direction.
+        delta: (N,) radians, heading error in (-pi, pi].
+        omega: (N,) rad/s counter-clockwise turn rate commanded (after saturation).
+        sigma_centroid: field value at the centroid (model), NaN when unknown.
+        distance_to_source: metres from centroid to the known source, NaN when unknown.
+        degeneracy: smallest singular value of X over sqrt(N)*D; 0 means collinear.
+    """
+
+    t_vehicle: float
+    t_wall: float
+    ids: np.ndarray
+    positions: np.ndarray
+    headings: np.ndarray
+    altitudes: np.ndarray
+    values: np.ndarray
+    centroid: np.ndarray
+    l_hat: np.ndarray
+    m_d: np.ndarray
+    m_d_valid: bool
+    delta: np.ndarray
+    omega: np.ndarray
+    sigma_centroid: float = float("nan")
+    distance_to_source: float = float("nan")
+    degeneracy: float = float("nan")
+
+
+@dataclass(frozen=True)
+class LinkFrame:
+    """Link state of every known vehicle at one instant.
+
+    Attributes:
+        t_vehicle: seconds of vehicle time since the mission started.
+        ids: (K,) int system ids of every vehicle ever seen.
+        alive: (K,) bool, heartbeat seen within the last 3 s of vehicle time.
+        modes: K Plane mode names ("GUIDED", "LOITER", ...), "" when unknown.
+        armed: (K,) bool.
+    """
+
+    t_vehicle: float
+    ids: np.ndarray
+    alive: np.ndarray
+    modes: tuple[str, ...] = field(default_factory=tuple)
+    armed: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+
+
+@dataclass(frozen=True)
+class Event:
+    """A notable happening for the text log: a vehicle lost or joined, a mode change, an error.
+
+    Attributes:
+        t_vehicle: seconds of vehicle time since the mission started.
+        level: "info", "warn" or "error".
+        text: one line naming the vehicle and what happened.
+        vehicle: system id the event concerns, or None for the swarm.
+    """
+
+    t_vehicle: float
+    level: str
+    text: str
+    vehicle: int | None = None

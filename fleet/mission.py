@@ -1,0 +1,394 @@
+"""Mission files: TOML read with `tomllib`, validated into frozen dataclasses.
+
+A mission has the sections `[field]`, `[swarm]`, `[control]`, `[run]`, and optionally
+`[vehicles]`, `[sensor]` and `[sim]`; the README documents every key. Any unknown key, wrong
+type or out-of-range value raises MissionError naming the file, the key and what was expected.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from fleet.errors import MissionError
+from fleet.fields import FieldError, field_from_spec
+
+_NUMBER = (int, float)
+
+
+@dataclass(frozen=True)
+class SwarmSpec:
+    """Where the swarm starts.
+
+    count: number of vehicles (>= 3 for a non-degenerate geometry).
+    layout: "random" (the paper's: random distances and angles around the centre), "circle",
+        "line" (nearly collinear), or "explicit" (positions given).
+    centre: initial centroid [east, north] metres. radius: largest distance from it, metres.
+    positions: explicit [[east, north], ...] metres. headings_deg: initial headings, degrees
+        counter-clockwise from East (the paper's angle); random when empty.
+    seed: for the random layout and headings.
+    """
+
+    count: int = 5
+    layout: str = "random"
+    centre: tuple[float, float] = (0.0, 0.0)
+    radius: float = 10.0
+    positions: tuple[tuple[float, float], ...] = ()
+    headings_deg: tuple[float, ...] = ()
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class ControlSpec:
+    """The control law's parameters.
+
+    k_gamma: gain of omega = -k_gamma delta, 1/s. speed: u_r, m/s (the fakes' airspeed too).
+    max_turn_rate: rad/s saturation (inf = none). rate_hz: station control rate in vehicle time.
+    profile: "ardupilot" (bank via SET_ATTITUDE_TARGET roll) or "rate" (body yaw rate).
+    degenerate_below: degeneracy measure under which the geometry is reported degenerate.
+    """
+
+    k_gamma: float = 1.0
+    speed: float = 1.0
+    max_turn_rate: float = math.inf
+    rate_hz: float = 10.0
+    profile: str = "ardupilot"
+    degenerate_below: float = 0.05
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """How long and when to stop.
+
+    duration: seconds of vehicle time at most. epsilon: metres, the source neighbourhood.
+    hold: seconds the centroid must stay within epsilon to stop early (0 = run the duration).
+    end: "loiter" or "rtl" when the mission ends. out: folder for run folders.
+    """
+
+    duration: float = 300.0
+    epsilon: float = 1.0
+    hold: float = 0.0
+    end: str = "loiter"
+    out: str = "runs"
+
+
+@dataclass(frozen=True)
+class FaultSpec:
+    """A vehicle's link goes silent at `silent_at` and comes back at `back_at` (seconds of vehicle
+    time since the mission started; inf = never)."""
+
+    vehicle: int
+    silent_at: float
+    back_at: float = math.inf
+
+
+@dataclass(frozen=True)
+class VehiclesSpec:
+    """Which aircraft fly the mission.
+
+    kind: "fake" (the station starts `python -m fakes`) or "endpoints" (SITL or real aircraft).
+    endpoints: connection strings ("udpout:127.0.0.1:14560", "tcp:127.0.0.1:5760", ...).
+    speedup: fakes' simulation speed-up. base_port: fakes' first UDP port (vehicle i at +10 i).
+    roll_limit_deg, roll_tau (s): fakes' bank limit and roll lag. wind: [east, north] m/s.
+    altitude: first altitude layer, metres above home; altitude_step: metres between layers.
+    home: [lat deg, lon deg, alt m] of the mission origin. on_ground: fakes start on the ground.
+    wait: seconds (wall) to wait for vehicles before going on with those present (>= 3).
+    faults: scheduled link faults of fakes.
+    """
+
+    kind: str = "fake"
+    endpoints: tuple[str, ...] = ()
+    speedup: float = 10.0
+    base_port: int = 14560
+    roll_limit_deg: float = 45.0
+    roll_tau: float = 0.3
+    wind: tuple[float, float] = (0.0, 0.0)
+    altitude: float = 100.0
+    altitude_step: float = 10.0
+    home: tuple[float, float, float] = (-35.363261, 149.165230, 584.0)
+    on_ground: bool = False
+    wait: float = 20.0
+    faults: tuple[FaultSpec, ...] = ()
+
+
+@dataclass(frozen=True)
+class SensorSpec:
+    """Where the readings come from: "model" (the field at the reported positions) or
+    "vehicle" (the aircraft's NAMED_VALUE_FLOAT "FIELD"). noise_std: Gaussian noise added by the
+    model sensor (or the fakes' sensor), field units. seed: noise seed."""
+
+    source: str = "model"
+    noise_std: float = 0.0
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class SimSpec:
+    """The offline simulator's experiment (`fleet sim`).
+
+    swarms: how many random swarms. robots: per swarm. dynamics: "free", "unicycle" or "both".
+    dt: fixed step, seconds. centroid_std: standard deviation of the random centroids, metres.
+    radius: [min, max] distance of robots from their centroid, metres.
+    epsilons: the neighbourhoods to report. k_gamma_compare: [low, high] gains for Figure 6.
+    seed: random seed.
+    """
+
+    swarms: int = 1000
+    robots: int = 5
+    dynamics: str = "both"
+    dt: float = 0.01
+    centroid_std: float = 20.0
+    radius: tuple[float, float] = (1.0, 5.0)
+    epsilons: tuple[float, ...] = (1.0, 2.0)
+    k_gamma_compare: tuple[float, float] = (0.2, 5.0)
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class Mission:
+    """A whole mission file, validated. `field` is the `[field]` table for `field_from_spec`."""
+
+    name: str
+    path: Path | None
+    field: dict[str, Any]
+    swarm: SwarmSpec = SwarmSpec()
+    control: ControlSpec = ControlSpec()
+    run: RunSpec = RunSpec()
+    vehicles: VehiclesSpec = VehiclesSpec()
+    sensor: SensorSpec = SensorSpec()
+    sim: SimSpec = SimSpec()
+    text: str = field(default="", repr=False)
+
+    def build_field(self):
+        """The field model this mission names (a fleet.fields Field)."""
+        base = self.path.parent if self.path is not None else None
+        try:
+            return field_from_spec(self.field, base, where=f"{self._where}[field]")
+        except FieldError as exc:
+            text = str(exc)
+            if not text.startswith(self._where):
+                text = f"{self._where}[field] {text}"
+            raise MissionError(text) from None
+
+    @property
+    def _where(self) -> str:
+        return f"{self.path}: " if self.path is not None else ""
+
+
+_CHOICES = {
+    ("swarm", "layout"): ("random", "circle", "line", "explicit"),
+    ("control", "profile"): ("ardupilot", "rate"),
+    ("run", "end"): ("loiter", "rtl"),
+    ("vehicles", "kind"): ("fake", "endpoints"),
+    ("sensor", "source"): ("model", "vehicle"),
+    ("sim", "dynamics"): ("free", "unicycle", "both"),
+}
+
+_POSITIVE = {
+    ("swarm", "radius"), ("control", "k_gamma"), ("control", "speed"), ("control", "rate_hz"),
+    ("control", "max_turn_rate"), ("run", "duration"), ("run", "epsilon"), ("vehicles", "speedup"),
+    ("vehicles", "roll_limit_deg"), ("vehicles", "wait"), ("sim", "swarms"), ("sim", "robots"),
+    ("sim", "dt"), ("sim", "centroid_std"),
+}
+
+_NON_NEGATIVE = {
+    ("run", "hold"), ("vehicles", "roll_tau"), ("vehicles", "altitude_step"),
+    ("sensor", "noise_std"), ("control", "degenerate_below"),
+}
+
+
+class _Checker:
+    def __init__(self, where: str):
+        self.where = where
+
+    def fail(self, key: str, message: str) -> MissionError:
+        return MissionError(f"{self.where}{key}: {message}")
+
+    def convert(self, section: str, name: str, value: Any, default: Any) -> Any:
+        key = f"[{section}] {name}"
+        if isinstance(default, bool):
+            if not isinstance(value, bool):
+                raise self.fail(key, f"expected true or false, got {value!r}")
+            return value
+        if isinstance(default, int) and not isinstance(default, bool):
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise self.fail(key, f"expected an integer, got {value!r}")
+            return value
+        if isinstance(default, float):
+            if isinstance(value, bool) or not isinstance(value, _NUMBER):
+                raise self.fail(key, f"expected a number, got {value!r}")
+            if not math.isfinite(value) and (section, name) != ("control", "max_turn_rate"):
+                raise self.fail(key, f"expected a finite number, got {value!r}")
+            return float(value)
+        if isinstance(default, str):
+            if not isinstance(value, str):
+                raise self.fail(key, f"expected a string, got {value!r}")
+            choices = _CHOICES.get((section, name))
+            if choices and value not in choices:
+                raise self.fail(key, f"expected one of {', '.join(choices)}, got {value!r}")
+            return value
+        if isinstance(default, tuple):
+            return self.sequence(section, name, value)
+        raise self.fail(key, f"unsupported value {value!r}")
+
+    def numbers(self, key: str, value: Any, length: int | None = None) -> tuple[float, ...]:
+        if not isinstance(value, list) or not all(
+            isinstance(v, _NUMBER) and not isinstance(v, bool) for v in value
+        ):
+            raise self.fail(key, f"expected a list of numbers, got {value!r}")
+        if length is not None and len(value) != length:
+            raise self.fail(key, f"expected {length} numbers, got {len(value)}")
+        return tuple(float(v) for v in value)
+
+    def sequence(self, section: str, name: str, value: Any) -> tuple:
+        key = f"[{section}] {name}"
+        pairs = {("swarm", "centre"), ("vehicles", "wind"), ("sim", "radius"),
+                 ("sim", "k_gamma_compare")}
+        if (section, name) in pairs:
+            return self.numbers(key, value, 2)
+        if (section, name) == ("vehicles", "home"):
+            return self.numbers(key, value, 3)
+        if (section, name) in {("swarm", "headings_deg"), ("sim", "epsilons")}:
+            return self.numbers(key, value)
+        if (section, name) == ("swarm", "positions"):
+            if not isinstance(value, list):
+                raise self.fail(key, f"expected a list of [east, north] pairs, got {value!r}")
+            return tuple(self.numbers(f"{key}[{i}]", p, 2) for i, p in enumerate(value))
+        if (section, name) == ("vehicles", "endpoints"):
+            if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+                raise self.fail(key, f"expected a list of connection strings, got {value!r}")
+            return tuple(value)
+        if (section, name) == ("vehicles", "faults"):
+            return self.faults(key, value)
+        raise self.fail(key, f"unsupported list {value!r}")
+
+    def faults(self, key: str, value: Any) -> tuple[FaultSpec, ...]:
+        if not isinstance(value, list):
+            raise self.fail(key, "expected a list of tables {vehicle, silent_at, back_at}")
+        out = []
+        for i, item in enumerate(value):
+            k = f"{key}[{i}]"
+            if not isinstance(item, dict):
+                raise self.fail(k, f"expected a table, got {item!r}")
+            unknown = set(item) - {"vehicle", "silent_at", "back_at"}
+            if unknown:
+                raise self.fail(k, f"unknown key '{sorted(unknown)[0]}'")
+            vid, silent = item.get("vehicle"), item.get("silent_at")
+            back = item.get("back_at", math.inf)
+            if isinstance(vid, bool) or not isinstance(vid, int) or vid < 1:
+                raise self.fail(f"{k}.vehicle", f"expected a system id >= 1, got {vid!r}")
+            for name, v in (("silent_at", silent), ("back_at", back)):
+                if isinstance(v, bool) or not isinstance(v, _NUMBER) or v < 0:
+                    raise self.fail(f"{k}.{name}", f"expected seconds >= 0, got {v!r}")
+            if back <= silent:
+                raise self.fail(f"{k}.back_at", f"must be after silent_at ({silent}), got {back}")
+            out.append(FaultSpec(vid, float(silent), float(back)))
+        return tuple(out)
+
+    def section(self, cls, section: str, table: Any):
+        if not isinstance(table, dict):
+            raise self.fail(f"[{section}]", f"expected a table, got {table!r}")
+        known = {f.name: f.default for f in fields(cls)}
+        values = {}
+        for name, value in table.items():
+            if name not in known:
+                raise self.fail(
+                    f"[{section}] {name}",
+                    f"unknown key (expected one of: {', '.join(sorted(known))})",
+                )
+            values[name] = self.convert(section, name, value, known[name])
+            if (section, name) in _POSITIVE and not values[name] > 0:
+                raise self.fail(f"[{section}] {name}", f"must be positive, got {value!r}")
+            if (section, name) in _NON_NEGATIVE and values[name] < 0:
+                raise self.fail(f"[{section}] {name}", f"must be >= 0, got {value!r}")
+        return cls(**values)
+
+
+def parse_mission(text: str, path: Path | None = None) -> Mission:
+    """Validate mission TOML `text` (from `path`, used in messages and to resolve grid files)."""
+    where = f"{path}: " if path is not None else ""
+    check = _Checker(where)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise MissionError(f"{where}not valid TOML: {exc}") from None
+    top = {"name", "description", "field", "swarm", "control", "run", "vehicles", "sensor", "sim"}
+    for key in data:
+        if key not in top:
+            raise check.fail(key, f"unknown key (expected one of: {', '.join(sorted(top))})")
+    if "field" not in data:
+        raise check.fail("[field]", "missing: every mission needs a [field] table")
+    name = data.get("name", path.stem if path is not None else "mission")
+    if not isinstance(name, str) or not name or any(c in name for c in "/\\"):
+        raise check.fail("name", f"expected a non-empty string without slashes, got {name!r}")
+    if not isinstance(data.get("description", ""), str):
+        raise check.fail("description", "expected a string")
+    mission = Mission(
+        name=name,
+        path=path,
+        field=dict(data["field"]) if isinstance(data["field"], dict) else data["field"],
+        swarm=check.section(SwarmSpec, "swarm", data.get("swarm", {})),
+        control=check.section(ControlSpec, "control", data.get("control", {})),
+        run=check.section(RunSpec, "run", data.get("run", {})),
+        vehicles=check.section(VehiclesSpec, "vehicles", data.get("vehicles", {})),
+        sensor=check.section(SensorSpec, "sensor", data.get("sensor", {})),
+        sim=check.section(SimSpec, "sim", data.get("sim", {})),
+        text=text,
+    )
+    _cross_check(mission, check)
+    mission.build_field()
+    return mission
+
+
+def _cross_check(m: Mission, check: _Checker) -> None:
+    s = m.swarm
+    if s.layout == "explicit":
+        if not s.positions:
+            raise check.fail("[swarm] positions", "layout 'explicit' needs positions")
+        if len(s.positions) != s.count:
+            raise check.fail(
+                "[swarm] positions", f"has {len(s.positions)} entries but count is {s.count}"
+            )
+    if s.headings_deg and len(s.headings_deg) != s.count:
+        raise check.fail(
+            "[swarm] headings_deg", f"has {len(s.headings_deg)} entries but count is {s.count}"
+        )
+    if m.vehicles.kind == "endpoints":
+        if not m.vehicles.endpoints:
+            raise check.fail("[vehicles] endpoints", "kind 'endpoints' needs at least one endpoint")
+        if len(m.vehicles.endpoints) < 3:
+            raise check.fail(
+                "[vehicles] endpoints",
+                f"the swarm needs at least 3 vehicles, got {len(m.vehicles.endpoints)}",
+            )
+    elif s.count < 3:
+        raise check.fail("[swarm] count", f"the swarm needs at least 3 vehicles, got {s.count}")
+    for fault in m.vehicles.faults:
+        if fault.vehicle > s.count:
+            raise check.fail(
+                "[vehicles] faults", f"vehicle {fault.vehicle} does not exist (count is {s.count})"
+            )
+    lo, hi = m.sim.radius
+    if not 0 < lo <= hi:
+        raise check.fail("[sim] radius", f"expected 0 < min <= max, got {[lo, hi]}")
+    if any(e <= 0 for e in m.sim.epsilons):
+        raise check.fail("[sim] epsilons", f"must all be positive, got {list(m.sim.epsilons)}")
+    if m.sim.robots < 3:
+        raise check.fail("[sim] robots", f"the swarm needs at least 3 robots, got {m.sim.robots}")
+    if not 1 <= m.vehicles.base_port <= 65535 - 10 * max(s.count - 1, 0):
+        raise check.fail("[vehicles] base_port", f"out of range: {m.vehicles.base_port}")
+
+
+def load_mission(path: str | Path) -> Mission:
+    """Read and validate a mission file; MissionError (one line, naming the file) on any fault."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise MissionError(f"{path}: no such mission file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise MissionError(f"{path}: cannot read mission file: {exc}") from None
+    return parse_mission(text, path)

@@ -1,0 +1,162 @@
+"""The source-seeking control law of the paper, section 2 and 3, vectorised.
+
+Every function takes positions of shape (..., N, 2) in metres ENU (any number of leading batch
+dimensions: one swarm, or many swarms in the simulator) and works without Python loops over
+robots. Headings are the paper's angle alpha, counter-clockwise from East, in radians.
+
+Edge cases are defined, never NaN:
+- N = 1 or all robots at one point (D = 0): L_hat = L = 0 and the degeneracy measure is 0.
+- N = 2 or a collinear swarm: L_hat is the formula's value (it only sees the field along the line);
+  `degeneracy` returns 0 so the caller can warn.
+- |L_hat| <= tol (at the source, or symmetric readings): `guiding_direction` returns the fallback
+  (the previous guiding direction) and flags it as not valid.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def centroid(positions: np.ndarray) -> np.ndarray:
+    """r_c = 1/N sum r_i. positions (..., N, 2) metres -> (..., 2) metres."""
+    return np.mean(positions, axis=-2)
+
+
+def _offsets(positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """x_i = r_i - r_c (..., N, 2) and D = max |x_i| (...).
+
+    A spread below 1e-9 of the coordinates' magnitude is rounding noise, not a geometry: D is
+    set to 0 there, so the swarm counts as collapsed to a point.
+    """
+    rc = centroid(positions)
+    x = positions - rc[..., None, :]
+    d = np.sqrt(np.max(np.einsum("...i,...i->...", x, x), axis=-1))
+    scale = np.maximum(1.0, np.max(np.abs(positions), axis=(-2, -1)))
+    return x, np.where(d > 1e-9 * scale, d, 0.0)
+
+
+def _scale(n: int, d: np.ndarray) -> np.ndarray:
+    """1/(N D^2), 0 where D = 0 so a swarm collapsed to a point gives L = 0, not NaN."""
+    d = np.asarray(d, dtype=float)
+    safe = np.where(d > 0, d, 1.0)
+    return np.where(d > 0, 1.0 / (n * safe * safe), 0.0)
+
+
+def ascending_direction(positions: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """L_hat(r_c, X) = 1/(N D^2) sum_i sigma(r_i) (r_i - r_c)   (paper eq. 4).
+
+    positions: (..., N, 2) metres ENU; values: (..., N) the readings sigma(r_i).
+    Returns (..., 2), field units per metre.
+    """
+    positions = np.asarray(positions, dtype=float)
+    values = np.asarray(values, dtype=float)
+    x, d = _offsets(positions)
+    # Since sum x_i = 0, subtracting the mean reading changes nothing mathematically, but it
+    # removes the cancellation of sigma(r_c) sum x_i that would otherwise dominate for small D.
+    centred = values - np.mean(values, axis=-1, keepdims=True)
+    s = np.einsum("...n,...ni->...i", centred, x)
+    return s * _scale(positions.shape[-2], d)[..., None]
+
+
+def exact_ascending_direction(positions: np.ndarray, grad_centroid: np.ndarray) -> np.ndarray:
+    """L(r_c, X) = 1/(N D^2) sum_i (grad sigma(r_c) . x_i) x_i   (Prop. 2.3).
+
+    positions: (..., N, 2) metres; grad_centroid: (..., 2) the gradient at the centroid.
+    Returns (..., 2). For robots evenly spaced on a circle this is grad sigma / 2 (Remark 2.4).
+    """
+    positions = np.asarray(positions, dtype=float)
+    x, d = _offsets(positions)
+    proj = np.einsum("...ni,...i->...n", x, np.asarray(grad_centroid, dtype=float))
+    s = np.einsum("...n,...ni->...i", proj, x)
+    return s * _scale(positions.shape[-2], d)[..., None]
+
+
+def guiding_direction(
+    l_hat: np.ndarray, fallback: np.ndarray | None = None, tol: float = 1e-12
+) -> tuple[np.ndarray, np.ndarray]:
+    """m_d = L / |L|   (paper eq. 7 with L_hat, eq. 11).
+
+    l_hat: (..., 2). Where |L| <= tol the direction is undefined: `fallback` (..., 2) (the
+    previous m_d) is returned there, or East (1, 0) if none is given.
+    Returns (m_d (..., 2) unit vectors, valid (...) bool: False where the fallback was used).
+    """
+    l_hat = np.asarray(l_hat, dtype=float)
+    norm = np.linalg.norm(l_hat, axis=-1)
+    valid = norm > tol
+    if fallback is None:
+        fallback = np.broadcast_to(np.array([1.0, 0.0]), l_hat.shape)
+    m_d = np.where(valid[..., None], l_hat / np.where(valid, norm, 1.0)[..., None], fallback)
+    return m_d, valid
+
+
+def wrap_angle(angle: np.ndarray) -> np.ndarray:
+    """Wrap radians into (-pi, pi]."""
+    a = np.mod(np.asarray(angle, dtype=float) + np.pi, 2.0 * np.pi) - np.pi
+    return np.where(a == -np.pi, np.pi, a)
+
+
+def heading_error(alpha: np.ndarray, m_d: np.ndarray) -> np.ndarray:
+    """delta_i: the directed angle from m_d to m_i = (cos alpha_i, sin alpha_i), in (-pi, pi].
+
+    alpha: (..., N) radians; m_d: (..., 2). Positive delta means the robot points
+    counter-clockwise of m_d, so omega = -k delta turns it clockwise, back toward m_d.
+    """
+    theta_d = np.arctan2(m_d[..., 1], m_d[..., 0])
+    return wrap_angle(np.asarray(alpha, dtype=float) - theta_d[..., None])
+
+
+def turn_rate(delta: np.ndarray, k_gamma: float, max_rate: float | None = None) -> np.ndarray:
+    """omega_i = -k_gamma delta_i (rad/s, counter-clockwise), saturated at +-max_rate rad/s."""
+    omega = -float(k_gamma) * np.asarray(delta, dtype=float)
+    if max_rate is not None and np.isfinite(max_rate):
+        omega = np.clip(omega, -max_rate, max_rate)
+    return omega
+
+
+def unicycle_velocity(alpha: np.ndarray, speed: float) -> np.ndarray:
+    """r_dot_i = u_r (cos alpha_i, sin alpha_i)   (paper eq. 2).
+
+    alpha (..., N) radians, speed m/s -> (..., N, 2) m/s.
+    """
+    alpha = np.asarray(alpha, dtype=float)
+    return float(speed) * np.stack([np.cos(alpha), np.sin(alpha)], axis=-1)
+
+
+def degeneracy(positions: np.ndarray) -> np.ndarray:
+    """How far the geometry is from degenerate: s_min(X) / (sqrt(N) D), in [0, 1/sqrt(2)].
+
+    X is the (N, 2) matrix of offsets. 0 means the robots are collinear (or N < 2, or D = 0);
+    robots evenly spaced on a circle give 1/sqrt(2). Returns (...).
+    """
+    positions = np.asarray(positions, dtype=float)
+    n = positions.shape[-2]
+    x, d = _offsets(positions)
+    if n < 2:
+        return np.zeros(d.shape)
+    # Smallest eigenvalue of the 2x2 Gram matrix X^T X, in closed form (no per-swarm SVD loop).
+    a = np.einsum("...n,...n->...", x[..., 0], x[..., 0])
+    b = np.einsum("...n,...n->...", x[..., 0], x[..., 1])
+    c = np.einsum("...n,...n->...", x[..., 1], x[..., 1])
+    lam_min = 0.5 * (a + c) - np.sqrt(0.25 * (a - c) ** 2 + b**2)
+    s_min = np.sqrt(np.clip(lam_min, 0.0, None))
+    denom = np.sqrt(n) * d
+    return np.where(denom > 0, s_min / np.where(denom > 0, denom, 1.0), 0.0)
+
+
+def step_command(
+    positions: np.ndarray,
+    headings: np.ndarray,
+    values: np.ndarray,
+    k_gamma: float,
+    max_rate: float | None = None,
+    previous_m_d: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """One tick of the unicycle controller (Theorem 3.5 with m_hat_d, eq. 11).
+
+    positions (..., N, 2) metres, headings (..., N) rad, values (..., N) readings.
+    Returns (l_hat (..., 2), m_d (..., 2), valid (...), delta (..., N), omega (..., N) rad/s).
+    """
+    l_hat = ascending_direction(positions, values)
+    m_d, valid = guiding_direction(l_hat, previous_m_d)
+    delta = heading_error(headings, m_d)
+    return l_hat, m_d, valid, delta, turn_rate(delta, k_gamma, max_rate)
