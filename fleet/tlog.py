@@ -1,0 +1,79 @@
+"""Telemetry log writer in MAVProxy's .tlog format.
+
+Each record is an 8-byte big-endian unsigned count of microseconds since the Unix epoch, then
+the raw MAVLink packet exactly as on the wire. pymavlink (`mavutil.mavlink_connection(path)`),
+MAVProxy and MAVExplorer read it. The file is flushed at least every `flush_interval` wall
+seconds (checked on every write, and by `maybe_flush()` for idle callers), so a crash loses at
+most the last second of traffic.
+"""
+
+from __future__ import annotations
+
+import struct
+import time
+from pathlib import Path
+from types import TracebackType
+
+_STAMP = struct.Struct(">Q")
+
+
+class TlogWriter:
+    """Append MAVLink packets to a .tlog file; use as a context manager.
+
+    Args:
+        path: file to create (truncated if it exists; parent directories are created).
+        flush_interval: wall seconds between flushes to the operating system.
+
+    Attributes:
+        packets: packets written so far.
+        path: the file.
+    """
+
+    def __init__(self, path: str | Path, flush_interval: float = 0.5) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.packets = 0
+        self._flush_interval = flush_interval
+        self._file = open(self.path, "wb")  # noqa: SIM115 - closed by close()/__exit__
+        self._next_flush = time.monotonic() + flush_interval
+
+    def write(self, packet: bytes, timestamp: float | None = None) -> None:
+        """Log one raw packet; `timestamp` is seconds since the epoch (default: now)."""
+        if timestamp is None:
+            timestamp = time.time()
+        self._file.write(_STAMP.pack(int(timestamp * 1e6)) + packet)
+        self.packets += 1
+        self.maybe_flush()
+
+    def maybe_flush(self) -> None:
+        """Flush if `flush_interval` has passed since the last flush."""
+        now = time.monotonic()
+        if now >= self._next_flush:
+            self._file.flush()
+            self._next_flush = now + self._flush_interval
+
+    def flush(self) -> None:
+        """Flush buffered packets to the operating system now."""
+        self._file.flush()
+        self._next_flush = time.monotonic() + self._flush_interval
+
+    def close(self) -> None:
+        """Flush and close the file (idempotent)."""
+        if not self._file.closed:
+            self._file.close()
+
+    @property
+    def closed(self) -> bool:
+        """True once closed."""
+        return self._file.closed
+
+    def __enter__(self) -> TlogWriter:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
