@@ -1,0 +1,161 @@
+"""`python -m fakes`: N fake ArduPlane aircraft over MAVLink/UDP, like N SITL instances.
+
+Vehicle i (0-based) listens on UDP base_port + 10 i as system i + 1, component 1, and answers
+whoever last spoke to it; with --gcs HOST:PORT every vehicle sends there instead. Prints
+`fakes: ready <N> vehicles` once every socket is bound; SIGINT/SIGTERM exit cleanly with 0.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import signal
+import sys
+
+import numpy as np
+
+from fakes.server import Config, Fault, Server
+
+CMAC = "-35.363261,149.165230,584"
+
+
+def _floats(text: str, n: int, what: str) -> tuple[float, ...]:
+    parts = text.split(",")
+    try:
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        values = ()
+    if len(values) != n:
+        raise argparse.ArgumentTypeError(f"{what} wants {n} comma-separated numbers, got {text!r}")
+    return values
+
+
+def _fault(text: str) -> Fault:
+    parts = text.split(":")
+    try:
+        sysid, silent = int(parts[0]), float(parts[1])
+        back = math.inf if parts[2].lower() == "never" else float(parts[2])
+    except (IndexError, ValueError):
+        raise argparse.ArgumentTypeError(
+            f"--fault wants SYSID:SILENT_AT:BACK_AT (BACK_AT may be 'never'), got {text!r}"
+        ) from None
+    return Fault(sysid, silent, back)
+
+
+def _gcs(text: str) -> tuple[str, int]:
+    host, _, port = text.rpartition(":")
+    if not host or not port.isdigit():
+        raise argparse.ArgumentTypeError(f"--gcs wants HOST:PORT, got {text!r}")
+    return host, int(port)
+
+
+def _field(text: str) -> dict:
+    try:
+        spec = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise argparse.ArgumentTypeError(f"--field wants a JSON object: {exc}") from None
+    if not isinstance(spec, dict):
+        raise argparse.ArgumentTypeError("--field wants a JSON object such as "
+                                         '{"kind": "gaussian", "peak": 1, "centre": [0, 0]}')
+    return spec
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="python -m fakes", description=__doc__.splitlines()[0])
+    ap.add_argument("--vehicles", type=int, default=1, help="number of aircraft N")
+    ap.add_argument("--base-port", type=int, default=14550, help="UDP port of vehicle 0")
+    ap.add_argument("--gcs", type=_gcs, help="HOST:PORT every vehicle sends to")
+    ap.add_argument("--bind", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
+    ap.add_argument("--speedup", type=float, default=1.0, help="sim seconds per wall second")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--home", type=lambda s: _floats(s, 3, "--home"), default=_floats(CMAC, 3, ""),
+                    help="LAT,LON,ALT of home (default SITL CMAC)")
+    ap.add_argument("--start", type=lambda s: _floats(s, 4, "--start"), action="append",
+                    help="E,N,ALT,HDG of one vehicle: metres from home, metres above home, "
+                         "degrees clockwise from North (repeat once per vehicle)")
+    ap.add_argument("--layout", choices=("circle", "random"), default="circle")
+    ap.add_argument("--spacing", type=float, default=150.0,
+                    help="metres between neighbours of the layout (default 150)")
+    ap.add_argument("--airspeed", type=float, default=15.0, help="m/s (AIRSPEED_CRUISE)")
+    ap.add_argument("--roll-limit", type=float, default=45.0, help="degrees (ROLL_LIMIT_DEG)")
+    ap.add_argument("--roll-tau", type=float, default=0.3, help="bank time constant, s (0: ideal)")
+    ap.add_argument("--wind", type=lambda s: _floats(s, 2, "--wind"), default=(0.0, 0.0),
+                    help="E,N wind velocity, m/s")
+    ap.add_argument("--field", type=_field, help="field spec JSON for the vehicle-side sensor")
+    ap.add_argument("--field-noise", type=float, default=0.0, help="sensor noise std")
+    ap.add_argument("--fault", type=_fault, action="append", default=[],
+                    help="SYSID:SILENT_AT:BACK_AT sim seconds (BACK_AT may be 'never')")
+    ap.add_argument("--profile", choices=("ardupilot", "rate"), default="ardupilot")
+    ap.add_argument("--on-ground", action="store_true",
+                    help="start disarmed on the ground in MANUAL, as SITL does")
+    ap.add_argument("--log-level", default="WARNING")
+    return ap
+
+
+def layout(n: int, kind: str, seed: int, spacing: float) -> np.ndarray:
+    """(n, 4) start rows (E, N, ALT, HDG): distinct altitudes 100 + 10 i m above home."""
+    rng = np.random.default_rng(seed)
+    if kind == "circle":
+        radius = max(spacing * n / (2 * math.pi), spacing) if n > 1 else 0.0
+        angle = 2 * math.pi * np.arange(n) / max(n, 1)
+        east, north = radius * np.sin(angle), radius * np.cos(angle)
+        heading = (np.degrees(angle) + 90.0) % 360.0
+    else:
+        half = spacing * math.sqrt(n)
+        east, north = rng.uniform(-half, half, n), rng.uniform(-half, half, n)
+        heading = rng.uniform(0.0, 360.0, n)
+    return np.column_stack([east, north, 100.0 + 10.0 * np.arange(n), heading])
+
+
+def config(args: argparse.Namespace) -> Config:
+    ap = parser()
+    if args.vehicles < 1:
+        ap.error("--vehicles must be at least 1")
+    if args.speedup <= 0:
+        ap.error("--speedup must be positive")
+    if args.start:
+        if len(args.start) != args.vehicles:
+            ap.error(f"--start given {len(args.start)} times for {args.vehicles} vehicles")
+        starts = np.array(args.start, dtype=float)
+    else:
+        starts = layout(args.vehicles, args.layout, args.seed, args.spacing)
+    if args.base_port + 10 * (args.vehicles - 1) > 65535:
+        ap.error("--base-port + 10 (N - 1) exceeds 65535")
+    return Config(starts=starts, base_port=args.base_port, bind=args.bind, gcs=args.gcs,
+                  home=tuple(args.home), speedup=args.speedup, seed=args.seed,
+                  airspeed=args.airspeed, roll_limit_deg=args.roll_limit, roll_tau=args.roll_tau,
+                  wind=tuple(args.wind), field_spec=args.field, field_noise=args.field_noise,
+                  faults=tuple(args.fault), profile=args.profile, on_ground=args.on_ground)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    logging.basicConfig(level=args.log_level.upper(), format="fakes: %(message)s")
+    server = Server(config(args))
+    try:
+        server.open()
+    except OSError as exc:
+        print(f"fakes: cannot bind UDP ports from {args.base_port}: {exc}", file=sys.stderr)
+        return 2
+
+    def stop(signum, frame):
+        server.stop()
+
+    signal.signal(signal.SIGINT, stop)
+    signal.signal(signal.SIGTERM, stop)
+    print(f"fakes: ready {server.fleet.n} vehicles", flush=True)
+    try:
+        server.run()
+    finally:
+        violations = sum(v.violations for v in server.vehicles)
+        logging.getLogger("fakes").info(
+            "stopped at t=%.1f s: %d packets sent, %d garbage datagrams, %d attitude violations",
+            server.t, server.sent, server.garbage, violations)
+        server.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
