@@ -1,0 +1,408 @@
+"""The Rerun recorder: one `.rrd` per session, logged from the station's frames.
+
+This is the thin edge where the swarm's state becomes Rerun data (only this module and
+`fleet.blueprint`/`fleet.rrd` import rerun). Every quantity is one entity, logged once per frame
+for all vehicles together: one `rr.log` costs tens of microseconds, so a per-vehicle call would not
+scale to 200 aircraft at 20 Hz.
+
+Map coordinates: a Rerun 2D view draws y downwards, so every map point is logged as
+(east, -north) to keep North up; `fleet.rrd` converts back to ENU.
+
+Per-vehicle time series (delta, omega, link state) are one `rr.Scalars` batch per frame, one
+series per vehicle. Rerun matches series by their index in the batch, so each system id keeps
+a stable slot for the whole recording and absent vehicles are NaN in theirs.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import socket
+import sys
+import time
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+import rerun as rr
+
+from fleet import blueprint as bp
+from fleet.frames import ControlFrame, Event, LinkFrame
+
+log = logging.getLogger(__name__)
+
+FLUSH_INTERVAL = 1.0  # wall seconds between flushes: a crash loses at most this much
+HEATMAP_PIXELS = 256
+MAX_SYSID = 256  # MAVLink system ids are one byte
+
+# Tableau-10: distinct on the dark viewer background; vehicle colour = PALETTE[(id - 1) % 10].
+PALETTE = np.array(
+    [
+        (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
+        (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207),
+    ],
+    dtype=np.uint8,
+)  # fmt: skip
+# Viridis at five stops, interpolated linearly for the field heatmap.
+_VIRIDIS = np.array(
+    [(68, 1, 84), (59, 82, 139), (33, 145, 140), (94, 201, 98), (253, 231, 37)], dtype=float
+)
+_LEVELS = {"info": rr.TextLogLevel.INFO, "warn": rr.TextLogLevel.WARN,
+           "error": rr.TextLogLevel.ERROR}  # fmt: skip
+_FLIP = np.array([1.0, -1.0])  # ENU (east, north) -> Rerun 2D (east, -north), and back
+
+
+class ScalarField(Protocol):
+    """What the recorder needs of a `fleet.fields.Field`."""
+
+    def value(self, points: np.ndarray) -> np.ndarray: ...
+
+
+def vehicle_colors(ids: np.ndarray) -> np.ndarray:
+    """(N, 3) uint8 RGB colour of each system id, stable across recordings."""
+    return PALETTE[(np.asarray(ids, dtype=int) - 1) % len(PALETTE)]
+
+
+def _has_display() -> bool:
+    if not sys.platform.startswith("linux"):
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def _viewer_binary() -> str | None:
+    """The `rerun` binary installed beside this Python (rr.spawn only searches PATH)."""
+    beside = Path(sys.executable).parent / "rerun"
+    return str(beside) if beside.is_file() else None
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def heatmap(
+    field: ScalarField, extent: tuple[float, float, float, float], pixels: int = HEATMAP_PIXELS
+) -> np.ndarray:
+    """(H, W, 3) uint8 image of the field over `extent`, row 0 = northern edge (North up).
+
+    Args:
+        field: anything with `value(points (..., 2) metres ENU) -> (...)`.
+        extent: (xmin, xmax, ymin, ymax) metres ENU.
+        pixels: samples along the longer side; square pixels.
+    """
+    xmin, xmax, ymin, ymax = extent
+    step = max(xmax - xmin, ymax - ymin) / pixels
+    xs = xmin + step * (np.arange(max(1, round((xmax - xmin) / step))) + 0.5)
+    ys = ymax - step * (np.arange(max(1, round((ymax - ymin) / step))) + 0.5)
+    grid = np.stack(np.meshgrid(xs, ys), axis=-1)
+    values = np.asarray(field.value(grid), dtype=float)
+    finite = np.isfinite(values)
+    lo, hi = (values[finite].min(), values[finite].max()) if finite.any() else (0.0, 1.0)
+    t = np.where(finite, (values - lo) / (hi - lo if hi > lo else 1.0), 0.0)
+    stops = np.linspace(0.0, 1.0, len(_VIRIDIS))
+    rgb = np.stack([np.interp(t, stops, _VIRIDIS[:, c]) for c in range(3)], axis=-1)
+    return rgb.astype(np.uint8)
+
+
+class Recorder:
+    """Writes a session's frames, link states and events to a Rerun `.rrd` (and a live viewer).
+
+    Timelines: "vehicle_time" (seconds of vehicle/simulation time since the mission started) and
+    "wall_time" (seconds of wall-clock time since the mission started). Use as a context manager
+    or call `close()`; data is flushed to the file about every second and on close, so a crash
+    or Ctrl-C loses at most the last second.
+    """
+
+    def __init__(
+        self,
+        path: Path,
+        *,
+        application_id: str = "fleet",
+        recording_name: str,
+        field: ScalarField | None = None,
+        extent: tuple[float, float, float, float] | None = None,
+        source: tuple[float, float] | None = None,
+        epsilon: float | None = None,
+        viewer: bool = False,
+        trail_seconds: float = 30.0,
+    ) -> None:
+        """Open the recording and log the static map.
+
+        Args:
+            path: the `.rrd` file to write (its folder must exist).
+            application_id: Rerun application id; the viewer keys blueprints by it.
+            recording_name: shown in the viewer, e.g. "gaussian-5 2026-01-01 12:00".
+            field: the field model drawn as the map heatmap, or None for no heatmap.
+            extent: (xmin, xmax, ymin, ymax) metres ENU of the heatmap and the map's initial
+                view; None uses `field.extent` when the field has one.
+            source: (x, y) metres ENU of the known source, or None.
+            epsilon: metres, radius of the arrival circle drawn around the source, or None.
+            viewer: also stream live to a Rerun viewer: spawned when there is a display,
+                else served over gRPC (see `viewer_note`). Saving never depends on it.
+            trail_seconds: seconds of vehicle time of past positions drawn as trails.
+        """
+        self.path = Path(path)
+        if extent is None and field is not None:
+            extent = getattr(field, "extent", None)
+        self.extent = None if extent is None else tuple(float(v) for v in extent)
+        self.viewer_note: str | None = None
+        self._trail_seconds = trail_seconds
+        self._stream = rr.RecordingStream(application_id, recording_id=None)
+        self._stream.set_log_time_enabled(False)  # our own timelines carry the time
+        self._blueprint = bp.default_blueprint(self.extent, trail_seconds=trail_seconds)
+        self._open_sinks(viewer)
+        self._stream.send_recording_name(recording_name)
+        self._slot = np.full(MAX_SYSID, -1, dtype=np.int64)  # sysid -> series index
+        self._slot_ids: list[int] = []
+        self._commanded_labels: set[str] = set()
+        self._clock0 = time.monotonic()
+        self._last_flush = self._clock0
+        self._last_times: tuple[float, float] | None = None  # (t_vehicle, t_wall) of a frame
+        self._first_times: tuple[float, float] | None = None
+        scale = (
+            None
+            if self.extent is None
+            else max(self.extent[1] - self.extent[0], self.extent[3] - self.extent[2])
+        )
+        self._arrow = 0.06 * scale if scale else 20.0  # metres drawn per heading arrow
+        self._closed = False
+        self._m_d_valid: bool | None = None
+        self._log_static_map(field, source, epsilon)
+        self._log_styles()
+
+    def _open_sinks(self, viewer: bool) -> None:
+        sinks: list = [rr.FileSink(str(self.path))]
+        if viewer and _has_display():
+            port = _free_port()
+            try:
+                rr.spawn(
+                    port=port,
+                    connect=False,
+                    hide_welcome_screen=True,
+                    executable_path=_viewer_binary(),
+                )
+                sinks.append(rr.GrpcSink(f"rerun+http://127.0.0.1:{port}/proxy"))
+            except Exception as exc:  # noqa: BLE001 - any viewer failure must not stop saving
+                self.viewer_note = f"could not start the Rerun viewer ({exc}); recording to file"
+        elif viewer:
+            server = rr.GrpcServerSink(bind_ip="127.0.0.1", port=_free_port())
+            sinks.append(server)
+            self.viewer_note = (
+                f"no display: serving live at {server.uri}; open it with `rerun {server.uri}` "
+                f"from a machine with a display, or later `fleet view {self.path}`"
+            )
+        if self.viewer_note:
+            log.warning(self.viewer_note)
+        self._stream.set_sinks(*sinks, default_blueprint=self._blueprint)
+
+    def _log_static_map(self, field, source, epsilon) -> None:
+        s = self._stream
+        if field is not None and self.extent is not None:
+            xmin, xmax, ymin, ymax = self.extent
+            image = heatmap(field, self.extent)
+            h, w = image.shape[:2]
+            s.log(
+                bp.FIELD,
+                rr.Image(image, draw_order=-10.0),
+                rr.Transform3D(
+                    translation=[xmin, -ymax, 0.0],
+                    scale=[(xmax - xmin) / w, (ymax - ymin) / h, 1.0],
+                ),
+                static=True,
+            )
+        if source is not None:
+            src = np.asarray(source, dtype=float) * _FLIP
+            s.log(
+                bp.SOURCE,
+                rr.Points2D(
+                    [src], radii=rr.Radius.ui_points(6.0), colors=[(255, 60, 60)], labels=["source"]
+                ),
+                static=True,
+            )
+            if epsilon:
+                a = np.linspace(0.0, 2 * np.pi, 97)
+                circle = src + epsilon * np.stack([np.cos(a), np.sin(a)], axis=-1)
+                s.log(
+                    bp.SOURCE_EPSILON,
+                    rr.LineStrips2D(
+                        [circle], colors=[(255, 60, 60)], radii=rr.Radius.ui_points(1.0)
+                    ),
+                    static=True,
+                )
+
+    def _log_styles(self) -> None:
+        """Per-entity looks, logged once as static so each frame carries only data."""
+        s, ui = self._stream, rr.Radius.ui_points
+        s.log(bp.VEHICLES, rr.Points2D.from_fields(radii=ui(5.0)), static=True)
+        s.log(bp.TRAILS, rr.Points2D.from_fields(radii=ui(1.0), show_labels=False), static=True)
+        s.log(bp.HEADINGS, rr.Arrows2D.from_fields(radii=ui(1.5), show_labels=False), static=True)
+        s.log(
+            bp.CENTROID,
+            rr.Points2D.from_fields(radii=ui(4.0), colors=[(255, 255, 255)], labels=["centroid"]),
+            static=True,
+        )
+        s.log(bp.M_D, rr.Arrows2D.from_fields(radii=ui(2.0)), static=True)
+
+    def _set_time(self, t_vehicle: float, t_wall: float | None = None) -> None:
+        if t_wall is None:
+            t_wall = self._estimate_wall(t_vehicle)
+        self._stream.set_time(bp.VEHICLE_TIME, duration=t_vehicle)
+        self._stream.set_time(bp.WALL_TIME, duration=t_wall)
+
+    def _estimate_wall(self, t_vehicle: float) -> float:
+        """Wall time of a non-frame record: from the frames' clock rate, else the recorder's."""
+        if self._last_times is None:
+            return time.monotonic() - self._clock0
+        (v0, w0), (v1, w1) = self._first_times, self._last_times
+        rate = (w1 - w0) / (v1 - v0) if v1 > v0 else 1.0  # wall seconds per vehicle second
+        return w1 + (t_vehicle - v1) * rate
+
+    def _slots(self, ids: np.ndarray) -> np.ndarray:
+        """Stable series index of each id; new ids get the next slots and named series."""
+        ids = np.asarray(ids, dtype=np.int64)
+        slots = self._slot[ids]
+        if (slots < 0).any():
+            for sysid in dict.fromkeys(ids[slots < 0].tolist()):
+                self._slot[sysid] = len(self._slot_ids)
+                self._slot_ids.append(sysid)
+            self._announce_vehicles()
+            slots = self._slot[ids]
+        return slots
+
+    def _announce_vehicles(self) -> None:
+        known = np.array(self._slot_ids)
+        names = [f"v{i}" for i in self._slot_ids]
+        colors = vehicle_colors(known)
+        self._stream.log(
+            bp.MAP,
+            rr.AnnotationContext(
+                [
+                    rr.ClassDescription(info=(int(i), n, tuple(int(c) for c in rgb)))
+                    for i, n, rgb in zip(known, names, colors, strict=True)
+                ]
+            ),
+            static=True,
+        )
+        for entity in (bp.DELTA, bp.OMEGA, bp.ALIVE):
+            self._stream.log(entity, rr.SeriesLines(names=names, colors=colors), static=True)
+        self._stream.log(
+            bp.ALIVE, rr.SeriesLines.from_fields(interpolation_mode="StepAfter"), static=True
+        )
+        for label in self._commanded_labels:
+            self._log_commanded_names(label)
+
+    def _per_slot(self, slots: np.ndarray, values: np.ndarray) -> np.ndarray:
+        out = np.full(len(self._slot_ids), np.nan)
+        out[slots] = values
+        return out
+
+    def log_frame(self, frame: ControlFrame) -> None:
+        """Log one control tick: map entities and time series, all vehicles in one call each.
+
+        Positions are metres ENU, headings radians CCW from East, times seconds (see
+        `fleet.frames.ControlFrame`). Vehicles are drawn with label "v<id>" and class id = sysid.
+        """
+        s = self._stream
+        if self._first_times is None:
+            self._first_times = (frame.t_vehicle, frame.t_wall)
+        self._last_times = (frame.t_vehicle, frame.t_wall)
+        self._set_time(frame.t_vehicle, frame.t_wall)
+        ids = np.asarray(frame.ids, dtype=np.int64)
+        slots = self._slots(ids)
+        p = np.asarray(frame.positions, dtype=float) * _FLIP
+        heading = np.stack([np.cos(frame.headings), -np.sin(frame.headings)], axis=-1)
+        c = np.asarray(frame.centroid, dtype=float) * _FLIP
+        s.log(bp.VEHICLES, rr.Points2D(p, class_ids=ids))
+        s.log(bp.TRAILS, rr.Points2D(p, class_ids=ids))
+        s.log(bp.HEADINGS, rr.Arrows2D(origins=p, vectors=self._arrow * heading, class_ids=ids))
+        s.log(bp.CENTROID, rr.Points2D([c]))
+        s.log(bp.M_D, rr.Arrows2D(origins=[c], vectors=[2.5 * self._arrow * frame.m_d * _FLIP]))
+        if frame.m_d_valid != self._m_d_valid:
+            self._m_d_valid = frame.m_d_valid
+            color = (255, 255, 255) if frame.m_d_valid else (150, 150, 150)  # grey: held m_d
+            s.log(bp.M_D, rr.Arrows2D.from_fields(colors=[color]))
+        s.log(bp.DISTANCE, rr.Scalars(frame.distance_to_source))
+        s.log(bp.SIGMA_CENTROID, rr.Scalars(frame.sigma_centroid))
+        s.log(bp.L_HAT_NORM, rr.Scalars(float(np.hypot(*frame.l_hat))))
+        s.log(bp.DEGENERACY, rr.Scalars(frame.degeneracy))
+        s.log(bp.DELTA, rr.Scalars(self._per_slot(slots, frame.delta)))
+        s.log(bp.OMEGA, rr.Scalars(self._per_slot(slots, frame.omega)))
+        self._maybe_flush()
+
+    def log_links(self, frame: LinkFrame) -> None:
+        """Log every known vehicle's link state (1 alive, 0 lost) at `frame.t_vehicle` seconds."""
+        self._set_time(frame.t_vehicle)
+        slots = self._slots(frame.ids)
+        alive = np.asarray(frame.alive, dtype=float)
+        self._stream.log(bp.ALIVE, rr.Scalars(self._per_slot(slots, alive)))
+        self._maybe_flush()
+
+    def log_event(self, event: Event) -> None:
+        """Log one event line to the text log at `event.t_vehicle` seconds, with its level."""
+        self._set_time(event.t_vehicle)
+        text = event.text if event.vehicle is None else f"[v{event.vehicle}] {event.text}"
+        level = _LEVELS.get(event.level, rr.TextLogLevel.INFO)
+        self._stream.log(bp.EVENTS, rr.TextLog(text, level=level))
+        self._maybe_flush()
+
+    def log_commanded(
+        self, t_vehicle: float, ids: np.ndarray, omega: np.ndarray, label: str = "recorded"
+    ) -> None:
+        """Log turn rates commanded at `t_vehicle` seconds under `series/commanded/<label>`.
+
+        Args:
+            t_vehicle: seconds of vehicle time since the mission started.
+            ids: (N,) system ids.
+            omega: (N,) rad/s counter-clockwise turn rates.
+            label: "recorded" (decoded from the sent commands) or "recomputed" (the controller
+                re-run on recorded telemetry); one series per vehicle and label.
+        """
+        if not self._commanded_labels:
+            self._blueprint = bp.default_blueprint(
+                self.extent, trail_seconds=self._trail_seconds, with_commanded=True
+            )
+            self._stream.send_blueprint(self._blueprint)
+        self._set_time(t_vehicle)
+        slots = self._slots(ids)
+        if label not in self._commanded_labels:
+            self._commanded_labels.add(label)
+            self._log_commanded_names(label)
+        values = self._per_slot(slots, np.asarray(omega, dtype=float))
+        self._stream.log(f"{bp.COMMANDED}/{label}", rr.Scalars(values))
+        self._maybe_flush()
+
+    def _log_commanded_names(self, label: str) -> None:
+        names = [f"v{i} {label}" for i in self._slot_ids]
+        colors = vehicle_colors(np.array(self._slot_ids))
+        self._stream.log(
+            f"{bp.COMMANDED}/{label}", rr.SeriesLines(names=names, colors=colors), static=True
+        )
+
+    def _maybe_flush(self) -> None:
+        now = time.monotonic()
+        if now - self._last_flush >= FLUSH_INTERVAL:
+            self.flush(wait=False)
+
+    def flush(self, *, wait: bool = True) -> None:
+        """Write everything logged so far to the file; with wait=False only start doing so.
+
+        The periodic flush does not wait, so the control loop never stalls on the disk; the
+        writer thread finishes it within milliseconds.
+        """
+        self._stream.flush(timeout_sec=1e38 if wait else 0.0)
+        self._last_flush = time.monotonic()
+
+    def close(self) -> None:
+        """Flush and close the file (and the live viewer connection). Safe to call twice."""
+        if self._closed:
+            return
+        self._closed = True
+        self._stream.flush()
+        self._stream.disconnect()
+
+    def __enter__(self) -> Recorder:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
