@@ -7,6 +7,7 @@ Times are seconds on the chosen timeline ("vehicle_time" or "wall_time").
 
 from __future__ import annotations
 
+import warnings
 from collections import defaultdict
 from pathlib import Path
 
@@ -40,12 +41,19 @@ class RrdRecording:
     """All chunks of one recording in an `.rrd`, grouped by entity path."""
 
     def __init__(self, path: Path) -> None:
-        """Load `path`; raise FleetError if it is missing or not a Rerun recording."""
+        """Load `path`; raise FleetError if it is missing or not a Rerun recording.
+
+        `complete` is False for a file whose writer died before closing it (no footer).
+        """
         self.path = Path(path)
         if not self.path.is_file():
             raise FleetError(f"{self.path}: no such recording file")
         try:
-            reader = RrdReader(str(self.path))
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                reader = RrdReader(str(self.path))
+            # A writer killed before close() leaves no footer; rerun still streams the chunks.
+            self.complete = not any("no footer" in str(w.message) for w in caught)
             self.blueprint_count = len(reader.blueprints())
             chunks = reader.stream().to_chunks()
         except Exception as exc:  # rerun raises plain ValueError/OSError with its own text

@@ -1,0 +1,258 @@
+"""The Rerun recording: what the station logs comes back out of the .rrd, North up, crash-safe."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fleet import blueprint as bp
+from fleet.commands import view
+from fleet.errors import FleetError
+from fleet.fields import GaussianField
+from fleet.frames import ControlFrame, Event, LinkFrame
+from fleet.recording import Recorder, heatmap
+from fleet.rrd import RrdRecording, read_points, read_scalars
+
+REPO = Path(__file__).resolve().parents[1]
+SOURCE = (80.0, 60.0)
+EXTENT = (-200.0, 200.0, -150.0, 150.0)
+
+
+def swarm_frame(k: int, ids=(1, 2, 3, 4, 5)) -> ControlFrame:
+    """Tick k (0.1 s of vehicle time, 0.05 s wall) of a circle of vehicles drifting north-east."""
+    t = 0.1 * k
+    ids = np.asarray(ids)
+    angle = 2 * np.pi * ids / 5 + 0.05 * t
+    centre = np.array([-100.0 + 5 * t, -80.0 + 4 * t])
+    positions = centre + 30 * np.stack([np.cos(angle), np.sin(angle)], axis=-1)
+    return ControlFrame(
+        t_vehicle=t,
+        t_wall=t / 2,
+        ids=ids,
+        positions=positions,
+        headings=angle + np.pi / 2,
+        altitudes=np.full(len(ids), 50.0),
+        values=np.zeros(len(ids)),
+        centroid=positions.mean(axis=0),
+        l_hat=np.array([0.03, 0.04]),
+        m_d=np.array([0.6, 0.8]),
+        m_d_valid=k % 7 != 0,
+        delta=0.01 * ids + t,
+        omega=-0.02 * ids,
+        sigma_centroid=0.5,
+        distance_to_source=float(np.hypot(*(centre - SOURCE))),
+        degeneracy=0.7,
+    )
+
+
+def frames_with_dropout() -> list[ControlFrame]:
+    """40 ticks; vehicle 3 misses ticks 10-19, vehicle 6 joins at tick 30."""
+    out = []
+    for k in range(40):
+        ids = [1, 2, 4, 5] if 10 <= k < 20 else [1, 2, 3, 4, 5]
+        if k >= 30:
+            ids = [*ids, 6]
+        out.append(swarm_frame(k, ids))
+    return out
+
+
+@pytest.fixture
+def recording(tmp_path: Path) -> tuple[Path, list[ControlFrame]]:
+    frames = frames_with_dropout()
+    path = tmp_path / "session.rrd"
+    field = GaussianField.isotropic(peak=1.0, centre=SOURCE, std=60.0)
+    with Recorder(
+        path, recording_name="test", field=field, extent=EXTENT, source=SOURCE, epsilon=10.0
+    ) as rec:
+        for k, frame in enumerate(frames):
+            rec.log_frame(frame)
+            if k % 10 == 0:
+                alive = np.array([True, True, not 10 <= k < 20, True, True])
+                rec.log_links(
+                    LinkFrame(t_vehicle=frame.t_vehicle, ids=np.arange(1, 6), alive=alive)
+                )
+        rec.log_event(Event(t_vehicle=1.0, level="warn", text="link lost", vehicle=3))
+        rec.log_event(Event(t_vehicle=3.0, level="info", text="joined", vehicle=6))
+    return path, frames
+
+
+def test_recording_has_every_entity_and_a_blueprint(recording):
+    path, _ = recording
+    rec = RrdRecording(path)
+    expected = {
+        bp.FIELD, bp.SOURCE, bp.SOURCE_EPSILON, bp.VEHICLES, bp.TRAILS, bp.HEADINGS,
+        bp.CENTROID, bp.M_D, bp.DISTANCE, bp.SIGMA_CENTROID, bp.L_HAT_NORM, bp.DEGENERACY,
+        bp.DELTA, bp.OMEGA, bp.ALIVE, bp.EVENTS,
+    }  # fmt: skip
+    assert expected <= rec.entities
+    assert rec.blueprint_count == 1
+    assert rec.complete
+
+
+def test_one_row_per_frame_on_both_timelines(recording):
+    path, frames = recording
+    times, _ = read_points(path)
+    np.testing.assert_allclose(times, [f.t_vehicle for f in frames])
+    wall, _ = read_points(path, timeline=bp.WALL_TIME)
+    np.testing.assert_allclose(wall, [f.t_wall for f in frames])
+    times, distance = read_scalars(path, bp.DISTANCE)
+    assert len(times) == len(frames)
+    np.testing.assert_allclose(distance[:, 0], [f.distance_to_source for f in frames])
+
+
+def test_positions_and_ids_round_trip_to_enu(recording):
+    path, frames = recording
+    rec = RrdRecording(path)
+    _, positions = rec.points(bp.VEHICLES)
+    _, ids = rec.class_ids(bp.VEHICLES)
+    _, centroids = rec.points(bp.CENTROID)
+    for frame, p, i, c in zip(frames, positions, ids, centroids, strict=True):
+        np.testing.assert_allclose(p, frame.positions, atol=1e-3)
+        np.testing.assert_array_equal(i, frame.ids)
+        np.testing.assert_allclose(c[0], frame.centroid, atol=1e-3)
+
+
+def test_map_is_logged_north_up(recording):
+    """Rerun's 2D y axis points down, so North (+y ENU) must be logged as -y."""
+    path, frames = recording
+    rec = RrdRecording(path)
+    _, raw = rec.component(bp.VEHICLES, "Points2D:positions")
+    np.testing.assert_allclose(raw[0][:, 1], -frames[0].positions[:, 1], atol=1e-3)
+    np.testing.assert_allclose(rec.static(bp.SOURCE, "Points2D:positions")[0], [80.0, -60.0])
+
+
+def test_heatmap_rows_run_from_north_to_south():
+    class NorthRamp:
+        def value(self, points):
+            return points[..., 1]
+
+    image = heatmap(NorthRamp(), (0.0, 100.0, 0.0, 50.0), pixels=100)
+    assert image.shape == (50, 100, 3)
+    brightness = image.astype(int).sum(axis=-1)
+    assert brightness[0].min() > brightness[-1].max()  # top row = northern edge = highest value
+
+
+def test_vehicles_keep_their_series_slot_when_they_leave_and_join(recording):
+    path, frames = recording
+    times, ids, delta = RrdRecording(path).vehicle_series(bp.DELTA)
+    np.testing.assert_array_equal(ids, [1, 2, 3, 4, 5, 6])
+    v3, v6 = delta[:, 2], delta[:, 5]
+    assert np.isnan(v3[10:20]).all() and not np.isnan(v3[:10]).any()
+    np.testing.assert_allclose(v3[20:30], [f.delta[2] for f in frames[20:30]])
+    assert np.isnan(v6[:30]).all()
+    np.testing.assert_allclose(v6[30:], [f.delta[5] for f in frames[30:]])
+
+
+def test_links_and_events_are_recorded(recording):
+    path, _ = recording
+    rec = RrdRecording(path)
+    _, ids, alive = rec.vehicle_series(bp.ALIVE)
+    assert alive[1, list(ids).index(3)] == 0.0 and alive[0, list(ids).index(3)] == 1.0
+    times, texts, levels = rec.text_log()
+    np.testing.assert_allclose(times, [1.0, 3.0])
+    assert texts == ["[v3] link lost", "[v6] joined"]
+    assert levels == ["WARN", "INFO"]
+
+
+def test_recorded_and_recomputed_commands_are_separate_series(tmp_path):
+    path = tmp_path / "replay.rrd"
+    with Recorder(path, recording_name="replay") as rec:
+        for k in range(5):
+            rec.log_commanded(0.1 * k, np.array([2, 1]), np.array([0.1, -0.1]), "recorded")
+            rec.log_commanded(0.1 * k, np.array([1, 2]), np.array([-0.2, 0.2]), "recomputed")
+    data = RrdRecording(path)
+    _, ids, recorded = data.vehicle_series(f"{bp.COMMANDED}/recorded")
+    _, _, recomputed = data.vehicle_series(f"{bp.COMMANDED}/recomputed")
+    assert list(ids) == [2, 1]
+    np.testing.assert_allclose(recorded, [[0.1, -0.1]] * 5)
+    np.testing.assert_allclose(recomputed, [[0.2, -0.2]] * 5)
+    assert data.blueprint_count == 2  # the default, then one with the comparison plot
+
+
+def test_viewer_without_display_still_saves(tmp_path, monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    path = tmp_path / "live.rrd"
+    with Recorder(path, recording_name="live", viewer=True) as rec:
+        rec.log_frame(swarm_frame(0))
+        assert "rerun+http://127.0.0.1:" in rec.viewer_note
+    assert len(read_points(path)[0]) == 1
+
+
+KILLED_WRITER = textwrap.dedent(
+    """
+    import sys, time
+    from pathlib import Path
+    sys.path[:0] = [{repo!r}, {tests!r}]
+    from test_recording import swarm_frame
+    from fleet.recording import Recorder
+    rec = Recorder(Path(sys.argv[1]), recording_name="killed")
+    for k in range(100_000):
+        rec.log_frame(swarm_frame(k))
+        if k == 50:
+            rec.flush()
+            print("flushed", flush=True)
+        time.sleep(0.002)
+    """
+)
+
+
+def test_frames_flushed_before_a_sigkill_survive(tmp_path):
+    path = tmp_path / "killed.rrd"
+    script = KILLED_WRITER.format(repo=str(REPO), tests=str(REPO / "tests"))
+    child = subprocess.Popen(
+        [sys.executable, "-c", script, str(path)], stdout=subprocess.PIPE, text=True
+    )
+    try:
+        assert child.stdout.readline().strip() == "flushed"
+    finally:
+        os.kill(child.pid, signal.SIGKILL)
+        child.wait()
+    killed = RrdRecording(path)
+    assert not killed.complete  # no footer: the writer never closed it
+    times, positions = killed.points()
+    assert len(times) >= 51
+    for k in range(51):
+        np.testing.assert_allclose(positions[k], swarm_frame(k).positions, atol=1e-3)
+
+
+def run_cli(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "fleet.cli", *args],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        env={**os.environ, "PYTHONPATH": str(REPO), **(env or {})},
+        timeout=60,
+    )
+
+
+def test_fleet_view_missing_file_is_a_one_line_error(tmp_path):
+    result = run_cli("view", str(tmp_path / "nope.rrd"))
+    assert result.returncode == 2
+    assert result.stderr.strip().count("\n") == 0
+    assert "nope.rrd" in result.stderr and "no such" in result.stderr
+
+
+def test_fleet_view_rejects_a_file_that_is_not_a_recording(tmp_path):
+    bogus = tmp_path / "session.tlog"
+    bogus.write_bytes(b"\x00" * 64)
+    with pytest.raises(FleetError, match="not a Rerun recording"):
+        view.check_recording(bogus)
+    with pytest.raises(FleetError, match="session.tlog"):
+        RrdRecording(bogus)
+
+
+def test_fleet_view_without_display_says_how_to_open(recording):
+    path, _ = recording
+    env = {"DISPLAY": "", "WAYLAND_DISPLAY": ""}
+    result = run_cli("view", str(path), env=env)
+    assert result.returncode == 0, result.stderr
+    assert "no display" in result.stdout and f"rerun {path.name}" in result.stdout
