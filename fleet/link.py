@@ -1,0 +1,427 @@
+"""The station's MAVLink link to every vehicle: one selectors loop over all endpoints.
+
+Single-threaded and non-blocking, so N = 200 vehicles cost one `select` and one parse per
+packet: `poll()` reads everything available, updates the per-vehicle states, resolves pending
+commands, sends the GCS heartbeat (1 Hz of vehicle time) and marks vehicles lost after 3 s of
+vehicle time without a heartbeat. Time is the vehicles' time, from a `fleet.clock` clock fed
+by their time_boot_ms. Every packet received or sent is written to an optional TlogWriter.
+
+Typical use::
+
+    with Link(["udpout:127.0.0.1:14550", ...], origin=(lat0, lon0), tlog=writer) as link:
+        ids = link.wait_for_vehicles(5, timeout=10.0)
+        link.wait(link.request_streams({"GLOBAL_POSITION_INT": 20, "ATTITUDE": 20}))
+        for sysid in ids:
+            link.set_mode(sysid, "GUIDED")
+        while flying:
+            events = link.poll(0.01)
+            snap = link.telemetry(ids)
+            link.send_turn_rates(snap.ids, omega)
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import selectors
+import time
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from fleet import geo
+from fleet.clock import Clock, VehicleClock
+from fleet.errors import LinkError
+from fleet.frames import Event
+from fleet.link_commands import CommandHandle, CommandTracker
+from fleet.link_endpoint import GCS_SYSID, Address, Endpoint, open_endpoint
+from fleet.link_helpers import CommandHelpers
+from fleet.link_state import (
+    MAV_MODE_FLAG_SAFETY_ARMED,
+    StateUpdater,
+    Telemetry,
+    VehicleState,
+    mode_name,
+    telemetry,
+)
+from fleet.tlog import TlogWriter
+
+log = logging.getLogger(__name__)
+
+HEARTBEAT_PERIOD = 1.0  # s of vehicle time
+LOST_AFTER = 3.0  # s of vehicle time without a heartbeat
+HOUSEKEEPING_PERIOD = 0.02  # wall s between heartbeat/lost/time-out checks
+MASK_ARDUPILOT = 198  # ArduPlane: roll from q only (see send_turn_rates)
+MASK_RATE = 195  # body_yaw_rate only, attitude ignored
+_SEVERITY_LEVEL = {0: "error", 1: "error", 2: "error", 3: "error", 4: "warn"}
+
+
+class Link(CommandHelpers):
+    """MAVLink to a set of vehicle endpoints, as system 255 component 190 (a GCS).
+
+    Args:
+        endpoints: connection strings (see fleet.link_endpoint), one per vehicle, or one
+            shared ``udpin:`` carrying many.
+        origin: (lat, lon) degrees of the mission origin, the ENU frame's centre.
+        clock: mission clock; default a VehicleClock fitted to the vehicles' time.
+        tlog: writer that receives every packet in and out.
+        command_timeout: seconds of vehicle time to wait for a COMMAND_ACK (see link_commands).
+        command_tries: sends in all before a command fails.
+        min_wall_timeout: floor of the ACK wait in wall seconds.
+        roll_limit: radians, the bank clamp of the "ardupilot" turn profile (ROLL_LIMIT_DEG).
+
+    Raises:
+        LinkError: an endpoint cannot be opened (every one opened so far is closed again).
+    """
+
+    def __init__(
+        self,
+        endpoints: Sequence[str],
+        origin: tuple[float, float],
+        clock: Clock | None = None,
+        tlog: TlogWriter | None = None,
+        command_timeout: float = 0.5,
+        command_tries: int = 3,
+        min_wall_timeout: float = 0.1,
+        roll_limit: float = math.radians(45.0),
+    ) -> None:
+        if not endpoints:
+            raise LinkError("no vehicle endpoints given")
+        self.clock: Clock = clock if clock is not None else VehicleClock()
+        self.frame = geo.LocalFrame(*origin)
+        self.tlog = tlog
+        self.roll_limit = roll_limit
+        self.states: dict[int, VehicleState] = {}
+        self.endpoints: list[Endpoint] = []
+        self._routes: dict[int, tuple[Endpoint, Address]] = {}
+        self._sources: dict[tuple[int, Address], int] = {}
+        self._updater = StateUpdater(self.frame)
+        self._events: list[Event] = []
+        self._selector = selectors.DefaultSelector()
+        self._command_timeout = command_timeout
+        self._min_wall = min_wall_timeout
+        self.commands = CommandTracker(self._send_command, self._wall_timeout, command_tries)
+        try:
+            for spec in endpoints:
+                ep = open_endpoint(spec)
+                self.endpoints.append(ep)
+                self._selector.register(ep.sock, selectors.EVENT_READ, ep)
+        except LinkError:
+            self.close()
+            raise
+        self._next_heartbeat = self.clock.now()
+        self._next_housekeeping = 0.0
+        self._housekeeping(time.monotonic())
+
+    # ---- lifecycle -------------------------------------------------------------------------
+
+    def close(self) -> None:
+        """Close every socket (the tlog is the caller's to close)."""
+        for ep in self.endpoints:
+            ep.close()
+        self._selector.close()
+
+    def __enter__(self) -> Link:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # ---- receiving -------------------------------------------------------------------------
+
+    def poll(self, timeout: float = 0.0) -> list[Event]:
+        """Wait up to `timeout` wall seconds for traffic, read everything available, update
+        states, resolve commands, send due heartbeats; return the events since the last poll.
+
+        Returns as soon as anything was read (or at `timeout`), so call it in a loop.
+        """
+        self._step(timeout)
+        events, self._events = self._events, []
+        return events
+
+    def _step(self, timeout: float) -> None:
+        deadline = time.monotonic() + timeout
+        while True:
+            now = time.monotonic()
+            wait = max(0.0, min(deadline, self._next_housekeeping) - now)
+            ready = self._selector.select(wait)
+            now = time.monotonic()
+            got = False
+            for key, _ in ready:
+                got |= self._receive(key.data, now)
+            if now >= self._next_housekeeping:
+                self._housekeeping(now)
+            if got or now >= deadline:
+                return
+
+    def _receive(self, ep: Endpoint, wall: float) -> bool:
+        msgs = ep.receive()
+        if ep.closed and ep.stream:
+            self._selector.unregister(ep.sock)
+            self._event("error", f"endpoint {ep.spec} closed by the vehicle")
+        if not msgs:
+            return False
+        seen = self.clock.now()
+        tlog = self.tlog
+        stamp = time.time()
+        for msg, addr in msgs:
+            if tlog is not None:
+                tlog.write(bytes(msg.get_msgbuf()), stamp)
+            self._handle(ep, addr, msg, seen, wall)
+        return True
+
+    def _handle(self, ep: Endpoint, addr: Address, msg, seen: float, wall: float) -> None:
+        sysid = msg.get_srcSystem()
+        kind = msg.get_type()
+        if kind == "HEARTBEAT":
+            self._heartbeat(ep, addr, msg, seen)
+            return
+        s = self.states.get(sysid)
+        if s is None or msg.get_srcComponent() != s.component:
+            return
+        s.packets += 1
+        if kind == "GLOBAL_POSITION_INT":
+            self._updater.position(s, msg, seen, wall)
+            self.clock.observe(sysid, msg.time_boot_ms * 1e-3, wall)
+        elif kind == "ATTITUDE":
+            self._updater.attitude(s, msg)
+            self.clock.observe(sysid, msg.time_boot_ms * 1e-3, wall)
+        elif kind == "VFR_HUD":
+            self._updater.vfr_hud(s, msg)
+        elif kind == "NAMED_VALUE_FLOAT":
+            self._updater.named_value(s, msg, seen)
+        elif kind == "SYSTEM_TIME":
+            self.clock.observe(sysid, msg.time_boot_ms * 1e-3, wall)
+        elif kind == "COMMAND_ACK":
+            if msg.target_system in (0, GCS_SYSID):
+                handle = self.commands.on_ack(sysid, msg.command, msg.result)
+                if handle is not None:
+                    self._report(handle)
+        elif kind == "STATUSTEXT":
+            level = _SEVERITY_LEVEL.get(msg.severity, "info")
+            self._event(level, f"vehicle {sysid}: {msg.text}", sysid)
+
+    def _heartbeat(self, ep: Endpoint, addr: Address, msg, seen: float) -> None:
+        if msg.type == mavlink.MAV_TYPE_GCS or msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID:
+            return
+        sysid = msg.get_srcSystem()
+        s = self.states.get(sysid)
+        new = s is None
+        if new:
+            s = self.states[sysid] = VehicleState(sysid, component=msg.get_srcComponent())
+        elif msg.get_srcComponent() != s.component:
+            return
+        self._routes[sysid] = (ep, addr)
+        self._sources[(id(ep), addr)] = sysid
+        s.packets += 1
+        s.seen_heartbeat = seen
+        mode = mode_name(msg.custom_mode)
+        armed = bool(msg.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
+        if new:
+            self._event("info", f"vehicle {sysid} joined ({mode}, "
+                        f"{'armed' if armed else 'disarmed'}) on {ep.spec}", sysid)
+        elif not s.alive:
+            self._event("info", f"vehicle {sysid} back", sysid)
+        else:
+            if mode != s.mode:
+                self._event("info", f"vehicle {sysid} mode {s.mode} -> {mode}", sysid)
+            if armed != s.armed:
+                self._event("info", f"vehicle {sysid} {'armed' if armed else 'disarmed'}", sysid)
+        s.alive = True
+        s.mode, s.custom_mode, s.armed = mode, msg.custom_mode, armed
+
+    def _housekeeping(self, wall: float) -> None:
+        self._next_housekeeping = wall + HOUSEKEEPING_PERIOD
+        now = self.clock.now()
+        if now >= self._next_heartbeat:
+            self._next_heartbeat = max(self._next_heartbeat + HEARTBEAT_PERIOD, now)
+            self._send_heartbeats()
+        for s in self.states.values():
+            if s.alive and now - s.seen_heartbeat > LOST_AFTER:
+                s.alive = False
+                self._event(
+                    "warn",
+                    f"vehicle {s.sysid} lost: no heartbeat for {now - s.seen_heartbeat:.1f} s",
+                    s.sysid,
+                )
+        for handle in self.commands.check_timeouts():
+            self._report(handle)
+        for ep in self.endpoints:
+            if ep.stream:
+                ep.flush()
+        if self.tlog is not None:
+            self.tlog.maybe_flush()
+
+    def _event(self, level: str, text: str, vehicle: int | None = None) -> None:
+        log.log(logging.WARNING if level != "info" else logging.INFO, text)
+        self._events.append(Event(self.clock.now(), level, text, vehicle))
+
+    def _report(self, handle: CommandHandle) -> None:
+        if handle.error is not None:
+            self._event("error", str(handle.error), handle.sysid)
+        elif handle.report:
+            self._event("info", f"vehicle {handle.sysid}: {handle.name} accepted", handle.sysid)
+
+    # ---- state -----------------------------------------------------------------------------
+
+    def ids(self, alive_only: bool = True) -> list[int]:
+        """Sorted system ids of the vehicles seen (only those alive by default)."""
+        return sorted(i for i, s in self.states.items() if s.alive or not alive_only)
+
+    def telemetry(self, ids: Iterable[int] | None = None) -> Telemetry:
+        """Arrays of the latest state of `ids` (default: the alive vehicles), in that order."""
+        chosen = self.ids() if ids is None else [int(i) for i in ids]
+        return telemetry([self.states[i] for i in chosen], self.clock.now())
+
+    def bad_packets(self, sysid: int) -> int:
+        """Bad packets dropped from the source address this vehicle is heard on."""
+        ep, addr = self._routes[sysid]
+        return ep.bad_by_source.get(addr, 0)
+
+    def wait_for_vehicles(self, count: int, timeout: float) -> list[int]:
+        """Poll until `count` vehicles are alive or `timeout` wall seconds pass; return the
+        alive ids either way (the caller decides whether that is enough)."""
+        deadline = time.monotonic() + timeout
+        while len(self.ids()) < count:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                break
+            self._step(min(remaining, 0.05))
+        return self.ids()
+
+    # ---- sending ---------------------------------------------------------------------------
+
+    def _send(self, sysid: int | None, msg) -> bool:
+        """Pack and send `msg` to one vehicle, or to every endpoint's peers when sysid is None."""
+        if sysid is None:
+            targets = [(ep, a) for ep in self.endpoints for a in ep.known_sources()]
+        elif sysid in self._routes:
+            targets = [self._routes[sysid]]
+        else:
+            return False
+        sent = False
+        for ep, addr in targets:
+            data = msg.pack(ep.packer)
+            if ep.send(data, addr):
+                sent = True
+                if self.tlog is not None:
+                    self.tlog.write(data)
+        return sent
+
+    def _send_heartbeats(self) -> None:
+        hb = mavlink.MAVLink_heartbeat_message(
+            mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE, 3
+        )
+        self._send(None, hb)
+
+    def _wall_timeout(self) -> float:
+        return max(self.clock.wall_seconds(self._command_timeout), self._min_wall)
+
+    def _send_command(self, h: CommandHandle, attempt: int) -> None:
+        s = self.states.get(h.sysid)
+        comp = s.component if s is not None else 1
+        p = h.params
+        if h.frame is None:
+            msg = mavlink.MAVLink_command_long_message(
+                h.sysid, comp, h.command, min(attempt, 255), *p
+            )
+        else:
+            msg = mavlink.MAVLink_command_int_message(
+                h.sysid, comp, h.frame, h.command, 0, 0, p[0], p[1], p[2], p[3],
+                int(p[4]), int(p[5]), p[6],
+            )
+        self._send(h.sysid, msg)
+
+    def send_command(
+        self,
+        sysid: int,
+        command: int,
+        params: Sequence[float] = (),
+        frame: int | None = None,
+        report: bool = True,
+    ) -> CommandHandle:
+        """Send a command without waiting; poll() resolves the returned handle.
+
+        Args:
+            sysid: target vehicle.
+            command: MAV_CMD number.
+            params: up to seven parameters (missing ones are 0).
+            frame: send as COMMAND_INT in this MAV_FRAME (params 5, 6 are then int32 x, y);
+                None sends COMMAND_LONG.
+            report: also emit an Event when it is accepted (failures are always reported).
+        """
+        padded = tuple(float(v) for v in params) + (0.0,) * (7 - len(params))
+        return self.commands.submit(CommandHandle(sysid, command, padded, frame, report))
+
+    def wait(
+        self, handles: Iterable[CommandHandle], raise_errors: bool = True
+    ) -> list[CommandHandle]:
+        """Poll until every handle is resolved (bounded: each one times out after its tries).
+
+        Raises:
+            CommandRejected: the first failure among `handles`, if `raise_errors`.
+        """
+        handles = list(handles)
+        while not all(h.done for h in handles):
+            self._step(0.02)
+        if raise_errors:
+            for h in handles:
+                h.raise_for_result()
+        return handles
+
+    def command(
+        self, sysid: int, command: int, params: Sequence[float] = (), frame: int | None = None
+    ) -> CommandHandle:
+        """Send a command and poll until it is acknowledged.
+
+        Raises:
+            CommandRejected: DENIED, FAILED, UNSUPPORTED (etc.) or no ACK after the retries.
+        """
+        return self.wait([self.send_command(sysid, command, params, frame)])[0]
+
+    def send_turn_rates(
+        self,
+        ids: Sequence[int],
+        omega,
+        profile: str = "ardupilot",
+        speeds=None,
+    ) -> np.ndarray:
+        """Command counter-clockwise turn rates omega (N,) rad/s to vehicles ids (N,).
+
+        No ACK exists for these; stream them well inside the autopilot's 3 s time-out.
+
+        profile "ardupilot": the coordinated-turn bank phi = atan(r*V/g), r = -omega, clipped
+        to +-roll_limit, sent as SET_ATTITUDE_TARGET with type_mask 198 and q = (phi, 0, 0).
+        ArduPlane (GUIDED only) inverts the mask and, as the roll-rate bit is clear, takes the
+        roll from q: a forced bank. V is `speeds` (N,) m/s, else each vehicle's airspeed.
+        profile "rate": body_yaw_rate = r with type_mask 195 (attitude ignored); PX4-style,
+        never for ArduPlane, which would take yaw from q.
+
+        Returns:
+            (N,) the bank angles sent (rad) for "ardupilot", the yaw rates (rad/s) for "rate".
+        """
+        ids = [int(i) for i in ids]
+        r = geo.omega_to_yaw_rate(np.broadcast_to(np.asarray(omega, dtype=float), (len(ids),)))
+        t_ms = int(self.clock.now() * 1000) & 0xFFFFFFFF
+        if profile == "ardupilot":
+            if speeds is None:
+                speeds = [self.states[i].speed if i in self.states else 0.0 for i in ids]
+            out = geo.bank_for_yaw_rate(r, np.asarray(speeds, dtype=float), self.roll_limit)
+            quats = geo.euler_to_quaternion(out, 0.0, 0.0).tolist()
+            mask, yaw_rates = MASK_ARDUPILOT, [0.0] * len(ids)
+        elif profile == "rate":
+            out = r
+            quats = [[1.0, 0.0, 0.0, 0.0]] * len(ids)
+            mask, yaw_rates = MASK_RATE, r.tolist()
+        else:
+            raise LinkError(f"unknown turn profile {profile!r} (use 'ardupilot' or 'rate')")
+        for sysid, q, yr in zip(ids, quats, yaw_rates, strict=True):
+            s = self.states.get(sysid)
+            comp = s.component if s is not None else 1
+            msg = mavlink.MAVLink_set_attitude_target_message(
+                t_ms, sysid, comp, mask, q, 0.0, 0.0, yr, 0.0
+            )
+            self._send(sysid, msg)
+        return np.asarray(out, dtype=float)
+

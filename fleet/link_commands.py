@@ -1,0 +1,173 @@
+"""Acknowledged commands: COMMAND_LONG / COMMAND_INT matched to COMMAND_ACK on (vehicle, command).
+
+As MAVSDK does, a command waits about 0.5 s for its ACK and is sent 3 times in all (COMMAND_LONG
+with the confirmation field counting the retries) before it fails. The time-out is vehicle time
+turned into wall time at the clock's current rate, floored at `min_wall` so a fast simulation
+(or a busy station) does not retry faster than a loopback round trip and a tick can take:
+``wait = max(timeout / clock.rate, min_wall)``.
+
+A COMMAND_ACK carries no parameters, so two commands with the same id to the same vehicle
+(several SET_MESSAGE_INTERVAL, say) could not be told apart: they queue, and only the head of
+each (vehicle, command) queue is in flight.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from fleet.errors import CommandRejected
+
+ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
+IN_PROGRESS = mavlink.MAV_RESULT_IN_PROGRESS
+
+
+def command_name(command: int) -> str:
+    """MAV_CMD name without its prefix, e.g. 'DO_SET_MODE' (or the number)."""
+    entry = mavlink.enums["MAV_CMD"].get(command)
+    return entry.name.removeprefix("MAV_CMD_") if entry else str(command)
+
+
+def result_name(result: int) -> str:
+    """MAV_RESULT name without its prefix, e.g. 'UNSUPPORTED'."""
+    entry = mavlink.enums["MAV_RESULT"].get(result)
+    return entry.name.removeprefix("MAV_RESULT_") if entry else str(result)
+
+
+@dataclass(eq=False)
+class CommandHandle:
+    """A command in flight or done.
+
+    Attributes:
+        sysid: target vehicle.  command: MAV_CMD number.
+        params: the seven parameters (COMMAND_LONG order; for COMMAND_INT, x and y are sent as
+            int32 and the seventh is z).
+        frame: MAV_FRAME for COMMAND_INT, None for COMMAND_LONG.
+        report: whether the link reports the outcome as an Event when it succeeds.
+        attempts: how many times it has been sent.
+        result: MAV_RESULT of the final ACK; None while pending or after a time-out.
+        error: the CommandRejected it ended with, None if accepted or pending.
+        done: True once resolved.
+    """
+
+    sysid: int
+    command: int
+    params: tuple[float, ...]
+    frame: int | None = None
+    report: bool = True
+    attempts: int = 0
+    result: int | None = None
+    error: CommandRejected | None = None
+    done: bool = False
+    deadline: float = field(default=0.0, repr=False)
+    extensions: int = field(default=0, repr=False)
+
+    @property
+    def ok(self) -> bool:
+        """True once accepted."""
+        return self.done and self.error is None
+
+    @property
+    def name(self) -> str:
+        """The command's MAV_CMD name."""
+        return command_name(self.command)
+
+    def raise_for_result(self) -> None:
+        """Raise the CommandRejected it ended with, if any."""
+        if self.error is not None:
+            raise self.error
+
+
+class CommandTracker:
+    """Pending commands per (vehicle, command) queue, resolved by ACKs and time-outs.
+
+    Args:
+        send: transmits one attempt of a handle (attempt 0 is the first try).
+        wall_timeout: returns the current time-out in wall seconds.
+        tries: sends in all before giving up.
+    """
+
+    def __init__(
+        self,
+        send: Callable[[CommandHandle, int], None],
+        wall_timeout: Callable[[], float],
+        tries: int = 3,
+    ) -> None:
+        self._send = send
+        self._wall_timeout = wall_timeout
+        self._tries = tries
+        self._queues: dict[tuple[int, int], deque[CommandHandle]] = {}
+
+    @property
+    def pending(self) -> int:
+        """Commands queued or in flight."""
+        return sum(len(q) for q in self._queues.values())
+
+    def submit(self, handle: CommandHandle) -> CommandHandle:
+        """Queue a command; it is sent at once if nothing with its key is in flight."""
+        queue = self._queues.setdefault((handle.sysid, handle.command), deque())
+        queue.append(handle)
+        if len(queue) == 1:
+            self._transmit(handle)
+        return handle
+
+    def _transmit(self, handle: CommandHandle) -> None:
+        handle.deadline = time.monotonic() + self._wall_timeout()
+        self._send(handle, handle.attempts)
+        handle.attempts += 1
+
+    def _finish(self, handle: CommandHandle, error: CommandRejected | None) -> None:
+        handle.done = True
+        handle.error = error
+        queue = self._queues[(handle.sysid, handle.command)]
+        queue.popleft()
+        if queue:
+            self._transmit(queue[0])
+        else:
+            del self._queues[(handle.sysid, handle.command)]
+
+    def on_ack(self, sysid: int, command: int, result: int) -> CommandHandle | None:
+        """Apply a COMMAND_ACK; return the handle it resolved, if any."""
+        queue = self._queues.get((sysid, command))
+        if not queue or queue[0].attempts == 0:
+            return None
+        handle = queue[0]
+        if result == IN_PROGRESS:
+            if handle.extensions < 20:
+                handle.extensions += 1
+                handle.deadline = time.monotonic() + self._wall_timeout()
+            return None
+        handle.result = result
+        error = None
+        if result != ACCEPTED:
+            error = CommandRejected(
+                f"vehicle {sysid}: {handle.name} rejected with {result_name(result)}"
+            )
+        self._finish(handle, error)
+        return handle
+
+    def check_timeouts(self) -> list[CommandHandle]:
+        """Retry or fail commands whose ACK is overdue; return the ones that failed."""
+        now = time.monotonic()
+        failed = []
+        for queue in list(self._queues.values()):
+            handle = queue[0]
+            if now < handle.deadline:
+                continue
+            if handle.attempts < self._tries:
+                self._transmit(handle)
+            else:
+                self._finish(
+                    handle,
+                    CommandRejected(
+                        f"vehicle {handle.sysid}: {handle.name} got no COMMAND_ACK "
+                        f"after {handle.attempts} tries"
+                    ),
+                )
+                failed.append(handle)
+        return failed
+

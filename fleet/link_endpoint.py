@@ -1,0 +1,200 @@
+"""MAVLink endpoints: non-blocking sockets, each with its own pymavlink parser state.
+
+Connection strings (as pymavlink/MAVProxy spell them):
+
+- ``udpout:HOST:PORT`` - we send to HOST:PORT from an ephemeral port; the vehicle answers there
+  (our fakes, SITL ``--out``).
+- ``udpin:ADDR:PORT`` - we bind ADDR:PORT and learn each vehicle's address from its packets; one
+  such port may carry many vehicles (demultiplexed by system id upstream).
+- ``tcp:HOST:PORT`` - a TCP client (SITL's 5760).
+
+Every source address gets its own parser, so garbage from one vehicle never desynchronises
+another. Bad packets (CRC errors, junk) are counted per source and dropped.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import socket
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from fleet.errors import LinkError
+
+GCS_SYSID = 255
+GCS_COMPID = 190
+
+Address = tuple[str, int] | None
+
+# Junk and bad CRCs come out of pymavlink's robust parser as BAD_DATA; a message id this
+# dialect does not know (UNKNOWN_<id>) has no CRC extra to check it by, so it is dropped too.
+_DROPPED = frozenset({"BAD_DATA"})
+
+
+def new_parser() -> mavlink.MAVLink:
+    """A pymavlink MAVLink 2 codec speaking as the GCS, tolerant of bad input."""
+    mav = mavlink.MAVLink(None, srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)
+    mav.robust_parsing = True
+    return mav
+
+
+def _split(spec: str) -> tuple[str, str, int]:
+    try:
+        kind, host, port = spec.split(":")
+        return kind, host, int(port)
+    except ValueError:
+        raise LinkError(
+            f"endpoint {spec!r}: expected udpout:HOST:PORT, udpin:ADDR:PORT or tcp:HOST:PORT"
+        ) from None
+
+
+class Endpoint:
+    """One socket and the parsers of the sources heard on it.
+
+    Attributes:
+        spec: the connection string.
+        packets_in: good packets received.
+        bad_packets: bad packets and junk chunks dropped, in total.
+        bad_by_source: the same per source address.
+        closed: True once the peer closed (TCP) or close() was called.
+    """
+
+    max_reads = 2000  # datagrams per receive() call, so one flooding socket cannot starve others
+
+    def __init__(self, spec: str, sock: socket.socket, peer: Address, stream: bool) -> None:
+        self.spec = spec
+        self.sock = sock
+        self.peer = peer
+        self.stream = stream
+        self.packer = new_parser()
+        self.packets_in = 0
+        self.bad_packets = 0
+        self.bad_by_source: dict[Address, int] = {}
+        self.closed = False
+        self._parsers: dict[Address, mavlink.MAVLink] = {}
+        self._out = bytearray()
+
+    def fileno(self) -> int:
+        """The socket's file descriptor (for selectors)."""
+        return self.sock.fileno()
+
+    def receive(self) -> list[tuple[mavlink.MAVLink_message, Address]]:
+        """Read everything available now; return the good messages with their source address."""
+        good: list[tuple[mavlink.MAVLink_message, Address]] = []
+        for _ in range(self.max_reads):
+            try:
+                if self.stream:
+                    data, addr = self.sock.recv(65536), self.peer
+                    if not data:
+                        self.closed = True
+                        break
+                else:
+                    data, addr = self.sock.recvfrom(65536)
+            except (BlockingIOError, InterruptedError):
+                break
+            except ConnectionRefusedError:
+                # ICMP port unreachable from a udpout peer that is not up (yet): not data.
+                continue
+            except OSError:
+                self.closed = True
+                break
+            self._parse(data, addr, good)
+        return good
+
+    def _parse(self, data: bytes, addr: Address, good: list) -> None:
+        parser = self._parsers.get(addr)
+        if parser is None:
+            parser = self._parsers[addr] = new_parser()
+        bad = 0
+        try:
+            msgs = parser.parse_buffer(data) or ()
+        except Exception:  # noqa: BLE001 - any parser failure is a bad packet, never a crash
+            msgs = ()
+            bad += 1
+            self._parsers[addr] = parser = new_parser()
+        for msg in msgs:
+            if msg.get_type() in _DROPPED or isinstance(msg, mavlink.MAVLink_unknown):
+                bad += 1
+            else:
+                good.append((msg, addr))
+                self.packets_in += 1
+        if not self.stream and parser.buf_len():
+            # A datagram holds whole packets: leftover bytes are junk that would otherwise
+            # swallow the start of the next datagram.
+            bad += 1
+            parser.buf = bytearray()
+            parser.buf_index = 0
+            parser.expected_length = mavlink.HEADER_LEN_V1 + 2
+        if bad:
+            self.bad_packets += bad
+            self.bad_by_source[addr] = self.bad_by_source.get(addr, 0) + bad
+
+    def known_sources(self) -> list[Address]:
+        """Addresses heard from (the fixed peer for udpout/tcp even before any reply)."""
+        if self.peer is not None:
+            return [self.peer]
+        return list(self._parsers)
+
+    def send(self, data: bytes, addr: Address = None) -> bool:
+        """Send one packet to `addr` (default: the fixed peer); False if it could not be sent."""
+        if self.closed:
+            return False
+        try:
+            if self.stream:
+                self._out += data
+                self.flush()
+            else:
+                target = addr if addr is not None else self.peer
+                if target is None:
+                    return False
+                self.sock.sendto(data, target)
+        except (BlockingIOError, ConnectionRefusedError):
+            return False
+        except OSError:
+            self.closed = True
+            return False
+        return True
+
+    def flush(self) -> None:
+        """Push buffered TCP output (non-blocking); keeps what the socket would not take."""
+        if self._out and not self.closed:
+            try:
+                sent = self.sock.send(self._out)
+            except BlockingIOError:
+                return
+            except OSError:
+                self.closed = True
+                return
+            del self._out[:sent]
+
+    def close(self) -> None:
+        """Close the socket."""
+        self.closed = True
+        with contextlib.suppress(OSError):
+            self.sock.close()
+
+
+def open_endpoint(spec: str, connect_timeout: float = 3.0) -> Endpoint:
+    """Open a connection string; raise LinkError naming it when it cannot be opened."""
+    kind, host, port = _split(spec)
+    try:
+        if kind == "udpout":
+            sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 21)
+            peer = (socket.gethostbyname(host), port)
+            sock.setblocking(False)
+            return Endpoint(spec, sock, peer, stream=False)
+        if kind == "udpin":
+            sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
+            sock.bind((host, port))
+            sock.setblocking(False)
+            return Endpoint(spec, sock, None, stream=False)
+        if kind == "tcp":
+            sock = socket.create_connection((host, port), timeout=connect_timeout)
+            sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            sock.setblocking(False)
+            return Endpoint(spec, sock, (host, port), stream=True)
+    except OSError as exc:
+        raise LinkError(f"endpoint {spec!r} cannot be opened: {exc.strerror or exc}") from None
+    raise LinkError(f"endpoint {spec!r}: unknown kind {kind!r} (use udpout, udpin or tcp)")

@@ -1,0 +1,176 @@
+"""What the link knows of each vehicle, updated from its telemetry.
+
+`VehicleState` is the latest of everything per system id; `Telemetry` is the batch the station
+reads each control tick, as numpy arrays over the vehicles asked for.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fleet import geo
+
+PLANE_MODES = {
+    0: "MANUAL", 1: "CIRCLE", 2: "STABILIZE", 3: "TRAINING", 4: "ACRO", 5: "FBWA", 6: "FBWB",
+    7: "CRUISE", 8: "AUTOTUNE", 10: "AUTO", 11: "RTL", 12: "LOITER", 13: "TAKEOFF",
+    14: "AVOID_ADSB", 15: "GUIDED", 16: "INITIALISING",
+}
+"""ArduPlane custom_mode numbers to names."""
+
+MODE_NUMBERS = {name: number for number, name in PLANE_MODES.items()}
+
+MAV_MODE_FLAG_SAFETY_ARMED = 128
+NAN = float("nan")
+
+
+def mode_name(custom_mode: int) -> str:
+    """Plane mode name for a custom_mode number ("MODE<n>" when unknown)."""
+    return PLANE_MODES.get(custom_mode, f"MODE{custom_mode}")
+
+
+@dataclass
+class VehicleState:
+    """The latest telemetry of one vehicle. NaN marks what has not been received yet.
+
+    Times named ``t_*`` are the vehicle's own clock (time_boot_ms, seconds); times named
+    ``seen_*`` are the link's mission clock (vehicle time scale, seconds since the link
+    started), comparable across vehicles; ``wall_*`` are monotonic wall seconds.
+
+    Attributes:
+        sysid: MAVLink system id.
+        component: component id of its autopilot.
+        position: (2,) metres ENU around the mission origin (GLOBAL_POSITION_INT).
+        altitude: metres above home (relative_alt).
+        velocity: (2,) m/s ENU over ground (GLOBAL_POSITION_INT vx, vy).
+        heading: radians, the paper's alpha (CCW from East), from GLOBAL_POSITION_INT hdg or
+            ATTITUDE yaw, whichever is newer.
+        bank: radians, ATTITUDE roll (positive right wing down).
+        groundspeed, airspeed: m/s (VFR_HUD).
+        mode: Plane mode name ("" until the first heartbeat); custom_mode its number.
+        armed: SAFETY_ARMED set in the last heartbeat.
+        field_value: last NAMED_VALUE_FLOAT "FIELD" reading, field units; t_field its time.
+        t_position, t_heading: vehicle time of the position and heading, seconds.
+        seen_position, seen_field: mission-clock time they arrived, seconds.
+        wall_position: monotonic wall time the position arrived, seconds.
+        seen_heartbeat: mission-clock time of the last heartbeat, seconds.
+        alive: a heartbeat within the last 3 s of vehicle time.
+        packets: good packets received from it.
+    """
+
+    sysid: int
+    component: int = 1
+    position: np.ndarray = field(default_factory=lambda: np.full(2, np.nan))
+    altitude: float = NAN
+    velocity: np.ndarray = field(default_factory=lambda: np.full(2, np.nan))
+    heading: float = NAN
+    bank: float = NAN
+    groundspeed: float = NAN
+    airspeed: float = NAN
+    mode: str = ""
+    custom_mode: int = -1
+    armed: bool = False
+    field_value: float = NAN
+    t_field: float = NAN
+    t_position: float = NAN
+    t_heading: float = NAN
+    seen_position: float = NAN
+    seen_field: float = NAN
+    wall_position: float = NAN
+    seen_heartbeat: float = NAN
+    alive: bool = False
+    packets: int = 0
+
+    @property
+    def speed(self) -> float:
+        """Best airspeed estimate for turn planning, m/s: airspeed, else ground speed, else 0."""
+        for v in (self.airspeed, self.groundspeed):
+            if v > 0.0:
+                return v
+        return 0.0
+
+
+@dataclass(frozen=True)
+class Telemetry:
+    """The latest state of a set of vehicles as arrays, for one control tick.
+
+    Attributes:
+        t: mission-clock time of the snapshot, seconds of vehicle time.
+        ids: (N,) int system ids.
+        positions: (N, 2) metres ENU.  altitudes: (N,) metres above home.
+        headings: (N,) radians alpha.  speeds: (N,) m/s (airspeed, else ground speed).
+        values: (N,) FIELD readings (NaN if none).  age: (N,) seconds of vehicle time since
+            the position arrived.  alive: (N,) bool.
+    """
+
+    t: float
+    ids: np.ndarray
+    positions: np.ndarray
+    altitudes: np.ndarray
+    headings: np.ndarray
+    speeds: np.ndarray
+    values: np.ndarray
+    age: np.ndarray
+    alive: np.ndarray
+
+
+def telemetry(states: list[VehicleState], t: float) -> Telemetry:
+    """Gather `states` into a `Telemetry` snapshot at mission time `t` (seconds)."""
+    n = len(states)
+    return Telemetry(
+        t=t,
+        ids=np.array([s.sysid for s in states], dtype=int),
+        positions=np.array([s.position for s in states], dtype=float).reshape(n, 2),
+        altitudes=np.array([s.altitude for s in states], dtype=float),
+        headings=np.array([s.heading for s in states], dtype=float),
+        speeds=np.array([s.speed for s in states], dtype=float),
+        values=np.array([s.field_value for s in states], dtype=float),
+        age=t - np.array([s.seen_position for s in states], dtype=float),
+        alive=np.array([s.alive for s in states], dtype=bool),
+    )
+
+
+class StateUpdater:
+    """Applies telemetry messages to vehicle states (no I/O); one per link.
+
+    Args:
+        frame: the mission's local frame (geodetic -> ENU).
+    """
+
+    def __init__(self, frame: geo.LocalFrame) -> None:
+        self.frame = frame
+
+    def position(self, s: VehicleState, m, seen: float, wall: float) -> None:
+        """GLOBAL_POSITION_INT: position, altitude, velocity and (if newer) heading."""
+        east, north = self.frame.to_enu(m.lat * 1e-7, m.lon * 1e-7)
+        s.position = np.array((east, north))
+        s.altitude = m.relative_alt * 1e-3
+        s.velocity = np.array((m.vy * 1e-2, m.vx * 1e-2))
+        t = m.time_boot_ms * 1e-3
+        s.t_position, s.seen_position, s.wall_position = t, seen, wall
+        if m.hdg != 65535 and not t < s.t_heading:
+            s.heading = geo.yaw_to_alpha(math.radians(m.hdg * 1e-2))
+            s.t_heading = t
+
+    def attitude(self, s: VehicleState, m) -> None:
+        """ATTITUDE: bank and (if newer) heading."""
+        t = m.time_boot_ms * 1e-3
+        s.bank = m.roll
+        if not t < s.t_heading:
+            s.heading = geo.yaw_to_alpha(m.yaw)
+            s.t_heading = t
+
+    def vfr_hud(self, s: VehicleState, m) -> None:
+        """VFR_HUD: airspeed and ground speed."""
+        s.airspeed = m.airspeed
+        s.groundspeed = m.groundspeed
+
+    def named_value(self, s: VehicleState, m, seen: float) -> None:
+        """NAMED_VALUE_FLOAT "FIELD": the vehicle's own field reading."""
+        name = m.name.rstrip("\x00") if isinstance(m.name, str) else m.name.decode().rstrip("\x00")
+        if name == "FIELD":
+            s.field_value = m.value
+            s.t_field = m.time_boot_ms * 1e-3
+            s.seen_field = seen
