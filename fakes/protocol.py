@@ -61,6 +61,7 @@ class Vehicle:
         self.violations = 0
         self.ignored_attitude = 0
         self._last_violation_text = -math.inf
+        self._after_ack: list[int] = []
 
     # --- replies -------------------------------------------------------------------------
     def send(self, msg) -> None:
@@ -87,7 +88,10 @@ class Vehicle:
             handler(msg)
 
     def on_COMMAND_LONG(self, msg) -> None:
+        self._after_ack: list[int] = []
         self.ack(msg.command, self.command(Command(msg), msg), msg)
+        for msgid in self._after_ack:  # ArduPilot queues requested messages behind the ACK
+            self.srv.send_now(self, msgid)
 
     on_COMMAND_INT = on_COMMAND_LONG
 
@@ -173,7 +177,7 @@ class Vehicle:
 
     def on_TIMESYNC(self, msg) -> None:
         if msg.tc1 == 0:
-            self.send(self.mav.timesync_encode(int(self.srv.t * 1e9), msg.ts1))
+            self.send(self.mav.timesync_encode(max(int(self.srv.t * 1e9), 1), msg.ts1))
 
     def on_REQUEST_DATA_STREAM(self, msg) -> None:
         ids = (T.DATA_STREAMS.get(msg.req_stream_id, ()) if msg.req_stream_id else
@@ -211,9 +215,13 @@ class Vehicle:
                 msgid, T.interval_us(self.intervals.get(msgid))))
             return ACCEPTED
         if cmd == M.MAV_CMD_REQUEST_MESSAGE:
-            return ACCEPTED if self.srv.send_now(self, int(c.p1)) else FAILED
+            msgid = int(c.p1)
+            if not self.srv.can_send(msgid):
+                return FAILED
+            self._after_ack.append(msgid)
+            return ACCEPTED
         if cmd == M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
-            self.srv.send_now(self, T.AUTOPILOT_VERSION)
+            self._after_ack.append(T.AUTOPILOT_VERSION)
             return ACCEPTED
         if cmd == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             self.set_mode(A.RTL)

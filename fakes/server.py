@@ -194,6 +194,10 @@ class Server:
             self.counter += 1
             heapq.heappush(self.heap, (self.t, self.counter, v.i, msgid, gen))
 
+    def can_send(self, msgid: int) -> bool:
+        """Whether msgid is one the fake can send (NAMED_VALUE_FLOAT needs a field)."""
+        return msgid in T.STREAMABLE and (msgid != T.NAMED_VALUE_FLOAT or self.field is not None)
+
     def send_now(self, v: Vehicle, msgid: int) -> bool:
         """Send one msgid from v now (MAV_CMD_REQUEST_MESSAGE); False if it cannot be sent."""
         if msgid not in T.STREAMABLE:
