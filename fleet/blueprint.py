@@ -61,8 +61,14 @@ def default_blueprint(
         overrides={TRAILS: trail_range},
     )
 
+    whole_run = rrb.TimeAxis(
+        view_range=rrb.TimeRange(
+            start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.infinite()
+        )
+    )
+
     def series(origin: str, name: str) -> rrb.TimeSeriesView:
-        return rrb.TimeSeriesView(origin=origin, name=name)
+        return rrb.TimeSeriesView(origin=origin, name=name, axis_x=whole_run)
 
     plots = [
         series(DISTANCE, "distance centroid-source (m)"),
