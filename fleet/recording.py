@@ -17,7 +17,9 @@ from __future__ import annotations
 
 import logging
 import os
+import shutil
 import socket
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -70,9 +72,9 @@ def _has_display() -> bool:
 
 
 def _viewer_binary() -> str | None:
-    """The `rerun` binary installed beside this Python (rr.spawn only searches PATH)."""
+    """The `rerun` viewer binary: beside this Python (a venv), else on PATH."""
     beside = Path(sys.executable).parent / "rerun"
-    return str(beside) if beside.is_file() else None
+    return str(beside) if beside.is_file() else shutil.which("rerun")
 
 
 def _free_port() -> int:
@@ -138,8 +140,9 @@ class Recorder:
                 view; None uses `field.extent` when the field has one.
             source: (x, y) metres ENU of the known source, or None.
             epsilon: metres, radius of the arrival circle drawn around the source, or None.
-            viewer: also stream live to a Rerun viewer: spawned when there is a display,
-                else served over gRPC (see `viewer_note`). Saving never depends on it.
+            viewer: also serve the recording live over gRPC on 127.0.0.1 and, when there is a
+                display, open a Rerun viewer on it; otherwise `viewer_note` says how to
+                connect. Saving never depends on the viewer.
             trail_seconds: seconds of vehicle time of past positions drawn as trails.
         """
         self.path = Path(path)
@@ -147,6 +150,7 @@ class Recorder:
             extent = getattr(field, "extent", None)
         self.extent = None if extent is None else tuple(float(v) for v in extent)
         self.viewer_note: str | None = None
+        self._viewer: subprocess.Popen | None = None
         self._trail_seconds = trail_seconds
         self._stream = rr.RecordingStream(application_id, recording_id=None)
         self._stream.set_log_time_enabled(False)  # our own timelines carry the time
@@ -172,29 +176,41 @@ class Recorder:
         self._log_styles()
 
     def _open_sinks(self, viewer: bool) -> None:
+        """File sink always; with `viewer`, also a local gRPC server the viewer connects to.
+
+        Serving (rather than pushing to a spawned viewer) means a viewer that fails to start or
+        is closed mid-run never blocks or breaks the recording: the server just keeps serving.
+        """
         sinks: list = [rr.FileSink(str(self.path))]
-        if viewer and _has_display():
-            port = _free_port()
-            try:
-                rr.spawn(
-                    port=port,
-                    connect=False,
-                    hide_welcome_screen=True,
-                    executable_path=_viewer_binary(),
-                )
-                sinks.append(rr.GrpcSink(f"rerun+http://127.0.0.1:{port}/proxy"))
-            except Exception as exc:  # noqa: BLE001 - any viewer failure must not stop saving
-                self.viewer_note = f"could not start the Rerun viewer ({exc}); recording to file"
-        elif viewer:
-            server = rr.GrpcServerSink(bind_ip="127.0.0.1", port=_free_port())
-            sinks.append(server)
-            self.viewer_note = (
-                f"no display: serving live at {server.uri}; open it with `rerun {server.uri}` "
-                f"from a machine with a display, or later `fleet view {self.path}`"
+        server = None
+        if viewer:
+            server = rr.GrpcServerSink(
+                bind_ip="127.0.0.1", port=_free_port(), server_memory_limit="512MiB"
             )
+            sinks.append(server)
+        self._stream.set_sinks(*sinks, default_blueprint=self._blueprint)
+        if server is None:
+            return
+        binary = _viewer_binary()
+        if not _has_display():
+            self.viewer_note = (
+                f"no display: serving live at {server.uri} (open it with `rerun {server.uri}`); "
+                f"the recording is saved to {self.path} (`fleet view {self.path}`)"
+            )
+        elif binary is None:
+            self.viewer_note = f"the `rerun` viewer is not installed; recording to {self.path}"
+        else:
+            try:
+                self._viewer = subprocess.Popen(
+                    [binary, server.uri],
+                    stdout=subprocess.DEVNULL,
+                    stderr=subprocess.DEVNULL,
+                    start_new_session=True,  # the viewer outlives the run and its Ctrl-C
+                )
+            except OSError as exc:
+                self.viewer_note = f"could not start the Rerun viewer ({exc}); see {server.uri}"
         if self.viewer_note:
             log.warning(self.viewer_note)
-        self._stream.set_sinks(*sinks, default_blueprint=self._blueprint)
 
     def _log_static_map(self, field, source, epsilon) -> None:
         s = self._stream
