@@ -1,0 +1,312 @@
+"""The offline simulator: many swarms at once under the paper's two dynamics (section 3).
+
+Free dynamics (Theorem 3.1, Corollary 3.2): every robot moves with L_hat (or the exact L), so the
+geometry X never changes and only the centroid is integrated:  r_c' = L_hat(r_c, X).
+
+Constant-speed unicycles (eq. 2, Theorem 3.5 with m_hat_d of eq. 11):
+    r_i' = u_r (cos a_i, sin a_i),   a_i' = omega_i = -k_gamma delta_i  (saturated at max_rate).
+
+The heading error, two ways (`UnicycleDynamics.heading`):
+- "tracked" (default) is the paper's augmented system (eq. 9): delta_{i,*} = a_i - theta_d, where
+  theta_d is a continuous angle of m_hat_d carried as a state with theta_d' = omega_d (Lemma 3.3,
+  computed exactly from the field's gradient). The right-hand side is then smooth, so RK4 keeps its
+  order and solve_ivp takes large steps, and delta_j - delta_i = a_j - a_i decays as e^{-k t}, so
+  the deformation bound |x_i(t) - x_i(0)| <= 2 pi u_r / k_gamma (Corollary A.2) holds exactly.
+  theta_d serves only to pick the branch of angle(m_hat_d) (within pi of theta_d), so an error in
+  integrating omega_d cannot change the control law.
+- "wrapped" is what the station does each tick: delta_i = seeking.heading_error in (-pi, pi].
+  It jumps at +-pi, where a fixed-step integrator loses an order and the bound is not guaranteed.
+
+Everything is vectorised over S swarms of N robots: positions (S, N, 2) metres ENU, headings
+(S, N) radians counter-clockwise from East, and calls the same fleet.seeking functions as the
+station. `simulate` integrates with fixed-step RK4; `simulate_reference` integrates one swarm
+with scipy's solve_ivp (RK45, as the paper) and finds the epsilon crossings with events.
+Statistics (fleet.sim_stats) are accumulated on the fly so no full history is kept.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from fleet import seeking
+from fleet.sim_stats import SwarmStats, Tracker, stats_from_events
+
+HEADINGS = ("tracked", "wrapped")
+
+
+@dataclass(frozen=True)
+class FreeDynamics:
+    """r_i' = L_hat (exact=False, measurable) or r_i' = L (exact=True, Prop. 2.3) for all i."""
+
+    exact: bool = False
+
+
+@dataclass(frozen=True)
+class UnicycleDynamics:
+    """Constant speed `speed` m/s, turn rate -k_gamma delta (1/s), |omega| <= max_rate rad/s."""
+
+    speed: float = 1.0
+    k_gamma: float = 1.0
+    max_rate: float | None = None
+    heading: str = "tracked"
+
+    def __post_init__(self) -> None:
+        if self.heading not in HEADINGS:
+            raise ValueError(f"heading must be one of {HEADINGS}, got {self.heading!r}")
+
+    @property
+    def deformation_bound(self) -> float:
+        """2 pi u_r / k_gamma metres (Corollary A.2), valid without a turn-rate limit."""
+        return 2 * np.pi * self.speed / self.k_gamma
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """What `simulate` returns.
+
+    stats: per-swarm statistics (fleet.sim_stats.SwarmStats).
+    times: (T,) seconds of the recorded samples (every `record_every` seconds and the end).
+    centroids: (S, T, 2) metres, the centroid of every swarm at those times.
+    positions: (R, T, N, 2) metres, every robot of the swarms in `record` (R of them).
+    record: indices of the swarms in `positions`.
+    final_positions (S, N, 2) metres, final_headings (S, N) radians (None for free dynamics).
+    """
+
+    stats: SwarmStats
+    times: np.ndarray
+    centroids: np.ndarray
+    positions: np.ndarray
+    record: np.ndarray
+    final_positions: np.ndarray
+    final_headings: np.ndarray | None
+
+
+def _unicycle_rhs(field, dyn: UnicycleDynamics, pos, alpha, theta):
+    """Derivatives (r', a', theta_d') of the augmented unicycle system and the centroid velocity.
+
+    pos (..., N, 2), alpha (..., N), theta (...). Where |L_hat| vanishes, m_hat_d falls back to
+    the direction theta_d (the last guiding direction) and omega_d is 0.
+    """
+    values = field.value(pos)
+    l_hat = seeking.ascending_direction(pos, values)
+    last = np.stack([np.cos(theta), np.sin(theta)], axis=-1)
+    m_d, valid = seeking.guiding_direction(l_hat, fallback=last)
+    if dyn.heading == "tracked":
+        # theta_d = branch of angle(m_d) nearest theta; delta_* = a - theta_d.
+        delta = (alpha - theta[..., None]) + seeking.heading_error(theta[..., None], m_d)
+    else:
+        delta = seeking.heading_error(alpha, m_d)
+    omega = seeking.turn_rate(delta, dyn.k_gamma, dyn.max_rate)
+    vel = _swarm_major(seeking.unicycle_velocity(alpha, dyn.speed))
+    v_c = seeking.centroid(vel)
+    # omega_d = (L x L') / |L|^2 with L = sum sigma_i x_i; the 1/(N D^2) factor only scales L
+    # along itself and drops out of the cross product.
+    x = pos - seeking.centroid(pos)[..., None, :]
+    grad = _swarm_major(field.gradient(pos))
+    s_dot = np.einsum("...ni,...ni->...n", grad, vel)
+    big_l = np.einsum("...n,...ni->...i", values, x)
+    big_l_dot = np.einsum("...n,...ni->...i", s_dot, x) + np.einsum(
+        "...n,...ni->...i", values, vel - v_c[..., None, :]
+    )
+    norm2 = np.einsum("...i,...i->...", big_l, big_l)
+    cross = big_l[..., 0] * big_l_dot[..., 1] - big_l[..., 1] * big_l_dot[..., 0]
+    omega_d = np.where(valid & (norm2 > 0), cross / np.where(norm2 > 0, norm2, 1.0), 0.0)
+    return vel, omega, omega_d, v_c
+
+
+def _free_velocity(field, dyn: FreeDynamics, centre, offsets):
+    """Centroid velocity L_hat or L at `centre` (..., 2) with fixed offsets (..., N, 2)."""
+    pos = centre[..., None, :] + offsets
+    if dyn.exact:
+        return seeking.exact_ascending_direction(pos, field.gradient(centre))
+    return seeking.ascending_direction(pos, field.value(pos))
+
+
+def _swarm_major(a) -> np.ndarray:
+    """A copy of `a` (S, ...) laid out with the swarm index fastest in memory.
+
+    The arrays keep their (S, N, 2) shape; only the strides change. Reductions over robots and
+    elementwise maths then run over long contiguous rows instead of rows of 2 or 5 numbers,
+    which makes a step 2-3 times faster for a thousand swarms.
+    """
+    a = np.asarray(a, dtype=float)
+    return np.ascontiguousarray(a.T).T
+
+
+def _steps(duration: float, dt: float) -> int:
+    if not (duration > 0 and dt > 0):
+        raise ValueError(f"duration and dt must be positive, got {duration}, {dt}")
+    return max(1, int(np.ceil(duration / dt - 1e-9)))
+
+
+def _initial_theta(field, pos) -> np.ndarray:
+    m_d, _ = seeking.guiding_direction(seeking.ascending_direction(pos, field.value(pos)))
+    return np.arctan2(m_d[..., 1], m_d[..., 0])
+
+
+def simulate(
+    field,
+    positions: np.ndarray,
+    dynamics: FreeDynamics | UnicycleDynamics,
+    duration: float,
+    headings: np.ndarray | None = None,
+    dt: float = 0.01,
+    epsilons: Sequence[float] = (1.0, 2.0),
+    tail: float = 0.2,
+    record_every: float = 0.1,
+    record: Sequence[int] = (),
+) -> SimResult:
+    """Integrate S swarms for `duration` seconds with fixed-step RK4 of step `dt` seconds.
+
+    positions (S, N, 2) metres; headings (S, N) radians (unicycles only). `epsilons` metres are
+    the neighbourhoods of field.source whose crossings are timed (interpolated inside the step by
+    a cubic Hermite curve of the centroid, 4th order like RK4). The orbit radius is the mean
+    centroid distance over the last `tail` fraction of the run. Centroids are recorded every
+    `record_every` seconds, and all robots of the swarms listed in `record`.
+    """
+    pos = _swarm_major(positions)
+    if pos.ndim != 3 or pos.shape[-1] != 2:
+        raise ValueError(f"positions must have shape (S, N, 2), got {pos.shape}")
+    steps = _steps(duration, dt)
+    dt = duration / steps
+    every = max(1, round(record_every / dt))
+    rec = np.asarray(record, dtype=int)
+    source = np.asarray(field.source, dtype=float)
+    unicycle = isinstance(dynamics, UnicycleDynamics)
+    offsets0 = pos - seeking.centroid(pos)[:, None, :]
+    c = seeking.centroid(pos)
+    tracker = Tracker(source, epsilons, c, offsets0, tail_start=duration * (1 - tail))
+
+    if unicycle:
+        if headings is None:
+            raise ValueError("unicycle dynamics need headings (S, N)")
+        alpha = _swarm_major(headings)
+        theta = _initial_theta(field, pos)
+        state = (pos, alpha, theta)
+
+        def rhs(s):
+            vel, omega, omega_d, v_c = _unicycle_rhs(field, dynamics, *s)
+            return (vel, omega, omega_d), v_c
+
+        def centre_of(s):
+            return seeking.centroid(s[0])
+    else:
+        state = (c,)
+
+        def rhs(s):
+            v = _free_velocity(field, dynamics, s[0], offsets0)
+            return (v,), v
+
+        def centre_of(s):
+            return s[0]
+
+    times, cents, robots = [0.0], [c], [pos[rec]]
+    k1, v0 = rhs(state)
+    for n in range(steps):
+        h = dt
+        k2, _ = rhs(tuple(y + 0.5 * h * k for y, k in zip(state, k1, strict=True)))
+        k3, _ = rhs(tuple(y + 0.5 * h * k for y, k in zip(state, k2, strict=True)))
+        k4, _ = rhs(tuple(y + h * k for y, k in zip(state, k3, strict=True)))
+        state = tuple(
+            y + (h / 6.0) * (a + 2 * b + 2 * cc + d)
+            for y, a, b, cc, d in zip(state, k1, k2, k3, k4, strict=True)
+        )
+        k1, v1 = rhs(state)
+        c1 = centre_of(state)
+        x1 = state[0] - c1[:, None, :] if unicycle else None
+        tracker.update(n * h, h, c, c1, v0, v1, x1)
+        c, v0 = c1, v1
+        if (n + 1) % every == 0 or n + 1 == steps:
+            times.append((n + 1) * h)
+            cents.append(c1)
+            robots.append(state[0][rec] if unicycle else c1[rec][:, None, :] + offsets0[rec])
+
+    final_pos = state[0] if unicycle else state[0][:, None, :] + offsets0
+    return SimResult(
+        stats=tracker.result(),
+        times=np.array(times),
+        centroids=np.stack(cents, axis=1),
+        positions=np.stack(robots, axis=1),
+        record=rec,
+        final_positions=final_pos,
+        final_headings=state[1] if unicycle else None,
+    )
+
+
+def simulate_reference(
+    field,
+    positions: np.ndarray,
+    dynamics: FreeDynamics | UnicycleDynamics,
+    duration: float,
+    headings: np.ndarray | None = None,
+    epsilons: Sequence[float] = (1.0, 2.0),
+    tail: float = 0.2,
+    sample_dt: float = 0.05,
+    rtol: float = 1e-3,
+    atol: float = 1e-6,
+) -> SwarmStats:
+    """One swarm (positions (N, 2), headings (N,)) through scipy's solve_ivp (RK45).
+
+    The same right-hand side as `simulate`; epsilon crossings are events located by solve_ivp
+    on its dense output; orbit radius and deformation come from the dense output sampled every
+    `sample_dt` seconds. rtol/atol default to scipy's (what the paper used). Returns SwarmStats
+    for a batch of one.
+    """
+    from scipy.integrate import solve_ivp
+
+    pos0 = np.array(positions, dtype=float)[None]
+    n = pos0.shape[1]
+    source = np.asarray(field.source, dtype=float)
+    offsets0 = pos0 - seeking.centroid(pos0)[:, None, :]
+    unicycle = isinstance(dynamics, UnicycleDynamics)
+    if unicycle:
+        alpha0 = np.array(headings, dtype=float)[None]
+        y0 = np.concatenate([pos0.ravel(), alpha0.ravel(), _initial_theta(field, pos0)])
+
+        def unpack(y):
+            return y[: 2 * n].reshape(1, n, 2), y[2 * n : 3 * n].reshape(1, n), y[3 * n :]
+
+        def fun(_t, y):
+            vel, omega, omega_d, _ = _unicycle_rhs(field, dynamics, *unpack(y))
+            return np.concatenate([vel.ravel(), omega.ravel(), omega_d])
+
+        def centre(y):
+            return y[: 2 * n].reshape(n, 2).mean(axis=0)
+    else:
+        y0 = seeking.centroid(pos0)[0]
+
+        def fun(_t, y):
+            return _free_velocity(field, dynamics, y[None], offsets0)[0]
+
+        def centre(y):
+            return y[:2]
+
+    events = []
+    for eps in epsilons:
+        for direction in (-1.0, 1.0):
+            def event(_t, y, eps=eps):
+                return float(np.hypot(*(centre(y) - source)) - eps)
+
+            event.direction = direction
+            events.append(event)
+    sol = solve_ivp(
+        fun, (0.0, duration), y0, method="RK45", rtol=rtol, atol=atol,
+        events=events, dense_output=True,
+    )
+    if sol.status < 0:
+        raise RuntimeError(f"solve_ivp failed: {sol.message}")
+    t = np.linspace(0.0, duration, max(2, int(np.ceil(duration / sample_dt)) + 1))
+    ys = sol.sol(t)
+    if unicycle:
+        p = ys[: 2 * n].T.reshape(-1, n, 2)
+        cents = p.mean(axis=1)
+        deform = np.max(np.linalg.norm(p - cents[:, None, :] - offsets0[0], axis=-1))
+    else:
+        cents = ys[:2].T
+        deform = 0.0
+    return stats_from_events(
+        source, epsilons, t, cents, sol.t_events, deform, tail_start=duration * (1 - tail)
+    )
