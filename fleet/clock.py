@@ -84,6 +84,7 @@ class VehicleClock:
         self.rate = float(initial_rate)
         self._window = window
         self._min_span = min_span
+        self._spacing = min_span / window * 2.0
         self._refit_interval = refit_interval
         self._samples: dict[int, deque[tuple[float, float]]] = {}
         self._anchor_wall = time.monotonic()
@@ -105,6 +106,10 @@ class VehicleClock:
             samples = self._samples[source] = deque(maxlen=self._window)
         elif samples and vehicle_time < samples[-1][1] - 1.0:
             samples.clear()
+        elif samples and wall_time - samples[-1][0] < self._spacing:
+            # At a high speed-up telemetry arrives hundreds of times a wall second; thinning it
+            # makes the window span enough wall time for a fit.
+            return
         samples.append((wall_time, vehicle_time))
         if wall_time >= self._next_fit:
             self._next_fit = wall_time + self._refit_interval
@@ -112,7 +117,9 @@ class VehicleClock:
 
     def _refit(self) -> None:
         slopes = []
-        for samples in self._samples.values():
+        sources = list(self._samples.values())
+        # A few dozen sources pin the rate down; more only cost time with N = 200 vehicles.
+        for samples in sources[:: max(1, len(sources) // 24)]:
             if len(samples) < 4 or samples[-1][0] - samples[0][0] < self._min_span:
                 continue
             s = np.asarray(samples)

@@ -291,3 +291,45 @@ def test_an_endpoint_that_cannot_be_opened_raises_link_error_naming_it():
         Link([f"tcp:127.0.0.1:{free_port(socket.SOCK_STREAM)}"], ORIGIN)
     with pytest.raises(LinkError, match="expected udpout"):
         Link(["serial/dev/ttyUSB0"], ORIGIN)
+
+
+def test_tcp_endpoint_finds_the_vehicle_and_gets_acks_over_the_stream():
+    server = socket.create_server(("127.0.0.1", 0))
+    port = server.getsockname()[1]
+    done = threading.Event()
+
+    def serve():
+        conn, _ = server.accept()
+        conn.settimeout(0.01)
+        mav, parser = mavlink.MAVLink(None, 7, 1), mavlink.MAVLink(None)
+        hb = mavlink.MAVLink_heartbeat_message(1, 3, 1, 12, 4, 3)
+        # One write with two packets and one packet split over two writes: a byte stream.
+        conn.sendall(hb.pack(mav) + hb.pack(mav))
+        half = hb.pack(mav)
+        conn.sendall(half[:5])
+        time.sleep(0.01)
+        conn.sendall(half[5:])
+        while not done.is_set():
+            try:
+                data = conn.recv(4096)
+            except TimeoutError:
+                conn.sendall(hb.pack(mav))
+                continue
+            for m in parser.parse_buffer(data) or ():
+                if m.get_type() == "COMMAND_LONG":
+                    conn.sendall(mavlink.MAVLink_command_ack_message(
+                        m.command, 0, 0, 0, 255, 190).pack(mav))
+        conn.close()
+
+    thread = threading.Thread(target=serve, daemon=True)
+    thread.start()
+    try:
+        with Link([f"tcp:127.0.0.1:{port}"], ORIGIN) as link:
+            assert link.wait_for_vehicles(1, timeout=5.0) == [7]
+            assert link.set_mode(7, "GUIDED").ok
+            assert link.states[7].mode == "LOITER" and link.states[7].packets >= 3
+            assert link.endpoints[0].bad_packets == 0
+    finally:
+        done.set()
+        thread.join()
+        server.close()
