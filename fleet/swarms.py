@@ -115,11 +115,12 @@ def layout(
     kind:
       "random"   - robots at distances uniform in [radius/4, radius] and uniform angles around
                    `centre` (seeded by `seed`), random headings;
-      "circle"   - evenly spaced on a circle of `radius` around `centre`, all heading East;
+      "circle"   - evenly spaced on a circle of `radius` around `centre`;
       "line"     - evenly spaced along an East-West segment of half-length `radius` through
-                   `centre` (a degenerate geometry, on purpose), all heading East;
-      "explicit" - the given `positions` (count rows of east, north metres), heading East.
-    `headings` (one angle or one per robot, radians CCW from East) overrides the default.
+                   `centre` (exactly collinear: a degenerate geometry, on purpose);
+      "explicit" - the given `positions` (count rows of east, north metres).
+    Headings are random (seeded by `seed`) unless `headings` (one angle or one per robot,
+    radians CCW from East) is given.
     Raises MissionError on an unknown kind or inconsistent arguments.
     """
     if kind not in LAYOUTS:
@@ -133,21 +134,21 @@ def layout(
         raise MissionError(f"layout radius must be a positive number of metres, got {radius}")
     if kind != "explicit" and positions is not None:
         raise MissionError(f"layout {kind!r} takes no explicit positions")
-    east = np.zeros(count)
     rng = np.random.default_rng(seed)
+    default = _random_headings(rng, (count,))
     if kind == "random":
         dist = rng.uniform(radius / 4, radius, size=count)
         angle = rng.uniform(0.0, 2 * np.pi, size=count)
         pos = c + dist[:, None] * np.stack([np.cos(angle), np.sin(angle)], axis=-1)
-        return pos, _headings(headings, count, _random_headings(rng, (count,)))
+        return pos, _headings(headings, count, default)
     if kind == "circle":
         angle = 2 * np.pi * np.arange(count) / count
         pos = c + radius * np.stack([np.cos(angle), np.sin(angle)], axis=-1)
-        return pos, _headings(headings, count, east)
+        return pos, _headings(headings, count, default)
     if kind == "line":
         x = np.linspace(-radius, radius, count) if count > 1 else np.zeros(1)
         pos = c + np.stack([x, np.zeros(count)], axis=-1)
-        return pos, _headings(headings, count, east)
+        return pos, _headings(headings, count, default)
     if positions is None:
         raise MissionError("layout 'explicit' needs positions (one [east, north] per vehicle)")
     pos = np.asarray(positions, float)
@@ -156,4 +157,4 @@ def layout(
             f"explicit positions: expected {count} pairs [east, north] of finite metres, "
             f"got shape {pos.shape}"
         )
-    return pos.copy(), _headings(headings, count, east)
+    return pos.copy(), _headings(headings, count, default)
