@@ -95,7 +95,6 @@ class Link(CommandHelpers):
         self.states: dict[int, VehicleState] = {}
         self.endpoints: list[Endpoint] = []
         self._routes: dict[int, tuple[Endpoint, Address]] = {}
-        self._sources: dict[tuple[int, Address], int] = {}
         self._updater = StateUpdater(self.frame)
         self._events: list[Event] = []
         self._selector = selectors.DefaultSelector()
@@ -114,7 +113,6 @@ class Link(CommandHelpers):
         self._next_housekeeping = 0.0
         self._housekeeping(time.monotonic())
 
-    # ---- lifecycle -------------------------------------------------------------------------
 
     def close(self) -> None:
         """Close every socket (the tlog is the caller's to close)."""
@@ -128,7 +126,6 @@ class Link(CommandHelpers):
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    # ---- receiving -------------------------------------------------------------------------
 
     def poll(self, timeout: float = 0.0) -> list[Event]:
         """Wait up to `timeout` wall seconds for traffic, read everything available, update
@@ -213,7 +210,6 @@ class Link(CommandHelpers):
         elif msg.get_srcComponent() != s.component:
             return
         self._routes[sysid] = (ep, addr)
-        self._sources[(id(ep), addr)] = sysid
         s.packets += 1
         s.seen_heartbeat = seen
         mode = mode_name(msg.custom_mode)
@@ -222,7 +218,7 @@ class Link(CommandHelpers):
             self._event("info", f"vehicle {sysid} joined ({mode}, "
                         f"{'armed' if armed else 'disarmed'}) on {ep.spec}", sysid)
         elif not s.alive:
-            self._event("info", f"vehicle {sysid} back", sysid)
+            self._event("info", f"vehicle {sysid} back ({mode})", sysid)
         else:
             if mode != s.mode:
                 self._event("info", f"vehicle {sysid} mode {s.mode} -> {mode}", sysid)
@@ -235,7 +231,9 @@ class Link(CommandHelpers):
         self._next_housekeeping = wall + HOUSEKEEPING_PERIOD
         now = self.clock.now()
         if now >= self._next_heartbeat:
-            self._next_heartbeat = max(self._next_heartbeat + HEARTBEAT_PERIOD, now)
+            self._next_heartbeat += HEARTBEAT_PERIOD
+            if self._next_heartbeat <= now:  # fell behind (a long blocking call): no burst
+                self._next_heartbeat = now + HEARTBEAT_PERIOD
             self._send_heartbeats()
         for s in self.states.values():
             if s.alive and now - s.seen_heartbeat > LOST_AFTER:
@@ -263,7 +261,6 @@ class Link(CommandHelpers):
         elif handle.report:
             self._event("info", f"vehicle {handle.sysid}: {handle.name} accepted", handle.sysid)
 
-    # ---- state -----------------------------------------------------------------------------
 
     def ids(self, alive_only: bool = True) -> list[int]:
         """Sorted system ids of the vehicles seen (only those alive by default)."""
@@ -290,7 +287,6 @@ class Link(CommandHelpers):
             self._step(min(remaining, 0.05))
         return self.ids()
 
-    # ---- sending ---------------------------------------------------------------------------
 
     def _send(self, sysid: int | None, msg) -> bool:
         """Pack and send `msg` to one vehicle, or to every endpoint's peers when sysid is None."""

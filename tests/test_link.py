@@ -155,12 +155,15 @@ def test_one_shared_udpin_port_demultiplexes_vehicles_by_system_id(peers):
         assert link.states[4].mode == "GUIDED"
 
 
-def test_gcs_heartbeat_is_sent_as_system_255_component_190(peers):
+def test_gcs_heartbeat_is_system_255_component_190_at_1_hz_of_vehicle_time(peers):
     p = peers(1, free_port())
     with Link([f"udpout:127.0.0.1:{p.sock.getsockname()[1]}"], ORIGIN) as link:
         link.wait_for_vehicles(1, timeout=5.0)
+        spin(link, 0.6)  # the clock learns the peer's speed-up
+        before = len([m for m in p.received if m.get_type() == "HEARTBEAT"])
+        spin(link, 1.2)  # 6 s of the peer's time
         hbs = [m for m in p.received if m.get_type() == "HEARTBEAT"]
-    assert hbs, "no GCS heartbeat"
+    assert 5 <= len(hbs) - before <= 7, "heartbeats must follow vehicle time (1 Hz)"
     assert (hbs[0].get_srcSystem(), hbs[0].get_srcComponent()) == (255, 190)
     assert hbs[0].type == mavlink.MAV_TYPE_GCS
 
