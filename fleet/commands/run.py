@@ -1,0 +1,52 @@
+"""`fleet run MISSION`: fly a mission against fake vehicles or the endpoints it names.
+
+Writes runs/<mission>-<timestamp>/ with session.rrd (Rerun), session.tlog (MAVLink, both
+directions), fakes.log when fakes are used, and run.json (the manifest: mission text, versions,
+seeds, endpoints, start and end times, the summary).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("run", help="fly a mission (fake vehicles, SITL or real aircraft)",
+                       description=__doc__.splitlines()[0])
+    p.add_argument("mission", type=Path, help="mission file (TOML)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="folder for the run folder (default: the mission's [run] out, 'runs')")
+    p.add_argument("--viewer", action="store_true",
+                   help="also show the recording live in the Rerun viewer")
+    p.add_argument("--base-port", type=int, default=None,
+                   help="first UDP port of the fakes (overrides [vehicles] base_port)")
+    p.add_argument("--quiet", action="store_true", help="print only the summary")
+    p.set_defaults(func=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    from fleet.errors import FleetError
+    from fleet.mission import load_mission
+    from fleet.session import fly
+
+    mission = load_mission(args.mission)
+    if args.base_port is not None and not 1024 <= args.base_port <= 65000:
+        raise FleetError(f"--base-port {args.base_port}: expected a port in 1024..65000")
+    out = args.out if args.out is not None else Path(mission.run.out)
+
+    def show(event) -> None:
+        if args.quiet or event.text.endswith(" accepted"):
+            return
+        print(f"[{event.t_vehicle:7.1f} s] {event.level:5s} {event.text}", file=sys.stderr,
+              flush=True)
+
+    run_dir, summary = fly(mission, out, viewer=args.viewer, base_port=args.base_port,
+                           on_event=show)
+    for line in summary.lines():
+        print(line)
+    print(f"recording: {run_dir / 'session.rrd'}  (open it with: fleet view "
+          f"{run_dir / 'session.rrd'})")
+    print(f"telemetry log: {run_dir / 'session.tlog'}")
+    return 0 if summary.converged else 1

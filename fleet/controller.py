@@ -1,0 +1,153 @@
+"""The swarm controller: one call per tick turns the live vehicles' states into turn commands.
+
+It holds the little state the control law needs between ticks (the last valid guiding
+direction, whether the geometry was degenerate, the time the centroid entered the epsilon
+neighbourhood) and reports transitions as events. No I/O: the station feeds it live telemetry,
+replay feeds it recorded telemetry, and both get the same ControlFrame.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from fleet import seeking
+from fleet.frames import ControlFrame, Event
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """k_gamma: 1/s. max_rate: rad/s turn-rate saturation (inf = none). degenerate_below: the
+    degeneracy measure under which the geometry is reported degenerate. source: (2,) metres or
+    None. epsilon: metres. hold: seconds within epsilon that count as arrived (0: first entry)."""
+
+    k_gamma: float
+    max_rate: float = math.inf
+    degenerate_below: float = 0.05
+    source: tuple[float, float] | None = None
+    epsilon: float = 1.0
+    hold: float = 0.0
+
+
+class SwarmController:
+    """Computes L_hat, m_d, delta and omega for the vehicles present at each tick (paper eq. 4,
+    eq. 11, omega = -k_gamma delta); vehicles that are absent simply leave the sums."""
+
+    def __init__(self, config: ControllerConfig, field=None):
+        self.config = config
+        self.field = field
+        self._m_d: np.ndarray | None = None
+        self._degenerate = False
+        self._too_few = False
+        self._held = False
+        self._last_t = -math.inf
+        self.entered_at: float | None = None
+        self.arrived_at: float | None = None
+
+    def tick(
+        self,
+        t_vehicle: float,
+        t_wall: float,
+        ids: np.ndarray,
+        positions: np.ndarray,
+        headings: np.ndarray,
+        altitudes: np.ndarray,
+        values: np.ndarray,
+    ) -> tuple[ControlFrame, list[Event]]:
+        """One control step for N live vehicles.
+
+        positions (N, 2) metres ENU, headings (N,) rad (CCW from East), altitudes (N,) metres,
+        values (N,) field readings. Returns the frame (with omega (N,) rad/s to send) and the
+        events this tick caused (too few vehicles, degenerate geometry, L_hat ~ 0, arrival).
+        """
+        cfg = self.config
+        events: list[Event] = []
+        ids = np.asarray(ids, dtype=int)
+        n = len(ids)
+        positions = np.asarray(positions, dtype=float).reshape(n, 2)
+        headings = np.asarray(headings, dtype=float).reshape(n)
+        values = np.asarray(values, dtype=float).reshape(n)
+
+        too_few = n < 3
+        if too_few != self._too_few:
+            self._too_few = too_few
+            events.append(Event(t_vehicle, "warn" if too_few else "info",
+                                f"{n} live vehicles: " + ("too few to seek, holding the last "
+                                                          "direction" if too_few else "seeking")))
+        if n == 0:
+            centroid = np.full(2, np.nan)
+            l_hat = np.zeros(2)
+            m_d = self._m_d if self._m_d is not None else np.array([1.0, 0.0])
+            valid = False
+            delta = omega = np.zeros(0)
+            degen = 0.0
+        else:
+            centroid = seeking.centroid(positions)
+            degen = float(seeking.degeneracy(positions))
+            l_hat, m_d, valid, delta, omega = seeking.step_command(
+                positions, headings, values, cfg.k_gamma, cfg.max_rate, self._m_d
+            )
+            valid = bool(valid) and not too_few
+            if too_few and self._m_d is not None:
+                m_d = self._m_d
+                delta = seeking.heading_error(headings, m_d)
+                omega = seeking.turn_rate(delta, cfg.k_gamma, cfg.max_rate)
+        if valid:
+            self._m_d = m_d
+        held = not valid and n >= 3
+        if held != self._held:
+            self._held = held
+            if held:
+                events.append(Event(t_vehicle, "warn", "|L_hat| ~ 0: keeping the last direction"))
+        # Hysteresis: warn below the threshold, clear only well above it, so a geometry that
+        # hovers at the threshold does not flood the event log.
+        limit = cfg.degenerate_below * (1.5 if self._degenerate else 1.0)
+        degenerate = n >= 3 and degen < limit
+        if degenerate != self._degenerate:
+            self._degenerate = degenerate
+            events.append(Event(
+                t_vehicle, "warn" if degenerate else "info",
+                f"geometry {'nearly degenerate' if degenerate else 'non-degenerate again'} "
+                f"(measure {degen:.3f}, threshold {cfg.degenerate_below})"))
+
+        distance = math.nan
+        if cfg.source is not None and n > 0:
+            distance = float(np.linalg.norm(centroid - np.asarray(cfg.source)))
+            events.extend(self._track_arrival(t_vehicle, distance))
+        sigma_c = math.nan
+        if self.field is not None and n > 0:
+            sigma_c = float(self.field.value(centroid))
+
+        frame = ControlFrame(
+            t_vehicle=t_vehicle, t_wall=t_wall, ids=ids, positions=positions, headings=headings,
+            altitudes=np.asarray(altitudes, dtype=float).reshape(n), values=values,
+            centroid=centroid, l_hat=np.asarray(l_hat), m_d=np.asarray(m_d), m_d_valid=valid,
+            delta=np.asarray(delta), omega=np.asarray(omega), sigma_centroid=sigma_c,
+            distance_to_source=distance, degeneracy=degen,
+        )
+        return frame, events
+
+    def _track_arrival(self, t: float, distance: float) -> list[Event]:
+        self._last_t = t
+        if distance >= self.config.epsilon:
+            self.entered_at = None
+            return []
+        if self.entered_at is not None:
+            return []
+        self.entered_at = t
+        if self.arrived_at is not None:
+            return []
+        self.arrived_at = t
+        return [Event(t, "info", f"centroid within epsilon = {self.config.epsilon:g} m "
+                                 f"of the source after {t:.1f} s")]
+
+    @property
+    def holding_done(self) -> bool:
+        """True once the centroid has stayed within epsilon for `hold` seconds (hold > 0)."""
+        return (
+            self.config.hold > 0
+            and self.entered_at is not None
+            and self._last_t - self.entered_at >= self.config.hold
+        )

@@ -1,0 +1,329 @@
+"""The mission sequence: connect, take off if needed, GUIDED, altitude layers, seek, end.
+
+The station wires the link (MAVLink), the sensor model, the controller (the paper's law) and the
+recorder. It runs on the vehicles' clock: the control rate, hold times and the mission duration
+are seconds of vehicle time, so a fake at --speedup 20 and SITL at --speedup 1 fly the same
+mission. A fault in one vehicle (lost link, rejected command) never stops the others.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fleet.controller import ControllerConfig, SwarmController
+from fleet.errors import LinkError
+from fleet.fields import Sensor
+from fleet.frames import Event, LinkFrame
+from fleet.geo import GRAVITY
+from fleet.link import Link
+from fleet.mission import Mission
+
+log = logging.getLogger(__name__)
+
+STALE_AFTER = 1.0  # s of vehicle time: older positions leave the sums
+RETRY_AFTER = 2.0  # s of vehicle time between attempts at a rejected mode change
+LINK_LOG_PERIOD = 0.5  # s of vehicle time between link-state records
+TAKEOFF_ALTITUDE = 0.9  # fraction of TKOFF_ALT (the first altitude layer) that counts as up
+
+
+@dataclass
+class Summary:
+    """What a run achieved. Times are seconds of vehicle time since seeking began."""
+
+    mission: str
+    converged: bool
+    time_to_source: float | None
+    final_distance: float
+    duration: float
+    reason: str
+    vehicles: list[int]
+    ticks: int
+    lost: dict[int, int] = field(default_factory=dict)
+    rejected: int = 0
+    straight_line_bound: float | None = None
+
+    def lines(self) -> list[str]:
+        """The summary as the few lines `fleet run` prints."""
+        state = "converged" if self.converged else "did not converge"
+        out = [f"{self.mission}: {state} ({self.reason}) after {self.duration:.1f} s of "
+               f"vehicle time, {len(self.vehicles)} vehicles {self.vehicles}"]
+        if self.time_to_source is not None:
+            bound = ""
+            if self.straight_line_bound:
+                bound = (f" (straight-line bound {self.straight_line_bound:.1f} s, ratio "
+                         f"{self.time_to_source / self.straight_line_bound:.2f})")
+            out.append(f"time to source: {self.time_to_source:.1f} s{bound}")
+        if math.isfinite(self.final_distance):
+            out.append(f"final distance of the centroid to the source: {self.final_distance:.1f} m")
+        if self.lost:
+            out.append("links lost: " + ", ".join(f"v{k} x{v}" for k, v in self.lost.items()))
+        if self.rejected:
+            out.append(f"rejected commands: {self.rejected}")
+        return out
+
+    def as_dict(self) -> dict:
+        return {k: v for k, v in self.__dict__.items()}
+
+
+class Station:
+    """Flies `mission` over `link`, logging to `recorder` (a fleet.recording.Recorder or None).
+
+    Args:
+        mission: the validated mission.
+        link: an open Link to the vehicles.
+        recorder: receives frames, link states and events.
+        expected: how many vehicles to wait for (the rest may join later).
+        on_event: called with every Event (times relative to the start of seeking), e.g. to
+            print them.
+    """
+
+    def __init__(self, mission: Mission, link: Link, recorder=None, expected: int | None = None,
+                 on_event=None):
+        self.mission = mission
+        self.on_event = on_event
+        self.link = link
+        self.recorder = recorder
+        self.expected = expected or mission.swarm.count
+        self.field = mission.build_field()
+        self.sensor = Sensor(self.field, mission.sensor.noise_std, mission.sensor.seed)
+        c, v = mission.control, mission.vehicles
+        max_rate = c.max_turn_rate
+        if c.profile == "ardupilot":
+            max_rate = min(max_rate, GRAVITY * math.tan(math.radians(v.roll_limit_deg)) / c.speed)
+        source = self.field.source
+        self.controller = SwarmController(
+            ControllerConfig(
+                k_gamma=c.k_gamma, max_rate=max_rate, degenerate_below=c.degenerate_below,
+                source=None if source is None else (float(source[0]), float(source[1])),
+                epsilon=mission.run.epsilon, hold=mission.run.hold,
+            ),
+            self.field,
+        )
+        self.layers: dict[int, float] = {}
+        self._pending: dict[int, object] = {}
+        self._retry_at: dict[int, float] = {}
+        self._lost: dict[int, int] = {}
+        self._rejected = 0
+        self._t0 = 0.0
+        self._wall0 = time.monotonic()
+        self._next_link_log = 0.0
+        self.ticks = 0
+        self.last_frame = None
+        self._first_distance: float | None = None
+
+    # ---- events ----------------------------------------------------------------------------
+
+    def _emit(self, events: list[Event]) -> None:
+        for e in events:
+            e = Event(e.t_vehicle - self._t0, e.level, e.text, e.vehicle)
+            if e.vehicle is not None and e.text.startswith(f"vehicle {e.vehicle} lost"):
+                self._lost[e.vehicle] = self._lost.get(e.vehicle, 0) + 1
+            if e.level == "error":
+                self._rejected += 1
+            if self.on_event is not None:
+                self.on_event(e)
+            if self.recorder is not None:
+                self.recorder.log_event(e)
+
+    def _poll(self, timeout: float) -> None:
+        self._emit(self.link.poll(timeout))
+
+    # ---- the sequence ----------------------------------------------------------------------
+
+    def run(self) -> Summary:
+        """Fly the whole mission; returns the summary. Raises LinkError when fewer than three
+        vehicles answer before the deadline."""
+        v = self.mission.vehicles
+        ids = self.link.wait_for_vehicles(self.expected, timeout=v.wait)
+        self._emit(self.link.poll(0.0))
+        if len(ids) < 3:
+            raise LinkError(
+                f"only {len(ids)} of {self.expected} vehicles answered within {v.wait:g} s "
+                f"(endpoints: {', '.join(ep.spec for ep in self.link.endpoints)}); "
+                "at least 3 are needed"
+            )
+        if len(ids) < self.expected:
+            self._emit([Event(self.link.clock.now(), "warn",
+                              f"going on with {len(ids)} of {self.expected} vehicles {ids}")])
+        for i, sysid in enumerate(sorted(set(ids) | set(range(1, self.expected + 1)))):
+            self.layers[sysid] = v.altitude + i * v.altitude_step
+        self._request_streams(ids)
+        self._take_off(ids)
+        for sysid in ids:
+            self._engage(sysid)
+        self._settle_commands()
+        self._t0 = self.link.clock.now()
+        reason = self._seek()
+        self._end()
+        return self._summary(reason)
+
+    def _stream_rates(self) -> dict[str, float]:
+        rate = max(2.0 * self.mission.control.rate_hz, 10.0)
+        rates = {"GLOBAL_POSITION_INT": rate, "ATTITUDE": rate, "VFR_HUD": 2.0,
+                 "SYS_STATUS": 1.0}
+        if self.mission.sensor.source == "vehicle":
+            rates["NAMED_VALUE_FLOAT"] = rate
+        return rates
+
+    def _request_streams(self, ids: list[int]) -> None:
+        handles = self.link.request_streams(self._stream_rates(), ids)
+        self.link.wait(handles, raise_errors=False)
+        for h in handles:
+            if not h.ok:
+                self._emit([Event(self.link.clock.now(), "warn",
+                                  f"vehicle {h.sysid}: stream request {h.params[0]:.0f} not "
+                                  f"accepted ({h.error}); using its default rates", h.sysid)])
+
+    def _take_off(self, ids: list[int]) -> None:
+        grounded = [i for i in ids if not self.link.states[i].armed
+                    or self.link.states[i].altitude < 5.0]
+        if not grounded:
+            return
+        self._emit([Event(self.link.clock.now(), "info", f"taking off: vehicles {grounded}")])
+        for sysid in grounded:
+            for step in (lambda s: self.link.set_mode(s, "TAKEOFF", wait=False),
+                         lambda s: self.link.arm(s, wait=False)):
+                h = step(sysid)
+                self.link.wait([h], raise_errors=False)
+        deadline = self.link.clock.now() + 120.0
+        target = TAKEOFF_ALTITUDE * self.mission.vehicles.altitude
+        while self.link.clock.now() < deadline:
+            self._poll(0.05)
+            alts = [self.link.states[i].altitude for i in grounded if self.link.states[i].alive]
+            if alts and min(alts) >= target:
+                return
+        self._emit([Event(self.link.clock.now(), "warn",
+                          "take-off did not reach altitude within 120 s; going on")])
+
+    def _engage(self, sysid: int) -> None:
+        """Ask a vehicle for GUIDED (then its altitude layer) without blocking the others."""
+        if sysid in self._pending or self.link.clock.now() < self._retry_at.get(sysid, 0.0):
+            return
+        self._pending[sysid] = ("mode", self.link.set_mode(sysid, "GUIDED", wait=False))
+
+    def _progress_commands(self, now: float) -> None:
+        for sysid, (kind, handle) in list(self._pending.items()):
+            if not handle.done:
+                continue
+            del self._pending[sysid]
+            if not handle.ok:
+                self._retry_at[sysid] = now + RETRY_AFTER
+                self._emit([Event(now, "warn", f"vehicle {sysid}: will retry {handle.name} in "
+                                               f"{RETRY_AFTER:g} s", sysid)])
+            elif kind == "mode":
+                v = self.mission.vehicles
+                alt = self.layers.setdefault(sysid, v.altitude + len(self.layers) * v.altitude_step)
+                self._pending[sysid] = ("alt", self.link.change_altitude(sysid, alt, wait=False))
+
+    def _settle_commands(self) -> None:
+        """Poll until the GUIDED and altitude commands sent so far are resolved (each command
+        ends after its retries, so this is bounded)."""
+        while self._pending:
+            self._poll(0.02)
+            self._progress_commands(self.link.clock.now())
+            if all(kind == "mode" and self._retry_at.get(i, 0) > self.link.clock.now()
+                   for i, (kind, _) in self._pending.items()):
+                break
+        # The heartbeat that shows the new mode follows the ACK; wait for it (bounded).
+        deadline = self.link.clock.now() + 3.0
+        while self.link.clock.now() < deadline and any(
+            self.link.states[i].mode != "GUIDED" for i in self.link.ids()
+            if i not in self._retry_at
+        ):
+            self._poll(0.02)
+
+    def _controlled(self, now: float):
+        """The live vehicles in GUIDED with fresh positions: the swarm of this tick."""
+        snap = self.link.telemetry()
+        modes = np.array([self.link.states[i].mode == "GUIDED" for i in snap.ids], dtype=bool)
+        fresh = (snap.age < STALE_AFTER) & np.all(np.isfinite(snap.positions), axis=1)
+        fresh &= np.isfinite(snap.headings)
+        for sysid, ok in zip(snap.ids, modes, strict=True):
+            if not ok:
+                self._engage(int(sysid))
+        return snap, modes & fresh & snap.alive
+
+    def _readings(self, snap, keep: np.ndarray) -> np.ndarray:
+        if self.mission.sensor.source == "vehicle":
+            return snap.values[keep]
+        return self.sensor.read(snap.positions[keep])
+
+    def _seek(self) -> str:
+        c, run = self.mission.control, self.mission.run
+        period = 1.0 / c.rate_hz
+        next_tick = self.link.clock.now()
+        while True:
+            now = self.link.clock.now()
+            if now < next_tick:
+                self._poll(min(self.link.clock.wall_seconds(next_tick - now), 0.05))
+                continue
+            next_tick += period
+            if next_tick < now:  # fell behind: skip, do not burst
+                next_tick = now + period
+            self._progress_commands(now)
+            t = now - self._t0
+            snap, keep = self._controlled(now)
+            values = self._readings(snap, keep)
+            usable = np.isfinite(values)
+            ids = snap.ids[keep][usable]
+            frame, events = self.controller.tick(
+                t, time.monotonic() - self._wall0, ids, snap.positions[keep][usable],
+                snap.headings[keep][usable], snap.altitudes[keep][usable], values[usable],
+            )
+            if len(ids):
+                self.link.send_turn_rates(ids, frame.omega, c.profile)
+            self.ticks += 1
+            self.last_frame = frame
+            if self._first_distance is None and math.isfinite(frame.distance_to_source):
+                self._first_distance = frame.distance_to_source
+            self._emit([Event(e.t_vehicle + self._t0, e.level, e.text, e.vehicle)
+                        for e in events])
+            if self.recorder is not None:
+                self.recorder.log_frame(frame)
+                if t >= self._next_link_log:
+                    self._next_link_log = t + LINK_LOG_PERIOD
+                    self.recorder.log_links(self._link_frame(t))
+            if self.controller.holding_done:
+                return f"centroid within {run.epsilon:g} m for {run.hold:g} s"
+            if t >= run.duration:
+                return f"duration {run.duration:g} s reached"
+
+    def _link_frame(self, t: float) -> LinkFrame:
+        states = [self.link.states[i] for i in self.link.ids(alive_only=False)]
+        return LinkFrame(
+            t_vehicle=t,
+            ids=np.array([s.sysid for s in states], dtype=int),
+            alive=np.array([s.alive for s in states], dtype=bool),
+            modes=tuple(s.mode for s in states),
+            armed=np.array([s.armed for s in states], dtype=bool),
+        )
+
+    def _end(self) -> None:
+        mode = "RTL" if self.mission.run.end == "rtl" else "LOITER"
+        handles = [self.link.set_mode(i, mode, wait=False) for i in self.link.ids()]
+        self.link.wait(handles, raise_errors=False)
+        self._emit(self.link.poll(0.0))
+        self._emit([Event(self.link.clock.now(), "info", f"mission over: vehicles to {mode}")])
+
+    def _summary(self, reason: str) -> Summary:
+        frame = self.last_frame
+        distance = frame.distance_to_source if frame is not None else math.nan
+        ctl = self.controller
+        arrived = ctl.arrived_at
+        bound = None
+        first = self._first_distance
+        if first is not None:
+            bound = max(first - self.mission.run.epsilon, 0.0) / self.mission.control.speed
+        converged = bool(math.isfinite(distance) and distance < self.mission.run.epsilon)
+        return Summary(
+            mission=self.mission.name, converged=converged, time_to_source=arrived,
+            final_distance=distance,
+            duration=frame.t_vehicle if frame is not None else 0.0, reason=reason,
+            vehicles=self.link.ids(alive_only=False), ticks=self.ticks, lost=dict(self._lost),
+            rejected=self._rejected, straight_line_bound=bound,
+        )
