@@ -78,7 +78,7 @@ class VehicleClock:
         self,
         initial_rate: float = 1.0,
         window: int = 40,
-        min_span: float = 0.3,
+        min_span: float = 0.2,
         refit_interval: float = 0.25,
     ) -> None:
         self.rate = float(initial_rate)
@@ -120,7 +120,7 @@ class VehicleClock:
         sources = list(self._samples.values())
         # A few dozen sources pin the rate down; more only cost time with N = 200 vehicles.
         for samples in sources[:: max(1, len(sources) // 24)]:
-            if len(samples) < 4 or samples[-1][0] - samples[0][0] < self._min_span:
+            if len(samples) < 3 or samples[-1][0] - samples[0][0] < self._min_span:
                 continue
             s = np.asarray(samples)
             dw = s[:, None, 0] - s[None, :, 0]

@@ -51,7 +51,10 @@ log = logging.getLogger(__name__)
 
 HEARTBEAT_PERIOD = 1.0  # s of vehicle time
 LOST_AFTER = 3.0  # s of vehicle time without a heartbeat
-HOUSEKEEPING_PERIOD = 0.02  # wall s between heartbeat/lost/time-out checks
+# Heartbeat/lost/time-out checks run every 50 ms of vehicle time (at most every 20 ms of wall
+# time), so loss is detected within 0.05 s of its 3 s whatever the speed-up.
+HOUSEKEEPING_VEHICLE = 0.05
+HOUSEKEEPING_WALL = 0.02
 MASK_ARDUPILOT = 198  # ArduPlane: roll from q only (see send_turn_rates)
 MASK_RATE = 195  # body_yaw_rate only, attitude ignored
 _SEVERITY_LEVEL = {0: "error", 1: "error", 2: "error", 3: "error", 4: "warn"}
@@ -228,7 +231,9 @@ class Link(CommandHelpers):
         s.mode, s.custom_mode, s.armed = mode, msg.custom_mode, armed
 
     def _housekeeping(self, wall: float) -> None:
-        self._next_housekeeping = wall + HOUSEKEEPING_PERIOD
+        self._next_housekeeping = wall + min(
+            HOUSEKEEPING_WALL, self.clock.wall_seconds(HOUSEKEEPING_VEHICLE)
+        )
         now = self.clock.now()
         if now >= self._next_heartbeat:
             self._next_heartbeat += HEARTBEAT_PERIOD
@@ -252,7 +257,7 @@ class Link(CommandHelpers):
             self.tlog.maybe_flush()
 
     def _event(self, level: str, text: str, vehicle: int | None = None) -> None:
-        log.log(logging.WARNING if level != "info" else logging.INFO, text)
+        log.debug("%s: %s", level, text)  # the station reports events; this is for tracing
         self._events.append(Event(self.clock.now(), level, text, vehicle))
 
     def _report(self, handle: CommandHandle) -> None:

@@ -107,13 +107,14 @@ def test_heading_and_turn_sign_follow_the_paper_convention_in_guided():
 
 
 def test_silenced_vehicle_is_lost_within_3_s_of_vehicle_time_and_taken_back():
-    with fakes(*_starts(), "--fault", "2:2:7") as endpoints, Link(endpoints, HOME) as link:
+    with fakes(*_starts(), "--fault", "2:4:9") as endpoints, Link(endpoints, HOME) as link:
         link.wait_for_vehicles(3, timeout=10.0)
         link.wait(link.request_streams(STREAMS))
-        events = spin_until(link, lambda ev: any("vehicle 2 lost" in e.text for e in ev), 8.0)
+        events = spin_until(link, lambda ev: any("vehicle 2 lost" in e.text for e in ev), 10.0)
         sim_at_lost = link.states[1].t_position  # the live vehicles carry the sim time
         assert any(e.vehicle == 2 and "lost" in e.text for e in events)
-        assert 2.0 + 3.0 - 0.2 <= sim_at_lost <= 2.0 + 3.0 + 1.0 + 0.5
+        # Silent from sim time 4; its last heartbeat came in the second before that.
+        assert 4.0 + 2.0 - 0.2 <= sim_at_lost <= 4.0 + 3.0 + 0.3
         assert link.ids() == [1, 3]
         t1 = link.states[1].t_position
         events = spin_until(link, lambda ev: any("vehicle 2 back" in e.text for e in ev), 8.0)
