@@ -121,6 +121,7 @@ def fly(
     Raises FleetError (LinkError, MissionError) for what a user can fix; KeyboardInterrupt on
     Ctrl-C or SIGTERM after closing every file.
     """
+    from fleet.clock import VehicleClock
     from fleet.fakes_process import FakeFleet, fake_launch
     from fleet.link import Link
     from fleet.recording import Recorder
@@ -168,8 +169,10 @@ def fly(
             ))
             if recorder.viewer_note:
                 print(recorder.viewer_note)
+            # The fakes' speed-up is known; SITL's or a real aircraft's is measured.
+            clock = VehicleClock(initial_rate=v.speedup if v.kind == "fake" else 1.0)
             link = stack.enter_context(Link(
-                endpoints, origin=(v.home[0], v.home[1]), tlog=tlog,
+                endpoints, origin=(v.home[0], v.home[1]), tlog=tlog, clock=clock,
                 roll_limit=math.radians(v.roll_limit_deg),
             ))
             station = Station(mission, link, recorder, expected=len(endpoints),

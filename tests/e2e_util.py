@@ -1,0 +1,86 @@
+"""Helpers for end-to-end tests: run `fleet run` as a real process, read what it wrote."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pymavlink import mavutil
+
+from fleet.geo import LocalFrame
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@dataclass
+class Run:
+    returncode: int
+    stdout: str
+    stderr: str
+    folder: Path | None
+
+    @property
+    def manifest(self) -> dict:
+        return json.loads((self.folder / "run.json").read_text())
+
+
+def fleet(*args: str, cwd: Path, timeout: float = 240.0) -> subprocess.CompletedProcess:
+    """Run the `fleet` CLI in a subprocess (the installed package or this checkout)."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    return subprocess.run([sys.executable, "-m", "fleet.cli", *args], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def fleet_run(mission: Path, out: Path, *extra: str, timeout: float = 240.0) -> Run:
+    """`fleet run MISSION --out OUT ...`; finds the run folder it created."""
+    proc = fleet("run", str(mission), "--out", str(out), *extra, cwd=out.parent, timeout=timeout)
+    folders = sorted(p for p in out.glob("*") if p.is_dir()) if out.exists() else []
+    return Run(proc.returncode, proc.stdout, proc.stderr, folders[-1] if folders else None)
+
+
+def mission_copy(src: Path, dst: Path, **sections: dict) -> Path:
+    """Copy a mission file, appending or overriding keys per section (simple TOML rewrite)."""
+    import tomllib
+
+    data = tomllib.loads(src.read_text())
+    for section, values in sections.items():
+        data.setdefault(section, {}).update(values)
+    dst.write_text(_toml(data))
+    return dst
+
+
+def _toml(data: dict) -> str:
+    def value(v):
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, str):
+            return json.dumps(v)
+        if isinstance(v, dict):
+            return "{" + ", ".join(f"{k} = {value(x)}" for k, x in v.items()) + "}"
+        if isinstance(v, list | tuple):
+            return "[" + ", ".join(value(x) for x in v) + "]"
+        return repr(v)
+
+    top = [f"{k} = {value(v)}" for k, v in data.items() if not isinstance(v, dict)]
+    tables = [f"[{k}]\n" + "\n".join(f"{kk} = {value(vv)}" for kk, vv in v.items())
+              for k, v in data.items() if isinstance(v, dict)]
+    return "\n".join(top) + "\n\n" + "\n\n".join(tables) + "\n"
+
+
+def tlog_tracks(path: Path, home: tuple[float, float]) -> dict[int, np.ndarray]:
+    """GLOBAL_POSITION_INT of every vehicle in a tlog, as (T, 2) metres ENU around home."""
+    frame = LocalFrame(*home)
+    conn = mavutil.mavlink_connection(str(path))
+    tracks: dict[int, list] = {}
+    while (msg := conn.recv_match(type="GLOBAL_POSITION_INT")) is not None:
+        tracks.setdefault(msg.get_srcSystem(), []).append((msg.lat * 1e-7, msg.lon * 1e-7))
+    out = {}
+    for sysid, rows in tracks.items():
+        lat, lon = np.array(rows).T
+        out[sysid] = np.stack(frame.to_enu(lat, lon), axis=-1)
+    return out

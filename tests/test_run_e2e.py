@@ -1,0 +1,137 @@
+"""End to end: `fleet run` in a subprocess flies fake aircraft (another process) over UDP."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+from e2e_util import fleet, fleet_run, mission_copy, tlog_tracks
+from fakes_util import free_base_port
+
+from fleet import blueprint as bp
+from fleet.mission import load_mission
+from fleet.rrd import RrdRecording
+
+ROOT = Path(__file__).resolve().parents[1]
+MISSIONS = ROOT / "missions"
+
+pytestmark = pytest.mark.e2e
+
+
+@pytest.fixture(scope="module")
+def default_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("default") / "runs"
+    run = fleet_run(MISSIONS / "gaussian-5.toml", out, "--base-port", str(free_base_port(5)))
+    assert run.returncode == 0, run.stdout + run.stderr
+    return run
+
+
+def test_default_mission_reaches_the_source(default_run):
+    mission = load_mission(MISSIONS / "gaussian-5.toml")
+    assert "gaussian-5: converged" in default_run.stdout
+    final = float(re.search(r"final distance of the centroid to the source: ([\d.]+) m",
+                            default_run.stdout).group(1))
+    assert final < mission.run.epsilon
+    summary = default_run.manifest["summary"]
+    assert summary["converged"] and summary["final_distance"] < mission.run.epsilon
+    # Flying 1 km at 15 m/s takes about 62 s; the swarm should not need much more.
+    assert summary["time_to_source"] < 2.0 * summary["straight_line_bound"]
+    assert str(default_run.folder / "session.rrd") in default_run.stdout
+
+
+def test_recording_shows_the_same_convergence(default_run):
+    rec = RrdRecording(default_run.folder / "session.rrd")
+    expected = {bp.FIELD, bp.SOURCE, bp.VEHICLES, bp.HEADINGS, bp.CENTROID, bp.M_D,
+                bp.DISTANCE, bp.SIGMA_CENTROID, bp.L_HAT_NORM, bp.DELTA, bp.OMEGA, bp.ALIVE,
+                bp.EVENTS}
+    assert expected <= rec.entities
+    times, distance = rec.scalars(bp.DISTANCE)
+    ticks = default_run.manifest["summary"]["ticks"]
+    assert len(times) == ticks
+    rate = load_mission(MISSIONS / "gaussian-5.toml").control.rate_hz
+    # One frame per control tick at the mission rate in vehicle time.
+    assert abs(ticks / times[-1] - rate) < 0.15 * rate
+    assert distance[0, 0] > 900 and distance[-1, 0] < 100
+    t_pos, positions = rec.points(bp.VEHICLES)
+    assert len(t_pos) == ticks and all(p.shape == (5, 2) for p in positions)
+    centroids = np.array([p.mean(axis=0) for p in positions])
+    np.testing.assert_allclose(np.linalg.norm(centroids - [800, 600], axis=1), distance[:, 0],
+                               atol=0.5)
+
+
+def test_logged_positions_are_the_fakes_trajectories(default_run):
+    """Every position in the recording lies on the track that vehicle sent in its telemetry."""
+    mission = load_mission(MISSIONS / "gaussian-5.toml")
+    tracks = tlog_tracks(default_run.folder / "session.tlog", mission.vehicles.home[:2])
+    assert sorted(tracks) == [1, 2, 3, 4, 5]
+    rec = RrdRecording(default_run.folder / "session.rrd")
+    _, positions = rec.points(bp.VEHICLES)
+    _, ids = rec.class_ids(bp.VEHICLES)
+    for k in (1, 3, 5):
+        logged = np.array([p[list(i).index(k)] for p, i in zip(positions, ids, strict=True)])
+        track = tracks[k]
+        gap = np.min(np.linalg.norm(logged[::25, None, :] - track[None, :, :], axis=2), axis=1)
+        assert gap.max() < 0.5  # metres: float32 storage and the degE7 grid
+    # And the fakes flew the swarm far from where they started.
+    start = np.array([t[0] for t in tracks.values()])
+    end = np.array([t[-1] for t in tracks.values()])
+    assert np.linalg.norm(end.mean(0) - start.mean(0)) > 800
+
+
+def test_dropout_loses_two_keeps_seeking_and_takes_one_back(tmp_path):
+    out = tmp_path / "runs"
+    run = fleet_run(MISSIONS / "dropout.toml", out, "--base-port", str(free_base_port(5)))
+    assert run.returncode == 0, run.stdout + run.stderr
+    rec = RrdRecording(run.folder / "session.rrd")
+    t_ev, texts, _ = rec.text_log()
+    lost = {int(m.group(1)): t for t, x in zip(t_ev, texts, strict=True)
+            if (m := re.search(r"vehicle (\d+) lost", x))}
+    back = {int(m.group(1)): t for t, x in zip(t_ev, texts, strict=True)
+            if (m := re.search(r"vehicle (\d+) back", x))}
+    assert set(lost) == {2, 4} and set(back) == {2}
+    t_pos, ids = rec.class_ids(bp.VEHICLES)
+    silence = {int(m.group(1)): float(m.group(2)) for x in texts
+               if (m := re.search(r"vehicle (\d+) lost: no heartbeat for ([\d.]+) s", x))}
+    for sysid, t_lost in lost.items():
+        # Declared as soon as 3 s of vehicle time pass without a heartbeat (checked at the
+        # link's housekeeping period), not later.
+        assert 3.0 <= silence[sysid] < 3.5
+        last_seen = max(t for t, i in zip(t_pos, ids, strict=True) if sysid in i and t < t_lost)
+        # It left the sums when its position went stale (1 s), before it was declared lost.
+        assert 0.0 < t_lost - last_seen <= 3.0
+        # While lost, the vehicle is out of the sums (not in the frames).
+        assert all(sysid not in i for t, i in zip(t_pos, ids, strict=True)
+                   if t_lost < t < back.get(sysid, np.inf))
+    assert any(2 in i for t, i in zip(t_pos, ids, strict=True) if t > back[2])
+    assert all(4 not in i for t, i in zip(t_pos, ids, strict=True) if t > lost[4])
+    summary = run.manifest["summary"]
+    assert summary["converged"] and summary["lost"] == {"2": 1, "4": 1}
+
+
+def test_endpoints_that_never_answer_end_with_one_line(tmp_path):
+    port = free_base_port(3)
+    mission = mission_copy(MISSIONS / "sitl-example.toml", tmp_path / "silent.toml",
+                           vehicles={"endpoints": [f"udpout:127.0.0.1:{port + 10 * i}"
+                                                   for i in range(3)], "wait": 1.0})
+    run = fleet_run(mission, tmp_path / "runs")
+    assert run.returncode == 3
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and "only 0 of 3 vehicles answered" in lines[0]
+    assert "Traceback" not in run.stderr
+    assert run.manifest["status"] == "failed"
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["run", "missions/absent.toml"], "no such mission file"),
+        (["run", "missions/gaussian-5.toml", "--base-port", "80"], "--base-port 80"),
+        (["run"], "the following arguments are required"),
+    ],
+)
+def test_bad_arguments_exit_2_with_one_line(args, message):
+    proc = fleet(*args, cwd=ROOT)
+    assert proc.returncode == 2
+    assert message in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
