@@ -31,6 +31,22 @@ LINK_LOG_PERIOD = 0.5  # s of vehicle time between link-state records
 TAKEOFF_ALTITUDE = 0.9  # fraction of TKOFF_ALT (the first altitude layer) that counts as up
 
 
+@dataclass(frozen=True)
+class TickStat:
+    """Timing of one control tick, for benchmarks. Wall times are time.monotonic() seconds.
+
+    t: vehicle seconds since seeking began. wall_tick: the tick started (telemetry snapshot).
+    wall_newest: the newest position used arrived. wall_sent: the last turn command was sent.
+    vehicles: how many vehicles were commanded.
+    """
+
+    t: float
+    wall_tick: float
+    wall_newest: float
+    wall_sent: float
+    vehicles: int
+
+
 @dataclass
 class Summary:
     """What a run achieved. Times are seconds of vehicle time since seeking began."""
@@ -113,6 +129,7 @@ class Station:
         self._wall0 = time.monotonic()
         self._next_link_log = 0.0
         self.ticks = 0
+        self.tick_stats: list[TickStat] = []
         self.last_frame = None
         self._first_distance: float | None = None
 
@@ -265,6 +282,7 @@ class Station:
             next_tick += period
             if next_tick < now:  # fell behind: skip, do not burst
                 next_tick = now + period
+            wall_tick = time.monotonic()
             self._progress_commands(now)
             t = now - self._t0
             snap, keep = self._controlled(now)
@@ -277,6 +295,8 @@ class Station:
             )
             if len(ids):
                 self.link.send_turn_rates(ids, frame.omega, c.profile)
+            newest = max((self.link.states[int(i)].wall_position for i in ids), default=math.nan)
+            self.tick_stats.append(TickStat(t, wall_tick, newest, time.monotonic(), len(ids)))
             self.ticks += 1
             self.last_frame = frame
             if self._first_distance is None and math.isfinite(frame.distance_to_source):
