@@ -25,7 +25,11 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="fleet", description=__doc__.splitlines()[0])
+    parser = _Parser(
+        prog="fleet",
+        description="Fly a swarm of fixed-wing aircraft to the source of a scalar field over "
+        "MAVLink (fake vehicles, ArduPlane SITL or real aircraft).",
+    )
     parser.add_argument("--version", action="version", version=f"fleet {__version__}")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
