@@ -1,0 +1,275 @@
+"""How the ground station scales: N fake aircraft at a 20 Hz control rate, against bare pymavlink.
+
+For each N the fakes run in one subprocess at --speedup 1 (vehicle i on base port + 10 i) and the
+real Station flies a gaussian-field mission in this process over a real Link (with a TlogWriter,
+as `fleet run` has; no Rerun recorder unless --recorder) for --seconds of vehicle time. Over the
+seeking phase only (after take-off, streams and GUIDED are set up) it reports:
+
+- achieved control rate: ticks per second of vehicle time;
+- processing latency, wall_sent - wall_tick: the station's own cost from its telemetry
+  snapshot to the last turn command on the wire (p50 and p99 over the ticks);
+- telemetry-to-command latency, wall_sent - wall_newest: from the arrival of the newest position
+  used to the last command sent; it also holds the wait for the tick (up to one period, 50 ms);
+- station CPU seconds per second of flight (time.process_time, user + system);
+- the baseline, measured in the same run on the same traffic: bare pymavlink parsing every packet
+  the station received during the flight (read back from the tlog, one `parse_buffer` call per
+  packet as it arrived in one datagram) and encoding as many SET_ATTITUDE_TARGET and HEARTBEAT
+  messages as it sent, in CPU seconds per second of flight, and the ratio station / bare.
+
+Targets (issue 4): N = 200 at 20 Hz, p99 processing latency < 10 ms, ratio <= 2. Figures are
+medians over --runs repetitions; the table at the end is markdown for the README. The machine's
+load average is printed beside each size: the fakes take about one core of a small machine.
+
+    .venv/bin/python bench/station_scale.py [--sizes 10 50 100 200] [--seconds 20] [--runs 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import statistics
+import struct
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
+
+from fakes_util import free_base_port  # noqa: E402
+
+from fleet.clock import VehicleClock  # noqa: E402
+from fleet.fakes_process import FakeFleet, fake_launch  # noqa: E402
+from fleet.link import Link  # noqa: E402
+from fleet.mission import parse_mission  # noqa: E402
+from fleet.session import map_extent, start_positions  # noqa: E402
+from fleet.station import Station  # noqa: E402
+from fleet.tlog import TlogWriter  # noqa: E402
+
+RATE_HZ = 20.0
+TICK = os.sysconf("SC_CLK_TCK")
+GCS = 255
+SAT, HB = mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET, mavlink.MAVLINK_MSG_ID_HEARTBEAT
+
+MISSION = """
+name = "scale-{n}"
+[field]
+kind = "gaussian"
+centre = [3000.0, 2000.0]
+std = 1500.0
+[swarm]
+count = {n}
+layout = "random"
+radius = {radius}
+seed = 1
+[control]
+rate_hz = {rate}
+speed = 15.0
+k_gamma = 0.5
+[run]
+duration = {seconds}
+epsilon = 1.0
+[vehicles]
+speedup = 1.0
+base_port = {port}
+altitude_step = 2.0
+wait = 60.0
+"""
+
+
+class TimedStation(Station):
+    """The real Station, with the CPU and wall clocks read around its seeking phase."""
+
+    fakes_pid: int | None = None
+
+    def _seek(self) -> str:
+        self.fakes0 = cpu_seconds(self.fakes_pid) if self.fakes_pid else math.nan
+        self.cpu0, self.epoch0 = time.process_time(), time.time()
+        try:
+            return super()._seek()
+        finally:
+            self.cpu1, self.epoch1 = time.process_time(), time.time()
+            self.fakes1 = cpu_seconds(self.fakes_pid) if self.fakes_pid else math.nan
+
+
+@dataclass(frozen=True)
+class Flight:
+    """One flight's figures: rates in Hz, latencies in ms, CPU in seconds per flight second."""
+
+    n: int
+    hz: float
+    proc_p50: float
+    proc_p99: float
+    t2c_p50: float
+    t2c_p99: float
+    cpu: float
+    bare: float
+    bare_parse: float
+    bare_encode: float
+    fakes_cpu: float  # the fakes process, CPU seconds per flight second
+    packets_in: float
+    load: float
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU seconds of another process, from /proc."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / TICK
+
+
+def tlog_packets(path: Path) -> list[tuple[float, int, int, bytes]]:
+    """(epoch seconds, sysid, msgid, packet) of every record in a tlog."""
+    data = path.read_bytes()
+    out = []
+    i = 0
+    while i + 9 <= len(data):
+        stamp = struct.unpack_from(">Q", data, i)[0] * 1e-6
+        j = i + 8
+        magic = data[j]
+        if magic == 0xFD:
+            size = 12 + data[j + 1] + (13 if data[j + 2] & 1 else 0)
+            sysid, msgid = data[j + 5], int.from_bytes(data[j + 7 : j + 10], "little")
+        elif magic == 0xFE:
+            size = 8 + data[j + 1]
+            sysid, msgid = data[j + 3], data[j + 5]
+        else:
+            raise ValueError(f"{path}: no MAVLink packet at byte {j}")
+        out.append((stamp, sysid, msgid, data[j : j + size]))
+        i = j + size
+    return out
+
+
+def bare_pymavlink(received: list[bytes], attitude_targets: int, heartbeats: int
+                   ) -> tuple[float, float]:
+    """CPU seconds bare pymavlink takes to parse `received` (one packet per call, as datagrams
+    arrive) and to encode that many SET_ATTITUDE_TARGET and HEARTBEAT messages."""
+    parser = mavlink.MAVLink(None, srcSystem=GCS, srcComponent=190)
+    t0 = time.process_time()
+    for packet in received:
+        parser.parse_buffer(packet)
+    parse = time.process_time() - t0
+    packer = mavlink.MAVLink(None, srcSystem=GCS, srcComponent=190)
+    q = [0.99, 0.1, 0.0, 0.0]
+    t0 = time.process_time()
+    for k in range(attitude_targets):
+        mavlink.MAVLink_set_attitude_target_message(
+            k, k % 200 + 1, 1, 198, q, 0.0, 0.0, 0.0, 0.0
+        ).pack(packer)
+    for _ in range(heartbeats):
+        mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3).pack(packer)
+    return parse, time.process_time() - t0
+
+
+def fly(n: int, seconds: float, recorder: bool) -> Flight:
+    """Fly one mission with n fakes for `seconds` of vehicle time; measure it."""
+    base = free_base_port(n)
+    mission = parse_mission(MISSION.format(
+        n=n, seconds=seconds, rate=RATE_HZ, port=base, radius=max(50.0, 10.0 * math.sqrt(n)),
+    ))
+    positions, headings = start_positions(mission)
+    v = mission.vehicles
+    with tempfile.TemporaryDirectory(prefix="station-scale-") as tmp:
+        tmp = Path(tmp)
+        launch = fake_launch(mission, positions, headings, tmp / "fakes.log", base)
+        with FakeFleet(launch, ready_timeout=60.0) as fleet, \
+                TlogWriter(tmp / "station.tlog") as tlog, \
+                Link(launch.endpoints, origin=v.home[:2], tlog=tlog,
+                     clock=VehicleClock(initial_rate=v.speedup),
+                     roll_limit=math.radians(v.roll_limit_deg)) as link:
+            rec = None
+            if recorder:
+                from fleet.recording import Recorder
+
+                field = mission.build_field()
+                rec = Recorder(tmp / "session.rrd", recording_name=mission.name, field=field,
+                               extent=map_extent(mission, positions),
+                               source=tuple(float(x) for x in field.source),
+                               epsilon=mission.run.epsilon)
+            station = TimedStation(mission, link, rec, expected=n)
+            station.fakes_pid = fleet.process.pid
+            station.run()
+            if rec is not None:
+                rec.close()
+        packets = tlog_packets(tmp / "station.tlog")
+    stats = station.tick_stats
+    flight = station.epoch1 - station.epoch0
+    window = [p for p in packets if station.epoch0 <= p[0] <= station.epoch1]
+    received = [p[3] for p in window if p[1] != GCS]
+    sent_sat = sum(1 for p in window if p[1] == GCS and p[2] == SAT)
+    sent_hb = sum(1 for p in window if p[1] == GCS and p[2] == HB)
+    parse, encode = bare_pymavlink(received, sent_sat, sent_hb)
+    proc = np.array([s.wall_sent - s.wall_tick for s in stats]) * 1e3
+    t2c = np.array([s.wall_sent - s.wall_newest for s in stats]) * 1e3
+    span = stats[-1].t - stats[0].t
+    cpu = (station.cpu1 - station.cpu0) / flight
+    bare = (parse + encode) / flight
+    return Flight(
+        n=n, hz=(len(stats) - 1) / span if span > 0 else math.nan,
+        proc_p50=float(np.percentile(proc, 50)), proc_p99=float(np.percentile(proc, 99)),
+        t2c_p50=float(np.nanpercentile(t2c, 50)), t2c_p99=float(np.nanpercentile(t2c, 99)),
+        cpu=cpu, bare=bare, bare_parse=parse / flight, bare_encode=encode / flight,
+        fakes_cpu=(station.fakes1 - station.fakes0) / flight,
+        packets_in=len(received) / flight, load=os.getloadavg()[0],
+    )
+
+
+def median(flights: list[Flight]) -> Flight:
+    """Field-wise median of repeated flights of one size."""
+    values = {k: statistics.median(getattr(f, k) for f in flights)
+              for k in Flight.__dataclass_fields__}
+    values["n"] = flights[0].n
+    return Flight(**values)
+
+
+def table(rows: list[Flight], seconds: float, runs: int, recorder: bool) -> str:
+    head = ("| N | control Hz | processing p50 / p99 ms | telemetry-to-command p50 / p99 ms "
+            "| packets in /s | station CPU s/s | bare pymavlink CPU s/s | ratio | load (1 min) |")
+    lines = [head, "|" + "---|" * 9]
+    for r in rows:
+        lines.append(
+            f"| {r.n} | {r.hz:.1f} | {r.proc_p50:.2f} / {r.proc_p99:.2f} | "
+            f"{r.t2c_p50:.1f} / {r.t2c_p99:.1f} | {r.packets_in:.0f} | {r.cpu:.3f} | "
+            f"{r.bare:.3f} | {r.cpu / r.bare:.2f} | {r.load:.2f} |"
+        )
+    note = (f"\nMedians of {runs} flight(s) of {seconds:g} s vehicle time per size, fakes at "
+            f"speed-up 1 in one other process, control at {RATE_HZ:g} Hz, tlog on, Rerun "
+            f"recorder {'on' if recorder else 'off'}; {os.cpu_count()} CPUs. Bare pymavlink = "
+            "parse every received packet + encode the SET_ATTITUDE_TARGET and HEARTBEAT "
+            "messages sent (no sockets). Targets (N = 200): 20 Hz, processing p99 < 10 ms, "
+            "ratio <= 2.")
+    return "\n".join(lines) + note
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[10, 50, 100, 200])
+    ap.add_argument("--seconds", type=float, default=20.0, help="flight, s of vehicle time")
+    ap.add_argument("--runs", type=int, default=2, help="repetitions per size")
+    ap.add_argument("--recorder", action="store_true", help="also log to a Rerun recording")
+    args = ap.parse_args(argv)
+    rows = []
+    for n in args.sizes:
+        flights = []
+        for k in range(args.runs):
+            f = fly(n, args.seconds, args.recorder)
+            flights.append(f)
+            print(f"N={n} run {k + 1}: {f.hz:.1f} Hz, processing p50/p99 {f.proc_p50:.2f}/"
+                  f"{f.proc_p99:.2f} ms, telemetry-to-command {f.t2c_p50:.1f}/{f.t2c_p99:.1f} ms, "
+                  f"{f.packets_in:.0f} packets/s, CPU {f.cpu:.3f} s/s vs bare {f.bare:.3f} "
+                  f"(parse {f.bare_parse:.3f} + encode {f.bare_encode:.3f}) = "
+                  f"{f.cpu / f.bare:.2f}x, fakes {f.fakes_cpu:.2f} CPU s/s, load {f.load:.2f}",
+                  flush=True)
+        rows.append(median(flights))
+    print()
+    print(table(rows, args.seconds, args.runs, args.recorder))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
