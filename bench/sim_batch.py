@@ -1,0 +1,88 @@
+"""Vectorised RK4 against per-swarm solve_ivp on the paper's 1000 unicycle swarms, in one run.
+
+Both integrate the same right-hand side (fleet.sim) from the same seeds: RK4 for all swarms at
+once at the mission's step, solve_ivp (RK45) one swarm at a time at scipy's default tolerances,
+as the paper did. Accuracy is judged against a tight solve_ivp (rtol 1e-10) on a subset.
+Prints the medians of the times to epsilon, the speed ratio and the largest differences.
+
+    python bench/sim_batch.py [--swarms 1000] [--subset 100] [--reference 30]
+
+solve_ivp over all 1000 swarms takes minutes; with --subset K it runs K swarms and scales its
+time per swarm to the whole batch (and says so).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from fleet import sim, swarms
+from fleet.mission import load_mission
+
+MISSION = Path(__file__).resolve().parent.parent / "missions" / "paper-sim.toml"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--swarms", type=int, default=1000)
+    parser.add_argument("--subset", type=int, default=None,
+                        help="solve_ivp on this many swarms only, time scaled per swarm")
+    parser.add_argument("--reference", type=int, default=30,
+                        help="swarms integrated with rtol 1e-10 to measure both errors")
+    args = parser.parse_args()
+
+    m = load_mission(MISSION)
+    field, s = m.build_field(), m.sim
+    duration, eps = m.run.duration, s.epsilons
+    dyn = sim.UnicycleDynamics(m.control.speed, m.control.k_gamma)
+    pos, head = swarms.random_swarms(args.swarms, s.robots, centroid_std=s.centroid_std,
+                                     radius=s.radius, seed=s.seed)
+    print(f"{args.swarms} paper swarms, {duration:g} s, epsilons {list(eps)}, RK4 dt {s.dt:g} s")
+
+    t0 = time.perf_counter()
+    rk4 = sim.simulate(field, pos, dyn, duration, head, dt=s.dt, epsilons=eps).stats
+    t_rk4 = time.perf_counter() - t0
+
+    k = args.swarms if args.subset is None else min(args.subset, args.swarms)
+    t0 = time.perf_counter()
+    ivp = np.vstack([
+        sim.simulate_reference(field, pos[i], dyn, duration, head[i], epsilons=eps).first_time
+        for i in range(k)
+    ])
+    t_ivp = (time.perf_counter() - t0) * args.swarms / k
+    scaled = "" if k == args.swarms else f" (measured on {k} swarms, scaled per swarm)"
+
+    r = min(args.reference, args.swarms)
+    ref = np.vstack([
+        sim.simulate_reference(field, pos[i], dyn, duration, head[i], epsilons=eps,
+                               rtol=1e-10, atol=1e-10).first_time
+        for i in range(r)
+    ])
+
+    def err(a, b):
+        both = np.isfinite(a) & np.isfinite(b)
+        d = np.abs(a - b)[both]
+        mismatch = int(np.sum(np.isfinite(a) != np.isfinite(b)))
+        return (np.max(d) if d.size else 0.0), (np.median(d) if d.size else 0.0), mismatch
+
+    print(f"RK4 (vectorised)   {t_rk4:8.1f} s")
+    print(f"solve_ivp per swarm {t_ivp:7.1f} s{scaled}")
+    print(f"speed-up           {t_ivp / t_rk4:8.1f} x")
+    for j, e in enumerate(eps):
+        med = np.nanmedian(rk4.first_time[:, j])
+        print(f"epsilon {e:g} m: median time to epsilon RK4 {med:.4f} s,"
+              f" solve_ivp {np.nanmedian(ivp[:, j]):.4f} s")
+    mx, md, mm = err(rk4.first_time[:k], ivp)
+    print(f"RK4 vs solve_ivp ({k} swarms): largest difference {mx:.3g} s, median {md:.3g} s,"
+          f" reached by one only: {mm}")
+    for name, times in (("RK4", rk4.first_time[:r]), ("solve_ivp default", ivp[:r])):
+        mx, md, mm = err(times, ref)
+        print(f"{name:<17} vs tight reference ({r} swarms): largest error {mx:.3g} s,"
+              f" median {md:.3g} s, reached by one only: {mm}")
+
+
+if __name__ == "__main__":
+    main()
