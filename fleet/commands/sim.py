@@ -203,8 +203,18 @@ def _figures(exp: Experiment, results: dict, pos, headings) -> list[Path]:
     names = {"free": ("fig3-free.png", "free dynamics (L_hat)"),
              "unicycle": ("fig5-unicycle.png",
                           f"unicycles, u_r = {exp.speed:g}, k_gamma = {exp.k_gamma:g}")}
+    # Free dynamics move at |L_hat| ~ |grad sigma|, slow for a weak field (peak 1, std 10: about
+    # 1/100 per second near the source), so their figures span 60 field time constants
+    # 1/hessian_bound instead of the run's duration; RK4 at a tenth of that constant is ample.
+    tau = 1.0 / exp.field.hessian_bound if exp.field.hessian_bound > 0 else exp.duration / 60
+    free_horizon, free_dt = max(exp.duration, 60 * tau), max(exp.dt, 0.1 * tau)
     for dyn, res in results.items():
         file, title = names[dyn]
+        if dyn == "free" and free_horizon > exp.duration:
+            res = sim.simulate(exp.field, pos[res.record], sim.FreeDynamics(), free_horizon,
+                               dt=free_dt, epsilons=exp.epsilons, record_every=free_horizon / 500,
+                               record=res.record)
+            title += f", over {free_horizon:g} s"
         out.append(plots.centroid_figure(res.times, res.centroids[: len(res.record)], source,
                                          exp.out / file, title, exp.epsilons))
     panels = []
@@ -212,9 +222,10 @@ def _figures(exp: Experiment, results: dict, pos, headings) -> list[Path]:
         p, _ = swarms.degenerate_swarms(1, exp.robots, centroid_std=exp.centroid_std,
                                         length=2 * exp.radius[1], direction=direction,
                                         seed=exp.seed + 1)
-        res = sim.simulate(exp.field, p, sim.FreeDynamics(), exp.duration, dt=exp.dt,
-                           epsilons=exp.epsilons, record=[0], record_every=exp.duration / 500)
-        panels.append((f"nearly degenerate ({label}), free dynamics", res.positions[0]))
+        res = sim.simulate(exp.field, p, sim.FreeDynamics(), free_horizon, dt=free_dt,
+                           epsilons=exp.epsilons, record=[0], record_every=free_horizon / 500)
+        panels.append((f"nearly degenerate ({label}), free dynamics, {free_horizon:g} s",
+                       res.positions[0]))
     out.append(plots.robots_figure(panels, source, exp.out / "fig4-degenerate.png"))
     # Figure 6 shows the swarm whose start is most typical: d0 nearest the median.
     d0 = np.linalg.norm(pos.mean(axis=1) - source, axis=-1)
