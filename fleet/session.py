@@ -166,6 +166,7 @@ def fly(
                 field=field, extent=map_extent(mission, positions),
                 source=None if source is None else (float(source[0]), float(source[1])),
                 epsilon=mission.run.epsilon, viewer=viewer,
+                trail_seconds=mission.run.duration,  # the whole flight path stays on the map
             ))
             if recorder.viewer_note:
                 print(recorder.viewer_note)
