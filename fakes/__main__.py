@@ -19,6 +19,7 @@ import numpy as np
 from fakes.server import Config, Fault, Server
 
 CMAC = "-35.363261,149.165230,584"
+MAX_VEHICLES = 254
 
 
 def _floats(text: str, n: int, what: str) -> tuple[float, ...]:
@@ -111,8 +112,9 @@ def layout(n: int, kind: str, seed: int, spacing: float) -> np.ndarray:
 
 def config(args: argparse.Namespace) -> Config:
     ap = parser()
-    if args.vehicles < 1:
-        ap.error("--vehicles must be at least 1")
+    if not 1 <= args.vehicles <= MAX_VEHICLES:
+        ap.error(f"--vehicles must be 1..{MAX_VEHICLES}: MAVLink system ids are 1..255 and "
+                 "255 is the ground station's")
     if args.speedup <= 0:
         ap.error("--speedup must be positive")
     if args.start:
