@@ -1,0 +1,527 @@
+"""Replay a telemetry log (.tlog): read it robustly, rebuild the station's view tick by tick.
+
+A tlog is a sequence of records: an 8-byte big-endian count of microseconds since the epoch,
+then one raw MAVLink packet (MAVProxy's format, written by `fleet.tlog`, MAVProxy and QGC).
+`TlogReader` frames the records itself and decodes each packet with pymavlink's codec, so a
+record cut short or damaged costs only that record: it resynchronises on the next plausible
+timestamp followed by a MAVLink magic byte and a packet whose CRC checks, and counts the bytes it
+skipped and where.
+
+`Replayer` applies the packets in order to the same `StateUpdater` the link uses, so at every
+command burst (the consecutive SET_ATTITUDE_TARGET packets the station sends in one control
+tick) it holds exactly the telemetry the station had. Mission time runs on a `VehicleClock`
+fed by the vehicles' time_boot_ms against the tlog's timestamps, as the live link's clock is,
+and t = 0 is the first command burst, as the live recording's t = 0 is the first tick. It logs
+to anything with the `fleet.recording.Recorder` methods; with a mission it re-runs the
+controller at each burst ("recomputed" beside the decoded "recorded" commands).
+"""
+
+from __future__ import annotations
+
+import math
+import mmap
+import struct
+from collections.abc import Iterator
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from fleet import geo
+from fleet.clock import VehicleClock
+from fleet.controller import ControllerConfig, SwarmController
+from fleet.errors import FleetError
+from fleet.fields import Sensor
+from fleet.frames import ControlFrame, Event, LinkFrame
+from fleet.link_state import MAV_MODE_FLAG_SAFETY_ARMED, StateUpdater, VehicleState, mode_name
+
+GCS_SYSID = 255
+MASK_ARDUPILOT = 198  # the link's turn profiles (fleet.link)
+MASK_RATE = 195
+LOST_AFTER = 3.0  # s of vehicle time without a heartbeat, as the link
+HOUSEKEEPING = 0.05  # s of vehicle time between loss checks, as the link
+LINK_LOG_PERIOD = 0.5  # s of vehicle time between link-state records, as the station
+SAMPLE_PERIOD = 0.1  # s of vehicle time between frames of a log without command bursts
+STALE_AFTER = 1.0  # s: older positions leave a sampled frame, as the station's sums
+HEAD_LIMIT = 65536  # bytes: a file with no packet this far in is not a tlog
+MAX_JUMP = 3 * 24 * 3600 * 1e6  # µs a resynchronised timestamp may differ from the last good one
+_STAMP = struct.Struct(">Q")
+_SEVERITY_LEVEL = {0: "error", 1: "error", 2: "error", 3: "error", 4: "warn"}
+
+
+class TlogError(FleetError):
+    """A file that is not a telemetry log at all."""
+
+
+@dataclass
+class Gap:
+    """Bytes skipped while reading: `offset` in the file, `length` bytes, `reason`."""
+
+    offset: int
+    length: int
+    reason: str
+
+
+class TlogReader:
+    """Iterate over (timestamp s since the epoch, pymavlink message) of a tlog, in file order.
+
+    Args:
+        path: the .tlog file.
+
+    Attributes (final once iteration ends):
+        packets: good packets yielded.  unknown: packets of message ids this dialect lacks
+            (framed by their length, not yielded).  bad_packets: records that failed to decode.
+        skipped_bytes: bytes not part of any good or unknown packet.  gaps: where they were.
+        size: the file size in bytes.
+
+    Raises (on iteration):
+        TlogError: no valid packet within the first 64 KiB (or the file is empty).
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise TlogError(f"{self.path}: no such telemetry log")
+        self.size = self.path.stat().st_size
+        self.packets = 0
+        self.unknown = 0
+        self.bad_packets = 0
+        self.skipped_bytes = 0
+        self.gaps: list[Gap] = []
+        self._mav = mavlink.MAVLink(None)
+        self._mav.robust_parsing = True
+
+    def _frame(self, data, pos: int, n: int, last: int | None, resync: bool):
+        """Decode the record at pos: (timestamp µs, message or None if unknown, end) or None."""
+        if pos + 16 > n:
+            return None
+        magic = data[pos + 8]
+        if magic == 0xFD:
+            end = pos + 20 + data[pos + 9] + (13 if data[pos + 10] & 1 else 0)
+        elif magic == 0xFE:
+            end = pos + 16 + data[pos + 9]
+        else:
+            return None
+        if end > n:
+            return None
+        (stamp,) = _STAMP.unpack_from(data, pos)
+        if last is not None and abs(stamp - last) > MAX_JUMP:
+            return None
+        try:
+            msg = self._mav.decode(bytearray(data[pos + 8 : end]))
+        except (mavlink.MAVError, struct.error, TypeError, ValueError, IndexError):
+            return None
+        if isinstance(msg, mavlink.MAVLink_unknown):
+            return None if resync else (stamp, None, end)
+        return stamp, msg, end
+
+    def _resync(self, data, pos: int, n: int, last: int | None):
+        """The first good record after pos (its start and decoded frame), or (n, None)."""
+        start = pos + 9
+        while True:
+            hits = [i for i in (data.find(b"\xfd", start), data.find(b"\xfe", start)) if i >= 0]
+            if not hits:
+                return n, None
+            j = min(hits)
+            found = self._frame(data, j - 8, n, last, resync=True)
+            if found is not None:
+                return j - 8, found
+            if last is None and j > HEAD_LIMIT:
+                return n, None
+            start = j + 1
+
+    def __iter__(self) -> Iterator[tuple[float, mavlink.MAVLink_message]]:
+        if self.size == 0:
+            raise TlogError(f"{self.path}: empty file, not a telemetry log")
+        with open(self.path, "rb") as f, mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as data:
+            yield from self._records(data, len(data))
+
+    def _records(self, data, n: int):
+        pos, last = 0, None
+        while pos < n:
+            found = self._frame(data, pos, n, last, resync=False)
+            if found is None:
+                if n - pos < 16 or self._cut(data, pos, n):
+                    self._skip(pos, n - pos, "truncated record at the end of the file")
+                    return
+                self.bad_packets += 1
+                nxt, found = self._resync(data, pos, n, last)
+                if found is None and last is None:
+                    raise TlogError(f"{self.path}: not a telemetry log (no timestamped MAVLink "
+                                    f"packet in its first {min(n, HEAD_LIMIT)} bytes)")
+                self._skip(pos, nxt - pos, "bad record" if found else "no packet after this")
+                if found is None:
+                    return
+                pos = nxt
+            stamp, msg, end = found
+            pos = end
+            if msg is None:
+                self.unknown += 1
+                continue
+            last = stamp
+            self.packets += 1
+            ts = stamp * 1e-6
+            msg._timestamp = ts
+            yield ts, msg
+
+    def _cut(self, data, pos: int, n: int) -> bool:
+        """True when the record at pos is a plausible packet start that runs past the end."""
+        magic = data[pos + 8] if pos + 8 < n else None
+        if magic == 0xFD and pos + 10 < n:
+            return pos + 20 + data[pos + 9] + (13 if data[pos + 10] & 1 else 0) > n
+        if magic == 0xFE and pos + 9 < n:
+            return pos + 16 + data[pos + 9] > n
+        return magic is None
+
+    def _skip(self, offset: int, length: int, reason: str) -> None:
+        if length > 0:
+            self.skipped_bytes += length
+            self.gaps.append(Gap(offset, length, reason))
+
+
+def decode_turn_rates(msgs, speeds: np.ndarray) -> np.ndarray:
+    """The CCW turn rates omega (N,) rad/s that N SET_ATTITUDE_TARGET packets command, undoing
+    the link's encoding.
+
+    type_mask 198 ("ardupilot"): bank phi from q, omega = -g tan(phi) / V with V = `speeds` (N,)
+    m/s, the airspeeds the station planned with (NaN where unknown). Otherwise ("rate"):
+    omega = -body_yaw_rate.
+    """
+    speeds = np.asarray(speeds, dtype=float)
+    bank = np.array([m.type_mask == MASK_ARDUPILOT for m in msgs], dtype=bool)
+    omega = geo.yaw_rate_to_omega(np.array([m.body_yaw_rate for m in msgs], dtype=float))
+    if bank.any():
+        q = np.array([m.q for m, b in zip(msgs, bank, strict=True) if b], dtype=float)
+        roll, _, _ = geo.quaternion_to_euler(q)
+        v = np.where(speeds[bank] > 0.0, speeds[bank], np.nan)
+        omega[bank] = geo.yaw_rate_to_omega(geo.yaw_rate_for_bank(roll, v))
+    return omega
+
+
+def controller_for(mission, k_gamma: float | None = None, profile: str | None = None):
+    """The SwarmController the station builds for `mission`, with optional what-if overrides
+    of k_gamma (1/s) and the turn profile ("ardupilot" saturates at the roll limit's rate)."""
+    c, v = mission.control, mission.vehicles
+    field_model = mission.build_field()
+    max_rate = c.max_turn_rate
+    if (profile or c.profile) == "ardupilot":
+        max_rate = min(max_rate, geo.GRAVITY * math.tan(math.radians(v.roll_limit_deg)) / c.speed)
+    source = field_model.source
+    return SwarmController(
+        ControllerConfig(
+            k_gamma=c.k_gamma if k_gamma is None else k_gamma, max_rate=max_rate,
+            degenerate_below=c.degenerate_below,
+            source=None if source is None else (float(source[0]), float(source[1])),
+            epsilon=mission.run.epsilon, hold=mission.run.hold,
+        ),
+        field_model,
+    )
+
+
+@dataclass
+class ReplaySummary:
+    """What a replay found. Times: `duration` seconds of vehicle time from the first to the
+    last packet, `wall_span` seconds between the first and last tlog timestamps."""
+
+    packets: int = 0
+    vehicles: list[int] = field(default_factory=list)
+    ticks: int = 0
+    duration: float = 0.0
+    wall_span: float = 0.0
+    last_timestamp: float = math.nan
+    recomputed: bool = False
+
+
+class Replayer:
+    """Turns a tlog's packets, in order, into the recorder's frames, link states and events.
+
+    Args:
+        recorder: has log_frame, log_links, log_event, log_commanded (a Recorder).
+        mission: the recorded mission (origin, sensor, controller), or None: then the origin is
+            the first reported position and nothing is recomputed.
+        k_gamma, profile: what-if overrides for the recomputed controller.
+    """
+
+    def __init__(self, recorder, mission=None, k_gamma: float | None = None,
+                 profile: str | None = None) -> None:
+        self.recorder = recorder
+        self.mission = mission
+        self.states: dict[int, VehicleState] = {}
+        self.summary = ReplaySummary(recomputed=mission is not None)
+        self._wall = 0.0
+        self._now = 0.0
+        self._ts0: float | None = None
+        rate = 1.0
+        self._updater: StateUpdater | None = None  # positions: needs the origin
+        self._plain = StateUpdater(None)  # attitude, speeds, readings: no frame needed
+        self._controller = self._sensor = None
+        if mission is not None:
+            v = mission.vehicles
+            rate = v.speedup if v.kind == "fake" else 1.0
+            self._updater = StateUpdater(geo.LocalFrame(v.home[0], v.home[1]))
+            self._controller = controller_for(mission, k_gamma, profile)
+            self._sensor = Sensor(self._controller.field, mission.sensor.noise_std,
+                                  mission.sensor.seed)
+        self.clock = VehicleClock(initial_rate=rate, wall=lambda: self._wall)
+        self._gcs: set[int] = {GCS_SYSID}
+        self._burst: list = []
+        self._burst_at = (0.0, 0.0)  # (mission time, wall) of the last packet before a burst
+        self._t0: float | None = None  # replay-clock time of t = 0
+        self._wall_t0 = 0.0
+        self._stamp0: float | None = None  # the station's clock stamp of the first burst
+        self._shift = 0.0  # station clock minus replay clock, from the latest burst
+        self._pending: list = []  # (kind, record) before t0 is known
+        self._next_housekeeping = 0.0
+        self._next_link_log = 0.0
+        self._next_sample = 0.0
+        self._handlers = {
+            "HEARTBEAT": self._heartbeat, "GLOBAL_POSITION_INT": self._position,
+            "ATTITUDE": self._attitude, "VFR_HUD": self._vfr_hud,
+            "NAMED_VALUE_FLOAT": self._named_value, "SYSTEM_TIME": self._system_time,
+            "STATUSTEXT": self._statustext,
+        }
+
+    # ---- per packet ------------------------------------------------------------------------
+
+    def feed(self, ts: float, msg) -> None:
+        """Apply one packet with its tlog timestamp `ts` (seconds since the epoch)."""
+        if self._ts0 is None:
+            self._ts0 = ts
+        self.summary.packets += 1
+        self._wall = ts - self._ts0
+        src = msg.get_srcSystem()
+        kind = msg.get_type()
+        if src in self._gcs:
+            if kind == "SET_ATTITUDE_TARGET":
+                self._command(msg)
+                return
+        elif kind == "HEARTBEAT" and msg.type == mavlink.MAV_TYPE_GCS:
+            self._gcs.add(src)
+        if self._burst:
+            self._close_burst()
+        now = self._now = self.clock.now()  # when the link saw it, as its `seen`
+        if src not in self._gcs:
+            handler = self._handlers.get(kind)
+            if handler is not None:
+                handler(src, msg)
+        # The station's tick began right after the last packet it read before the burst.
+        self._burst_at = (now, self._wall)
+        if now >= self._next_housekeeping:
+            self._housekeeping(now)
+
+    def _command(self, msg) -> None:
+        if self._burst and (msg.time_boot_ms != self._burst[0].time_boot_ms
+                            or any(m.target_system == msg.target_system for m in self._burst)):
+            self._close_burst()
+        self._burst.append(msg)
+
+    def _state(self, src: int, msg) -> VehicleState | None:
+        s = self.states.get(src)
+        return s if s is not None and msg.get_srcComponent() == s.component else None
+
+    def _heartbeat(self, src: int, msg) -> None:
+        if msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID:
+            return
+        seen = self._now
+        s = self.states.get(src)
+        mode = mode_name(msg.custom_mode)
+        armed = bool(msg.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
+        if s is None:
+            s = self.states[src] = VehicleState(src, component=msg.get_srcComponent())
+            self._event(seen, "info", f"vehicle {src} joined ({mode}, "
+                        f"{'armed' if armed else 'disarmed'})", src)
+        elif msg.get_srcComponent() != s.component:
+            return
+        elif not s.alive:
+            self._event(seen, "info", f"vehicle {src} back ({mode})", src)
+            self._links(seen, force=True, alive_now=src)
+        else:
+            if mode != s.mode:
+                self._event(seen, "info", f"vehicle {src} mode {s.mode} -> {mode}", src)
+            if armed != s.armed:
+                self._event(seen, "info", f"vehicle {src} {'armed' if armed else 'disarmed'}",
+                            src)
+        s.packets += 1
+        s.seen_heartbeat = seen
+        s.alive = True
+        s.mode, s.custom_mode, s.armed = mode, msg.custom_mode, armed
+
+    def _position(self, src: int, msg) -> None:
+        s = self._state(src, msg)
+        if s is None:
+            return
+        if self._updater is None:  # no mission: the first position is the origin
+            self._updater = StateUpdater(geo.LocalFrame(msg.lat * 1e-7, msg.lon * 1e-7))
+        s.packets += 1
+        self._updater.position(s, msg, self._now, self._wall)
+        self.clock.observe(src, msg.time_boot_ms * 1e-3, self._wall)
+
+    def _attitude(self, src: int, msg) -> None:
+        s = self._state(src, msg)
+        if s is not None:
+            s.packets += 1
+            self._plain.attitude(s, msg)
+            self.clock.observe(src, msg.time_boot_ms * 1e-3, self._wall)
+
+    def _vfr_hud(self, src: int, msg) -> None:
+        s = self._state(src, msg)
+        if s is not None:
+            s.packets += 1
+            self._plain.vfr_hud(s, msg)
+
+    def _named_value(self, src: int, msg) -> None:
+        s = self._state(src, msg)
+        if s is not None:
+            s.packets += 1
+            self._plain.named_value(s, msg, self._now)
+
+    def _system_time(self, src: int, msg) -> None:
+        if self._state(src, msg) is not None:
+            self.clock.observe(src, msg.time_boot_ms * 1e-3, self._wall)
+
+    def _statustext(self, src: int, msg) -> None:
+        if self._state(src, msg) is not None:
+            text = msg.text if isinstance(msg.text, str) else msg.text.decode(errors="replace")
+            self._event(self._now, _SEVERITY_LEVEL.get(msg.severity, "info"),
+                        f"vehicle {src}: {text}", src)
+
+    def _housekeeping(self, now: float) -> None:
+        self._next_housekeeping = now + HOUSEKEEPING
+        lost = False
+        for s in self.states.values():
+            if s.alive and now - s.seen_heartbeat > LOST_AFTER:
+                s.alive = False
+                lost = True
+                self._event(now, "warn", f"vehicle {s.sysid} lost: no heartbeat for "
+                            f"{now - s.seen_heartbeat:.1f} s", s.sysid)
+        if lost:
+            self._links(now, force=True)
+        if self._t0 is None and now >= self._next_sample and self.states:
+            self._next_sample = now + SAMPLE_PERIOD
+            self._sample(now)
+
+    # ---- records ---------------------------------------------------------------------------
+
+    def _event(self, t: float, level: str, text: str, vehicle: int | None) -> None:
+        if self._t0 is None:
+            self._pending.append(("event", Event(t, level, text, vehicle)))
+        else:
+            self.recorder.log_event(Event(self._since(t), level, text, vehicle))
+
+    def _links(self, t: float, force: bool = False, alive_now: int | None = None) -> None:
+        states = [self.states[i] for i in sorted(self.states)]
+        frame = LinkFrame(
+            t_vehicle=t, ids=np.array([s.sysid for s in states], dtype=int),
+            alive=np.array([s.alive or s.sysid == alive_now for s in states], dtype=bool),
+            modes=tuple(s.mode for s in states),
+            armed=np.array([s.armed for s in states], dtype=bool),
+        )
+        if self._t0 is None:
+            self._pending.append(("links", frame))
+        elif force or self._since(t) >= self._next_link_log:
+            if not force:
+                self._next_link_log = self._since(t) + LINK_LOG_PERIOD
+            self.recorder.log_links(replace(frame, t_vehicle=self._since(t)))
+
+    def _sample(self, now: float) -> None:
+        """A frame of the fresh vehicles, for a log the station never commanded from."""
+        states = [s for _, s in sorted(self.states.items())
+                  if s.alive and now - s.seen_position < STALE_AFTER and np.isfinite(s.heading)]
+        if states:
+            self._pending.append(("sample", self._frame(now, self._wall, states, None)))
+
+    def _frame(self, t: float, wall: float, states: list[VehicleState], omega) -> ControlFrame:
+        n = len(states)
+        positions = np.array([s.position for s in states], dtype=float).reshape(n, 2)
+        return ControlFrame(
+            t_vehicle=t, t_wall=wall, ids=np.array([s.sysid for s in states], dtype=int),
+            positions=positions, headings=np.array([s.heading for s in states], dtype=float),
+            altitudes=np.array([s.altitude for s in states], dtype=float),
+            values=np.array([s.field_value for s in states], dtype=float),
+            centroid=positions.mean(axis=0) if n else np.full(2, np.nan),
+            l_hat=np.full(2, np.nan), m_d=np.full(2, np.nan), m_d_valid=False,
+            delta=np.full(n, np.nan), omega=np.full(n, np.nan) if omega is None else omega,
+        )
+
+    def _start(self, t0: float, wall0: float, bursts: bool) -> None:
+        """t = 0 from here: flush what waited for it (the samples only without bursts)."""
+        self._t0, self._wall_t0 = t0, wall0
+        for kind, record in self._pending:
+            if kind == "event":
+                self.recorder.log_event(replace(record, t_vehicle=record.t_vehicle - t0))
+            elif kind == "links":
+                self.recorder.log_links(replace(record, t_vehicle=record.t_vehicle - t0))
+            elif not bursts:
+                self.recorder.log_frame(replace(record, t_vehicle=record.t_vehicle - t0,
+                                                t_wall=record.t_wall - wall0))
+        self._pending = []
+
+    def _since(self, t: float) -> float:
+        """Seconds since t = 0 of replay-clock time t, on the station's clock when known."""
+        return t - self._t0 + self._shift
+
+    def _follow_station(self, now: float, stamp: float) -> None:
+        """Adopt the station's own clock, stamped into each burst (time_boot_ms, its mission
+        time in ms): it is the clock the live ticks were timed by. The replay clock, refitted
+        from the same reports at slightly different moments, drifts from it by tens of ms;
+        between bursts it only interpolates. Logs without stamps keep the replay clock."""
+        if stamp <= 0.0:
+            return
+        if self._stamp0 is None:
+            self._stamp0 = stamp
+        elif stamp - self._stamp0 < self._since(now) - 1.0:  # not a clock: stop following it
+            return
+        self._shift = (stamp - self._stamp0) - (now - self._t0)
+
+    def _close_burst(self) -> None:
+        burst, self._burst = self._burst, []
+        now, wall = self._burst_at
+        if self._t0 is None:
+            self._start(now, wall, bursts=True)
+        self._follow_station(now, burst[0].time_boot_ms * 1e-3)
+        t = self._since(now)
+        sent = [(m, self.states.get(m.target_system)) for m in burst]
+        sent = [(m, s) for m, s in sent if s is not None and np.isfinite(s.position[0])]
+        if not sent:
+            return
+        self.summary.ticks += 1
+        states = [s for _, s in sent]
+        omega = decode_turn_rates([m for m, _ in sent], np.array([s.speed for s in states]))
+        frame = self._frame(t, wall - self._wall_t0, states, omega)
+        if self._controller is not None:
+            frame = self._recompute(frame, states)
+        self.recorder.log_frame(frame)
+        self.recorder.log_commanded(t, frame.ids, omega, label="recorded")
+        self._links(now)
+
+    def _recompute(self, frame: ControlFrame, states: list[VehicleState]) -> ControlFrame:
+        if self.mission.sensor.source == "vehicle":
+            values = frame.values
+        else:
+            values = self._sensor.read(frame.positions)
+        usable = np.isfinite(values)
+        ids = frame.ids[usable]
+        new, events = self._controller.tick(
+            frame.t_vehicle, frame.t_wall, ids, frame.positions[usable], frame.headings[usable],
+            frame.altitudes[usable], values[usable])
+        for e in events:
+            self.recorder.log_event(e)
+        self.recorder.log_commanded(frame.t_vehicle, ids, new.omega, label="recomputed")
+        return replace(new, omega=frame.omega[usable])
+
+    def finish(self) -> ReplaySummary:
+        """Close the last burst and return the summary (call once, after the last packet)."""
+        if self._burst:
+            self._close_burst()
+        if self._t0 is None:
+            first = next((r.t_vehicle for k, r in self._pending if k == "sample"), 0.0)
+            wall = next((r.t_wall for k, r in self._pending if k == "sample"), 0.0)
+            self._start(first, wall, bursts=False)
+        sm = self.summary
+        sm.vehicles = sorted(self.states)
+        sm.duration = self.clock.now()
+        sm.wall_span = self._wall
+        if self._ts0 is not None:
+            sm.last_timestamp = self._ts0 + self._wall
+        return sm
