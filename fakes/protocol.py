@@ -89,7 +89,11 @@ class Vehicle:
 
     def on_COMMAND_LONG(self, msg) -> None:
         self._after_ack: list[int] = []
-        self.ack(msg.command, self.command(Command(msg), msg), msg)
+        try:
+            result = self.command(Command(msg), msg)
+        except (ValueError, OverflowError):  # NaN or absurd parameters, e.g. int(nan)
+            result = DENIED
+        self.ack(msg.command, result, msg)
         for msgid in self._after_ack:  # ArduPilot queues requested messages behind the ACK
             self.srv.send_now(self, msgid)
 

@@ -14,6 +14,7 @@ import logging
 import math
 import selectors
 import socket
+import struct
 import time
 from dataclasses import dataclass, field
 
@@ -181,7 +182,11 @@ class Server:
             v = self.vehicles[target - 1]
             if self.silent[v.i]:
                 return
-        v.handle(msg)
+        try:
+            v.handle(msg)
+        except (ValueError, OverflowError, TypeError, struct.error) as exc:
+            self.garbage += 1  # a well-formed frame with values no handler can use
+            log.debug("sysid %d dropped %s: %s", v.sysid, msg.get_type(), exc)
 
     # --- streams -------------------------------------------------------------------------
     def set_interval(self, v: Vehicle, msgid: int, seconds: float | None) -> None:

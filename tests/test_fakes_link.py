@@ -109,6 +109,8 @@ def test_garbage_datagrams_are_dropped_and_the_vehicle_keeps_serving():
         for data in junk:
             sock.sendto(data, ("127.0.0.1", base))
         sock.close()
+        nan = float("nan")
+        assert c.command(M.MAV_CMD_DO_SET_MODE, nan, nan).result == M.MAV_RESULT_DENIED
         assert c.command(31999).result == M.MAV_RESULT_UNSUPPORTED
         ack = c.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
         assert ack.result == M.MAV_RESULT_ACCEPTED
