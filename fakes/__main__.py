@@ -15,8 +15,9 @@ import signal
 import sys
 
 import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from fakes.server import Config, Fault, Server
+from fakes.server import Config, Fault, Reject, Server
 
 CMAC = "-35.363261,149.165230,584"
 MAX_VEHICLES = 254
@@ -43,6 +44,19 @@ def _fault(text: str) -> Fault:
             f"--fault wants SYSID:SILENT_AT:BACK_AT (BACK_AT may be 'never'), got {text!r}"
         ) from None
     return Fault(sysid, silent, back)
+
+
+def _reject(text: str) -> Reject:
+    parts = text.split(":")
+    try:
+        sysid, name, count = int(parts[0]), parts[1], int(parts[2]) if len(parts) > 2 else 1
+        command = int(name) if name.isdigit() else getattr(mavlink, "MAV_CMD_" + name.upper())
+    except (IndexError, ValueError, AttributeError):
+        raise argparse.ArgumentTypeError(
+            f"--reject wants SYSID:COMMAND[:COUNT] (COMMAND a MAV_CMD number or name such as "
+            f"DO_SET_MODE), got {text!r}"
+        ) from None
+    return Reject(sysid, command, count)
 
 
 def _gcs(text: str) -> tuple[str, int]:
@@ -88,6 +102,9 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--field-noise", type=float, default=0.0, help="sensor noise std")
     ap.add_argument("--fault", type=_fault, action="append", default=[],
                     help="SYSID:SILENT_AT:BACK_AT sim seconds (BACK_AT may be 'never')")
+    ap.add_argument("--reject", type=_reject, action="append", default=[],
+                    help="SYSID:COMMAND[:COUNT]: answer FAILED to the first COUNT (default 1) "
+                    "such commands, e.g. 3:DO_SET_MODE:2 (repeatable)")
     ap.add_argument("--profile", choices=("ardupilot", "rate"), default="ardupilot")
     ap.add_argument("--on-ground", action="store_true",
                     help="start disarmed on the ground in MANUAL, as SITL does")
@@ -129,7 +146,8 @@ def config(args: argparse.Namespace) -> Config:
                   home=tuple(args.home), speedup=args.speedup, seed=args.seed,
                   airspeed=args.airspeed, roll_limit_deg=args.roll_limit, roll_tau=args.roll_tau,
                   wind=tuple(args.wind), field_spec=args.field, field_noise=args.field_noise,
-                  faults=tuple(args.fault), profile=args.profile, on_ground=args.on_ground)
+                  faults=tuple(args.fault), rejects=tuple(args.reject), profile=args.profile,
+                  on_ground=args.on_ground)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -53,6 +53,7 @@ class Vehicle:
         self.srv = srv
         self.i = i
         self.sysid = i + 1
+        self.rejects = {r.command: r.count for r in srv.cfg.rejects if r.sysid == self.sysid}
         self.mav = M.MAVLink(None, srcSystem=self.sysid, srcComponent=1)
         self.peer = peer
         self.intervals: dict[int, float | None] = dict(T.DEFAULT_INTERVAL_S)
@@ -89,6 +90,11 @@ class Vehicle:
 
     def on_COMMAND_LONG(self, msg) -> None:
         self._after_ack: list[int] = []
+        if self.rejects.get(msg.command, 0) > 0:  # an injected fault (--reject)
+            self.rejects[msg.command] -= 1
+            self.text(M.MAV_SEVERITY_WARNING, f"Command {msg.command} refused (fault)")
+            self.ack(msg.command, FAILED, msg)
+            return
         try:
             result = self.command(Command(msg), msg)
         except (ValueError, OverflowError):  # NaN or absurd parameters, e.g. int(nan)

@@ -40,6 +40,15 @@ class Fault:
 
 
 @dataclass(frozen=True)
+class Reject:
+    """Vehicle sysid answers FAILED to its first `count` commands numbered `command`."""
+
+    sysid: int
+    command: int
+    count: int = 1
+
+
+@dataclass(frozen=True)
 class Config:
     """Everything the server needs; built by the CLI.
 
@@ -60,6 +69,7 @@ class Config:
     field_spec: dict | None = None
     field_noise: float = 0.0
     faults: tuple[Fault, ...] = field(default_factory=tuple)
+    rejects: tuple[Reject, ...] = field(default_factory=tuple)
     profile: str = "ardupilot"
     on_ground: bool = False
 

@@ -69,6 +69,8 @@ def fake_launch(
     for fault in v.faults:
         back = "never" if math.isinf(fault.back_at) else f"{fault.back_at:g}"
         argv += ["--fault", f"{fault.vehicle}:{fault.silent_at:g}:{back}"]
+    for reject in v.rejects:
+        argv += ["--reject", f"{reject.vehicle}:{reject.command}:{reject.count}"]
     if v.on_ground:
         argv.append("--on-ground")
     endpoints = tuple(f"udpout:127.0.0.1:{port + 10 * i}" for i in range(n))

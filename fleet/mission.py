@@ -86,6 +86,16 @@ class FaultSpec:
 
 
 @dataclass(frozen=True)
+class RejectSpec:
+    """A fake vehicle answers FAILED to its first `count` commands `command` (a MAV_CMD name
+    such as "DO_SET_MODE", or a number) — to exercise the station's retry policy."""
+
+    vehicle: int
+    command: str
+    count: int = 1
+
+
+@dataclass(frozen=True)
 class VehiclesSpec:
     """Which aircraft fly the mission.
 
@@ -96,7 +106,7 @@ class VehiclesSpec:
     altitude: first altitude layer, metres above home; altitude_step: metres between layers.
     home: [lat deg, lon deg, alt m] of the mission origin. on_ground: fakes start on the ground.
     wait: seconds (wall) to wait for vehicles before going on with those present (>= 3).
-    faults: scheduled link faults of fakes.
+    faults: scheduled link faults of fakes. rejects: commands fakes refuse (fault injection).
     """
 
     kind: str = "fake"
@@ -112,6 +122,7 @@ class VehiclesSpec:
     on_ground: bool = False
     wait: float = 20.0
     faults: tuple[FaultSpec, ...] = ()
+    rejects: tuple[RejectSpec, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -263,6 +274,8 @@ class _Checker:
             return tuple(value)
         if (section, name) == ("vehicles", "faults"):
             return self.faults(key, value)
+        if (section, name) == ("vehicles", "rejects"):
+            return self.rejects(key, value)
         raise self.fail(key, f"unsupported list {value!r}")
 
     def faults(self, key: str, value: Any) -> tuple[FaultSpec, ...]:
@@ -286,6 +299,30 @@ class _Checker:
             if back <= silent:
                 raise self.fail(f"{k}.back_at", f"must be after silent_at ({silent}), got {back}")
             out.append(FaultSpec(vid, float(silent), float(back)))
+        return tuple(out)
+
+    def rejects(self, key: str, value: Any) -> tuple[RejectSpec, ...]:
+        if not isinstance(value, list):
+            raise self.fail(key, "expected a list of tables {vehicle, command, count}")
+        out = []
+        for i, item in enumerate(value):
+            k = f"{key}[{i}]"
+            if not isinstance(item, dict):
+                raise self.fail(k, f"expected a table, got {item!r}")
+            unknown = set(item) - {"vehicle", "command", "count"}
+            if unknown:
+                raise self.fail(k, f"unknown key '{sorted(unknown)[0]}'")
+            vid, command, count = item.get("vehicle"), item.get("command"), item.get("count", 1)
+            if isinstance(vid, bool) or not isinstance(vid, int) or vid < 1:
+                raise self.fail(f"{k}.vehicle", f"expected a system id >= 1, got {vid!r}")
+            if isinstance(command, int) and not isinstance(command, bool):
+                command = str(command)
+            if not isinstance(command, str) or not (command.isdigit() or _is_command(command)):
+                raise self.fail(f"{k}.command", f"expected a MAV_CMD name or number, got "
+                                                f"{command!r}")
+            if isinstance(count, bool) or not isinstance(count, int) or count < 1:
+                raise self.fail(f"{k}.count", f"expected an integer >= 1, got {count!r}")
+            out.append(RejectSpec(vid, command.upper(), count))
         return tuple(out)
 
     def section(self, cls, section: str, table: Any):
@@ -366,7 +403,7 @@ def _cross_check(m: Mission, check: _Checker) -> None:
             )
     elif s.count < 3:
         raise check.fail("[swarm] count", f"the swarm needs at least 3 vehicles, got {s.count}")
-    for fault in m.vehicles.faults:
+    for fault in m.vehicles.faults + m.vehicles.rejects:
         if fault.vehicle > s.count:
             raise check.fail(
                 "[vehicles] faults", f"vehicle {fault.vehicle} does not exist (count is {s.count})"
@@ -380,6 +417,12 @@ def _cross_check(m: Mission, check: _Checker) -> None:
         raise check.fail("[sim] robots", f"the swarm needs at least 3 robots, got {m.sim.robots}")
     if not 1 <= m.vehicles.base_port <= 65535 - 10 * max(s.count - 1, 0):
         raise check.fail("[vehicles] base_port", f"out of range: {m.vehicles.base_port}")
+
+
+def _is_command(name: str) -> bool:
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+    return hasattr(mavlink, "MAV_CMD_" + name.upper())
 
 
 def load_mission(path: str | Path) -> Mission:

@@ -139,3 +139,13 @@ def test_gcs_mode_sends_every_vehicle_to_one_address_demuxed_by_sysid():
         assert ack is not None and ack.get_srcSystem() == 3 and ack.command == 31999
         sock.close()
         conn.close()
+
+
+def test_injected_rejections_fail_the_first_commands_then_accept():
+    with fakes("--reject", "1:DO_SET_MODE:2", vehicles=1, speedup=2) as (_, base):
+        c = Client(base)
+        guided = (M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 15)
+        assert c.command(M.MAV_CMD_DO_SET_MODE, *guided).result == M.MAV_RESULT_FAILED
+        assert c.command(M.MAV_CMD_DO_SET_MODE, *guided).result == M.MAV_RESULT_FAILED
+        assert c.command(M.MAV_CMD_DO_SET_MODE, *guided).result == M.MAV_RESULT_ACCEPTED
+        assert c.recv("HEARTBEAT", cond=lambda m: m.custom_mode == 15) is not None

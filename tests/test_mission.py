@@ -90,3 +90,14 @@ def test_grid_path_is_relative_to_the_mission(tmp_path):
     path = tmp_path / "g.toml"
     path.write_text('[field]\nkind = "grid"\npath = "plume.npy"\nextent = [0, 10, 0, 10]\n')
     assert load_mission(path).build_field().extent == (0.0, 10.0, 0.0, 10.0)
+
+
+def test_rejects_name_a_known_command(tmp_path):
+    path = tmp_path / "r.toml"
+    path.write_text(GOOD + '\n')
+    text = GOOD.replace("[sensor]", 'rejects = [{vehicle = 3, command = "do_set_mode", count = 2}]'
+                        "\n[sensor]")
+    m = parse_mission(text, path)
+    assert m.vehicles.rejects[0].command == "DO_SET_MODE" and m.vehicles.rejects[0].count == 2
+    with pytest.raises(MissionError, match=r"rejects\[0\].command: expected a MAV_CMD name"):
+        parse_mission(text.replace("do_set_mode", "fly_away"), path)

@@ -135,3 +135,23 @@ def test_bad_arguments_exit_2_with_one_line(args, message):
     proc = fleet(*args, cwd=ROOT)
     assert proc.returncode == 2
     assert message in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_a_rejected_mode_change_is_named_and_retried(tmp_path):
+    """Vehicle 3 refuses GUIDED twice: the station names the error, retries, and flies it."""
+    mission = mission_copy(MISSIONS / "gaussian-5.toml", tmp_path / "reject.toml",
+                           vehicles={"rejects": [{"vehicle": 3, "command": "DO_SET_MODE",
+                                                  "count": 2}]})
+    run = fleet_run(mission, tmp_path / "runs", "--base-port", str(free_base_port(5)))
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "vehicle 3: DO_SET_MODE rejected with FAILED" in run.stderr
+    assert run.stderr.count("vehicle 3: will retry DO_SET_MODE") == 2
+    rec = RrdRecording(run.folder / "session.rrd")
+    _, texts, levels = rec.text_log()
+    assert sum("DO_SET_MODE rejected with FAILED" in x for x in texts) == 2
+    assert "ERROR" in levels
+    t_pos, ids = rec.class_ids(bp.VEHICLES)
+    joined = min(t for t, i in zip(t_pos, ids, strict=True) if 3 in i)
+    assert all(len(i) == 4 for t, i in zip(t_pos, ids, strict=True) if t < joined)
+    assert 3.0 < joined < 8.0  # two 2 s retry waits, then GUIDED
+    assert run.manifest["summary"]["rejected"] == 2
