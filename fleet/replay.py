@@ -113,8 +113,20 @@ class TlogReader:
         except (mavlink.MAVError, struct.error, TypeError, ValueError, IndexError):
             return None
         if isinstance(msg, mavlink.MAVLink_unknown):
-            return None if resync else (stamp, None, end)
+            # No CRC extra to check it by: believe its framing only if a record follows.
+            if resync or not self._record_at(data, end, n, stamp):
+                return None
+            return stamp, None, end
         return stamp, msg, end
+
+    @staticmethod
+    def _record_at(data, pos: int, n: int, last: int) -> bool:
+        """True at the end of the file or where a plausible record header starts."""
+        if pos == n:
+            return True
+        if pos + 9 > n or data[pos + 8] not in (0xFD, 0xFE):
+            return False
+        return abs(_STAMP.unpack_from(data, pos)[0] - last) <= MAX_JUMP
 
     def _resync(self, data, pos: int, n: int, last: int | None):
         """The first good record after pos (its start and decoded frame), or (n, None)."""
@@ -130,6 +142,12 @@ class TlogReader:
             if last is None and j > HEAD_LIMIT:
                 return n, None
             start = j + 1
+
+    def check(self) -> None:
+        """Raise TlogError unless the file starts like a tlog (reads at most its head)."""
+        probe = TlogReader(self.path)
+        for _ in probe:
+            break
 
     def __iter__(self) -> Iterator[tuple[float, mavlink.MAVLink_message]]:
         if self.size == 0:

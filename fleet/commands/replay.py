@@ -64,6 +64,7 @@ def replay(tlog: Path, out: Path, mission=None, k_gamma=None, profile=None, spee
     from fleet.session import map_extent, start_positions
 
     reader = TlogReader(tlog)
+    reader.check()
     kwargs: dict = {}
     if mission is not None:
         field = mission.build_field()
