@@ -72,8 +72,8 @@ def main() -> None:
     print(f"solve_ivp per swarm {t_ivp:7.1f} s{scaled}")
     print(f"speed-up           {t_ivp / t_rk4:8.1f} x")
     for j, e in enumerate(eps):
-        med = np.nanmedian(rk4.first_time[:, j])
-        print(f"epsilon {e:g} m: median time to epsilon RK4 {med:.4f} s,"
+        med = np.nanmedian(rk4.first_time[:k, j])
+        print(f"epsilon {e:g} m, same {k} swarms: median time to epsilon RK4 {med:.4f} s,"
               f" solve_ivp {np.nanmedian(ivp[:, j]):.4f} s")
     mx, md, mm = err(rk4.first_time[:k], ivp)
     print(f"RK4 vs solve_ivp ({k} swarms): largest difference {mx:.3g} s, median {md:.3g} s,"
