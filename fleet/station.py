@@ -28,7 +28,9 @@ log = logging.getLogger(__name__)
 STALE_AFTER = 1.0  # s of vehicle time: older positions leave the sums
 RETRY_AFTER = 2.0  # s of vehicle time between attempts at a rejected mode change
 LINK_LOG_PERIOD = 0.5  # s of vehicle time between link-state records
-TAKEOFF_ALTITUDE = 0.9  # fraction of TKOFF_ALT (the first altitude layer) that counts as up
+TAKEOFF_MIN = 10.0  # m above home: under this a vehicle counts as on the ground
+CLIMB_WINDOW = 2.0  # s of vehicle time over which a finished climb holds its altitude
+TAKEOFF_DEADLINE = 180.0  # s of vehicle time for the whole take-off
 
 
 @dataclass(frozen=True)
@@ -197,25 +199,36 @@ class Station:
                                   f"accepted ({h.error}); using its default rates", h.sysid)])
 
     def _take_off(self, ids: list[int]) -> None:
-        grounded = [i for i in ids if not self.link.states[i].armed
-                    or self.link.states[i].altitude < 5.0]
+        """Take off the vehicles on the ground as a plain ArduPlane does: TAKEOFF mode, arm,
+        climb to TKOFF_ALT. Done when every one is above TAKEOFF_MIN and has stopped climbing
+        (its altitude changed by under 1 m over CLIMB_WINDOW s), or after TAKEOFF_DEADLINE."""
+        states = self.link.states
+        grounded = [i for i in ids if not states[i].armed or states[i].altitude < TAKEOFF_MIN]
         if not grounded:
             return
         self._emit([Event(self.link.clock.now(), "info", f"taking off: vehicles {grounded}")])
-        for sysid in grounded:
-            for step in (lambda s: self.link.set_mode(s, "TAKEOFF", wait=False),
-                         lambda s: self.link.arm(s, wait=False)):
-                h = step(sysid)
-                self.link.wait([h], raise_errors=False)
-        deadline = self.link.clock.now() + 120.0
-        target = TAKEOFF_ALTITUDE * self.mission.vehicles.altitude
+        for step in (lambda s: self.link.set_mode(s, "TAKEOFF", wait=False),
+                     lambda s: self.link.arm(s, wait=False)):
+            self.link.wait([step(i) for i in grounded], raise_errors=False)
+        history: dict[int, list[tuple[float, float]]] = {i: [] for i in grounded}
+        deadline = self.link.clock.now() + TAKEOFF_DEADLINE
         while self.link.clock.now() < deadline:
             self._poll(0.05)
-            alts = [self.link.states[i].altitude for i in grounded if self.link.states[i].alive]
-            if alts and min(alts) >= target:
+            now = self.link.clock.now()
+            done = True
+            for i in grounded:
+                h = history[i]
+                h.append((now, states[i].altitude))
+                while h and h[0][0] < now - CLIMB_WINDOW:
+                    h.pop(0)
+                alts = [a for _, a in h]
+                climbing = now - h[0][0] < 0.9 * CLIMB_WINDOW or max(alts) - min(alts) > 1.0
+                if states[i].alive and (states[i].altitude < TAKEOFF_MIN or climbing):
+                    done = False
+            if done:
                 return
         self._emit([Event(self.link.clock.now(), "warn",
-                          "take-off did not reach altitude within 120 s; going on")])
+                          f"take-off not finished within {TAKEOFF_DEADLINE:g} s; going on")])
 
     def _engage(self, sysid: int) -> None:
         """Ask a vehicle for GUIDED (then its altitude layer) without blocking the others."""

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from e2e_util import fleet, fleet_run, mission_copy, tlog_tracks
 from fakes_util import free_base_port
+from pymavlink import mavutil
 
 from fleet import blueprint as bp
 from fleet.mission import load_mission
@@ -155,3 +156,28 @@ def test_a_rejected_mode_change_is_named_and_retried(tmp_path):
     assert all(len(i) == 4 for t, i in zip(t_pos, ids, strict=True) if t < joined)
     assert 3.0 < joined < 8.0  # two 2 s retry waits, then GUIDED
     assert run.manifest["summary"]["rejected"] == 2
+
+
+def test_vehicles_on_the_ground_take_off_then_seek_with_their_own_sensors(tmp_path):
+    """On the ground, disarmed in MANUAL (as SITL starts): TAKEOFF, arm, climb, GUIDED, seek —
+    here with the aircraft's own NAMED_VALUE_FLOAT "FIELD" readings instead of the model."""
+    mission = mission_copy(MISSIONS / "gaussian-5.toml", tmp_path / "ground.toml",
+                           vehicles={"on_ground": True}, sensor={"source": "vehicle"})
+    run = fleet_run(mission, tmp_path / "runs", "--base-port", str(free_base_port(5)))
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "taking off: vehicles [1, 2, 3, 4, 5]" in run.stderr
+    rec = RrdRecording(run.folder / "session.rrd")
+    _, texts, _ = rec.text_log()
+    assert sum("mode MANUAL -> TAKEOFF" in x for x in texts) == 5
+    assert sum("mode TAKEOFF -> GUIDED" in x for x in texts) == 5
+    assert run.manifest["summary"]["converged"]
+    # The station asked for the aircraft's readings and got them from every vehicle; the
+    # controller drops vehicles without one, so converging with all five means it used them.
+    conn = mavutil.mavlink_connection(str(run.folder / "session.tlog"))
+    senders = set()
+    while (msg := conn.recv_match(type="NAMED_VALUE_FLOAT")) is not None:
+        if msg.name == "FIELD":
+            senders.add(msg.get_srcSystem())
+    assert senders == {1, 2, 3, 4, 5}
+    _, ids = rec.class_ids(bp.VEHICLES)
+    assert sum(len(i) == 5 for i in ids) > 0.95 * len(ids)
