@@ -20,6 +20,9 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) bench/sim_batch.py
+	$(PY) bench/fakes_scale.py
+	$(PY) bench/station_scale.py
+	$(PY) bench/replay_speed.py
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
