@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import os
 import signal
+import struct
 import subprocess
 import sys
 import time
@@ -65,18 +66,20 @@ def popen_run(mission: Path, out: Path, base_port: int) -> subprocess.Popen:
     )
 
 
-def wait_for_bursts(out: Path, bursts: int, proc: subprocess.Popen, timeout: float = 60.0) -> Path:
-    """Poll the run folder until its tlog holds `bursts` turn commands; returns the folder."""
+def wait_for_commands(out: Path, commands: int, proc: subprocess.Popen,
+                      timeout: float = 60.0) -> Path:
+    """Poll the run folder until its tlog holds `commands` SET_ATTITUDE_TARGET packets (one
+    per vehicle and tick); returns the run folder."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         assert proc.poll() is None, (out.parent / "run.err").read_text()
         folders = sorted(out.glob("*/session.tlog"))
         if folders and folders[0].stat().st_size > 0:
             n = sum(m.get_type() == "SET_ATTITUDE_TARGET" for _, m in TlogReader(folders[0]))
-            if n >= bursts:
+            if n >= commands:
                 return folders[0].parent
         time.sleep(0.3)
-    raise AssertionError(f"fewer than {bursts} turn commands within {timeout} s")
+    raise AssertionError(f"fewer than {commands} turn commands within {timeout} s")
 
 
 def children(pid: int) -> list[int]:
@@ -103,13 +106,15 @@ def stop_orphans(pids: list[int]) -> None:
 
 
 def record_with_pymavlink(path: Path, base_port: int, vehicles: int, sim_seconds: float) -> None:
-    """A tlog written by pymavlink's own logging (mavfile.logfile: timestamp + packet for every
-    message received), from one udpout connection per fake vehicle, streams requested at 10 Hz."""
+    """A tlog written with pymavlink alone, as MAVProxy writes one: a `mavlogfile` opened for
+    writing gets `>Q` microseconds (pymavlink's `usec & ~3`) + `get_msgbuf()` of every message
+    received, from one udpout connection per fake vehicle with streams requested at 10 Hz.
+    (pymavlink's `setup_logfile` does this in `mavfile.recv_msg`, which its UDP class overrides
+    without logging, so the records are written here the same way.)"""
     clients = [Client(base_port + 10 * i, target=i + 1) for i in range(vehicles)]
-    log = open(path, "wb")  # noqa: SIM115 - closed below
+    log = mavutil.mavlogfile(str(path), write=True)
     try:
         for c in clients:
-            c.conn.logfile = log
             c.interval(mavutil.mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 10)
             c.interval(mavutil.mavlink.MAVLINK_MSG_ID_ATTITUDE, 10)
         start: dict[int, int] = {}
@@ -117,15 +122,17 @@ def record_with_pymavlink(path: Path, base_port: int, vehicles: int, sim_seconds
         deadline = time.monotonic() + 60
         while len(done) < vehicles and time.monotonic() < deadline:
             for k, c in enumerate(clients):
-                msg = c.conn.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=0.05)
-                if msg is None:
+                msg = c.conn.recv_match(blocking=True, timeout=0.02)
+                if msg is None or msg.get_type() == "BAD_DATA":
                     continue
-                start.setdefault(k, msg.time_boot_ms)
-                if msg.time_boot_ms - start[k] > sim_seconds * 1000:
-                    done.add(k)
+                usec = int(msg._timestamp * 1e6) & ~3
+                log.write(struct.pack(">Q", usec) + msg.get_msgbuf())
+                if msg.get_type() == "GLOBAL_POSITION_INT":
+                    start.setdefault(k, msg.time_boot_ms)
+                    if msg.time_boot_ms - start[k] > sim_seconds * 1000:
+                        done.add(k)
         assert len(done) == vehicles, "the fakes did not stream positions"
     finally:
         for c in clients:
-            c.conn.logfile = None
             c.close()
         log.close()
