@@ -177,7 +177,13 @@ class Station:
             self._engage(sysid)
         self._settle_commands()
         self._t0 = self.link.clock.now()
-        reason = self._seek()
+        try:
+            reason = self._seek()
+        except KeyboardInterrupt:
+            # Leave the aircraft flying something safe before the station lets go of them.
+            self._emit([Event(self.link.clock.now(), "warn", "interrupted")])
+            self._end()
+            raise
         self._end()
         return self._summary(reason)
 
