@@ -19,7 +19,7 @@ test: $(STAMP)
 	$(PY) -m pytest -q
 
 bench: $(STAMP)
-	$(PY) bench/sim_batch.py
+	$(PY) bench/sim_batch.py --subset 100
 	$(PY) bench/fakes_scale.py
 	$(PY) bench/station_scale.py
 	$(PY) bench/replay_speed.py

@@ -71,18 +71,34 @@ def exact_ascending_direction(positions: np.ndarray, grad_centroid: np.ndarray) 
     return s * _scale(positions.shape[-2], d)[..., None]
 
 
+def reading_scale(positions: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """1/(N D^2) sum_i |sigma(r_i)| |x_i|: the size L_hat would have if every reading pulled
+    the same way; |L_hat| far below it means the readings cancel. (..., N, 2), (..., N) -> (...)."""
+    positions = np.asarray(positions, dtype=float)
+    x, d = _offsets(positions)
+    s = np.einsum("...n,...n->...", np.abs(np.asarray(values, dtype=float)),
+                  np.linalg.norm(x, axis=-1))
+    return s * _scale(positions.shape[-2], d)
+
+
 def guiding_direction(
-    l_hat: np.ndarray, fallback: np.ndarray | None = None, tol: float = 1e-12
+    l_hat: np.ndarray,
+    fallback: np.ndarray | None = None,
+    tol: float = 1e-12,
+    scale: np.ndarray | float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """m_d = L / |L|   (paper eq. 7 with L_hat, eq. 11).
 
-    l_hat: (..., 2). Where |L| <= tol the direction is undefined: `fallback` (..., 2) (the
-    previous m_d) is returned there, or East (1, 0) if none is given.
+    l_hat: (..., 2). The direction is undefined where |L| <= tol * scale (`scale` from
+    `reading_scale`, so the test is relative and a weak field far from the source still
+    steers; without it `tol` is absolute). There `fallback` (..., 2) (the previous m_d) is
+    returned, or East (1, 0) if none is given.
     Returns (m_d (..., 2) unit vectors, valid (...) bool: False where the fallback was used).
     """
     l_hat = np.asarray(l_hat, dtype=float)
     norm = np.linalg.norm(l_hat, axis=-1)
-    valid = norm > tol
+    threshold = tol if scale is None else tol * np.asarray(scale, dtype=float)
+    valid = (norm > threshold) & (norm > 0)
     if fallback is None:
         fallback = np.broadcast_to(np.array([1.0, 0.0]), l_hat.shape)
     m_d = np.where(valid[..., None], l_hat / np.where(valid, norm, 1.0)[..., None], fallback)
@@ -157,6 +173,6 @@ def step_command(
     Returns (l_hat (..., 2), m_d (..., 2), valid (...), delta (..., N), omega (..., N) rad/s).
     """
     l_hat = ascending_direction(positions, values)
-    m_d, valid = guiding_direction(l_hat, previous_m_d)
+    m_d, valid = guiding_direction(l_hat, previous_m_d, scale=reading_scale(positions, values))
     delta = heading_error(headings, m_d)
     return l_hat, m_d, valid, delta, turn_rate(delta, k_gamma, max_rate)

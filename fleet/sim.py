@@ -93,7 +93,8 @@ def _unicycle_rhs(field, dyn: UnicycleDynamics, pos, alpha, theta):
     values = field.value(pos)
     l_hat = seeking.ascending_direction(pos, values)
     last = np.stack([np.cos(theta), np.sin(theta)], axis=-1)
-    m_d, valid = seeking.guiding_direction(l_hat, fallback=last)
+    m_d, valid = seeking.guiding_direction(l_hat, fallback=last,
+                                           scale=seeking.reading_scale(pos, values))
     if dyn.heading == "tracked":
         # theta_d = branch of angle(m_d) nearest theta; delta_* = a - theta_d.
         delta = (alpha - theta[..., None]) + seeking.heading_error(theta[..., None], m_d)
@@ -143,7 +144,9 @@ def _steps(duration: float, dt: float) -> int:
 
 
 def _initial_theta(field, pos) -> np.ndarray:
-    m_d, _ = seeking.guiding_direction(seeking.ascending_direction(pos, field.value(pos)))
+    values = field.value(pos)
+    m_d, _ = seeking.guiding_direction(seeking.ascending_direction(pos, values),
+                                       scale=seeking.reading_scale(pos, values))
     return np.arctan2(m_d[..., 1], m_d[..., 0])
 
 

@@ -111,3 +111,13 @@ def test_zero_l_hat_keeps_previous_direction():
     l_hat = seeking.ascending_direction(ring, gaussian().value(ring))
     assert np.linalg.norm(l_hat) < 1e-12
     assert not seeking.guiding_direction(l_hat, previous)[1]
+
+
+def test_weak_field_far_from_the_source_still_steers():
+    """Readings of 1e-20 cancel nowhere: the relative test keeps the direction valid."""
+    far = np.array([[80.0, 0.0], [82.0, 1.0], [81.0, -2.0], [79.0, 1.5]])
+    values = gaussian(std=5.0).value(far)
+    assert values.max() < 1e-40
+    l_hat = seeking.ascending_direction(far, values)
+    m_d, valid = seeking.guiding_direction(l_hat, scale=seeking.reading_scale(far, values))
+    assert valid and m_d[0] < -0.5  # an ascending direction: toward the source at the origin
