@@ -105,6 +105,9 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--reject", type=_reject, action="append", default=[],
                     help="SYSID:COMMAND[:COUNT]: answer FAILED to the first COUNT (default 1) "
                     "such commands, e.g. 3:DO_SET_MODE:2 (repeatable)")
+    ap.add_argument("--no-guided-slew", action="store_true",
+                    help="answer UNSUPPORTED to MAV_CMD_GUIDED_CHANGE_SPEED/ALTITUDE/HEADING, as "
+                    "ArduPlane built without AP_PLANE_OFFBOARD_GUIDED_SLEW_ENABLED does")
     ap.add_argument("--profile", choices=("ardupilot", "rate"), default="ardupilot")
     ap.add_argument("--on-ground", action="store_true",
                     help="start disarmed on the ground in MANUAL, as SITL does")
@@ -147,7 +150,7 @@ def config(args: argparse.Namespace) -> Config:
                   airspeed=args.airspeed, roll_limit_deg=args.roll_limit, roll_tau=args.roll_tau,
                   wind=tuple(args.wind), field_spec=args.field, field_noise=args.field_noise,
                   faults=tuple(args.fault), rejects=tuple(args.reject), profile=args.profile,
-                  on_ground=args.on_ground)
+                  on_ground=args.on_ground, guided_slew=not args.no_guided_slew)
 
 
 def main(argv: list[str] | None = None) -> int:

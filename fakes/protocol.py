@@ -263,6 +263,15 @@ class Vehicle:
                 return FAILED
             fleet.speed_override[i] = c.p2
             return ACCEPTED
+        if cmd == M.MAV_CMD_DO_CHANGE_ALTITUDE:  # param1 altitude, param2 its MAV_FRAME
+            alt = self.altitude_above_home(c.p1, int(c.p2))
+            if alt is None:
+                return DENIED
+            fleet.alt_target[i] = alt
+            fleet.alt_rate[i] = np.inf
+            return ACCEPTED
+        if cmd in _GUIDED_SLEW and not self.srv.cfg.guided_slew:
+            return UNSUPPORTED  # a build without AP_PLANE_OFFBOARD_GUIDED_SLEW_ENABLED
         if cmd == M.MAV_CMD_GUIDED_CHANGE_ALTITUDE:
             if not guided:
                 return FAILED
@@ -338,6 +347,10 @@ class Vehicle:
         if frame in _ABSOLUTE_FRAMES:
             return float(z) - self.srv.home[2]
         return None
+
+
+_GUIDED_SLEW = (M.MAV_CMD_GUIDED_CHANGE_SPEED, M.MAV_CMD_GUIDED_CHANGE_ALTITUDE,
+                M.MAV_CMD_GUIDED_CHANGE_HEADING)
 
 
 def _param_name(raw) -> str:

@@ -72,6 +72,7 @@ class Config:
     rejects: tuple[Reject, ...] = field(default_factory=tuple)
     profile: str = "ardupilot"
     on_ground: bool = False
+    guided_slew: bool = True
 
 
 class Server:

@@ -14,6 +14,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from fleet.controller import ControllerConfig, SwarmController
 from fleet.errors import LinkError
@@ -247,6 +248,14 @@ class Station:
             if not handle.done:
                 continue
             del self._pending[sysid]
+            if kind == "alt" and handle.result == mavlink.MAV_RESULT_UNSUPPORTED:
+                # ArduPlane without the guided-slew commands: MAV_CMD_DO_CHANGE_ALTITUDE is
+                # always there (COMMAND_INT, param1 altitude, param2 its frame).
+                self._pending[sysid] = ("alt-fallback", self.link.send_command(
+                    sysid, mavlink.MAV_CMD_DO_CHANGE_ALTITUDE,
+                    (self.layers[sysid], mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT),
+                    frame=mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT))
+                continue
             if not handle.ok:
                 self._retry_at[sysid] = now + RETRY_AFTER
                 self._emit([Event(now, "warn", f"vehicle {sysid}: will retry {handle.name} in "

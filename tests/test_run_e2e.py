@@ -181,3 +181,31 @@ def test_vehicles_on_the_ground_take_off_then_seek_with_their_own_sensors(tmp_pa
     assert senders == {1, 2, 3, 4, 5}
     _, ids = rec.class_ids(bp.VEHICLES)
     assert sum(len(i) == 5 for i in ids) > 0.95 * len(ids)
+
+
+def test_endpoints_mission_flies_separately_started_aircraft_without_guided_slew(tmp_path):
+    """The SITL path: the mission names endpoints of aircraft started elsewhere. These answer
+    UNSUPPORTED to MAV_CMD_GUIDED_CHANGE_ALTITUDE (ArduPlane built without guided slew), so the
+    station gives the altitude layers with MAV_CMD_DO_CHANGE_ALTITUDE instead."""
+    from fakes_util import fakes
+
+    starts = [f"--start={e},{n},100,45" for e, n in ((0, 0), (60, 10), (-30, 50), (20, -60))]
+    with fakes(*starts, "--no-guided-slew", vehicles=4, speedup=10) as (_, base):
+        endpoints = [f"udpout:127.0.0.1:{base + 10 * i}" for i in range(4)]
+        mission = mission_copy(MISSIONS / "gaussian-5.toml", tmp_path / "sitl.toml",
+                               swarm={"count": 4},
+                               vehicles={"kind": "endpoints", "endpoints": endpoints,
+                                         "speedup": 10.0, "wait": 10.0})
+        run = fleet_run(mission, tmp_path / "runs")
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert run.stderr.count("GUIDED_CHANGE_ALTITUDE rejected with UNSUPPORTED") == 4
+    _, texts, _ = RrdRecording(run.folder / "session.rrd").text_log()
+    assert sum(x.endswith(": DO_CHANGE_ALTITUDE accepted") for x in texts) == 4
+    tracks = {}
+    conn = mavutil.mavlink_connection(str(run.folder / "session.tlog"))
+    while (msg := conn.recv_match(type="GLOBAL_POSITION_INT")) is not None:
+        tracks.setdefault(msg.get_srcSystem(), []).append(msg.relative_alt / 1000)
+    layers = load_mission(mission).vehicles
+    for sysid, alts in tracks.items():
+        assert abs(alts[-1] - (layers.altitude + (sysid - 1) * layers.altitude_step)) < 1.0
+    assert run.manifest["summary"]["converged"]
