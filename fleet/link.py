@@ -35,7 +35,7 @@ from fleet.clock import Clock, VehicleClock
 from fleet.errors import LinkError
 from fleet.frames import Event
 from fleet.link_commands import CommandHandle, CommandTracker
-from fleet.link_endpoint import GCS_SYSID, Address, Endpoint, open_endpoint
+from fleet.link_endpoint import GCS_SYSID, Address, Endpoint, Packet, open_endpoint
 from fleet.link_helpers import CommandHelpers
 from fleet.link_state import (
     MAV_MODE_FLAG_SAFETY_ARMED,
@@ -58,6 +58,8 @@ HOUSEKEEPING_WALL = 0.02
 MASK_ARDUPILOT = 198  # ArduPlane: roll from q only (see send_turn_rates)
 MASK_RATE = 195  # body_yaw_rate only, attitude ignored
 _SEVERITY_LEVEL = {0: "error", 1: "error", 2: "error", 3: "error", 4: "warn"}
+_GPI = mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
+_SAT = mavlink.MAVLink_set_attitude_target_message
 
 
 class Link(CommandHelpers):
@@ -166,10 +168,27 @@ class Link(CommandHelpers):
         tlog = self.tlog
         stamp = time.time()
         for msg, addr in msgs:
+            if type(msg) is Packet:
+                if tlog is not None:
+                    tlog.write(msg.raw, stamp)
+                self._fast(msg, seen, wall)
+                continue
             if tlog is not None:
                 tlog.write(bytes(msg.get_msgbuf()), stamp)
             self._handle(ep, addr, msg, seen, wall)
         return True
+
+    def _fast(self, p: Packet, seen: float, wall: float) -> None:
+        """A GLOBAL_POSITION_INT or ATTITUDE from the endpoint's fast path (as in _handle)."""
+        s = self.states.get(p.sysid)
+        if s is None or p.compid != s.component:
+            return
+        s.packets += 1
+        if p.msgid == _GPI:
+            self._updater.position_fields(s, p.values, seen, wall)
+        else:
+            self._updater.attitude_fields(s, p.values)
+        self.clock.observe(p.sysid, p.values[0] * 1e-3, wall)
 
     def _handle(self, ep: Endpoint, addr: Address, msg, seen: float, wall: float) -> None:
         sysid = msg.get_srcSystem()
@@ -417,12 +436,22 @@ class Link(CommandHelpers):
             mask, yaw_rates = MASK_RATE, r.tolist()
         else:
             raise LinkError(f"unknown turn profile {profile!r} (use 'ardupilot' or 'rate')")
+        # Packed by hand (Endpoint.encode), the same bytes as pymavlink's pack at a third of
+        # its cost: this loop runs over every vehicle at every control tick.
+        tlog = self.tlog
         for sysid, q, yr in zip(ids, quats, yaw_rates, strict=True):
+            route = self._routes.get(sysid)
+            if route is None:
+                continue
+            ep, addr = route
             s = self.states.get(sysid)
             comp = s.component if s is not None else 1
-            msg = mavlink.MAVLink_set_attitude_target_message(
-                t_ms, sysid, comp, mask, q, 0.0, 0.0, yr, 0.0
-            )
-            self._send(sysid, msg)
+            if ep.signs:
+                data = _SAT(t_ms, sysid, comp, mask, q, 0.0, 0.0, yr, 0.0).pack(ep.packer)
+            else:
+                payload = _SAT.unpacker.pack(t_ms, *q, 0.0, 0.0, yr, 0.0, sysid, comp, mask)
+                data = ep.encode(_SAT, payload)
+            if ep.send(data, addr) and tlog is not None:
+                tlog.write(data)
         return np.asarray(out, dtype=float)
 

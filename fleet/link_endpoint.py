@@ -10,12 +10,22 @@ Connection strings (as pymavlink/MAVProxy spell them):
 
 Every source address gets its own parser, so garbage from one vehicle never desynchronises
 another. Bad packets (CRC errors, junk) are counted per source and dropped.
+
+Fast path: with N = 200 vehicles each streaming GLOBAL_POSITION_INT and ATTITUDE at 40 Hz, the
+link spends most of its time in pymavlink's general parser. A UDP datagram that is exactly one
+unsigned MAVLink 2 packet of one of those two messages, with a good CRC, is decoded here with
+one struct unpack (`decode_fast`) into a `Packet`; anything else (other messages, signed or
+MAVLink 1 packets, TCP streams, junk) goes through pymavlink as before. `Endpoint.encode` frames
+a payload the same way for the turn commands the station streams every tick, byte for byte what
+pymavlink's `pack` gives.
 """
 
 from __future__ import annotations
 
 import contextlib
 import socket
+import struct
+from typing import NamedTuple
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -29,6 +39,56 @@ Address = tuple[str, int] | None
 # Junk and bad CRCs come out of pymavlink's robust parser as BAD_DATA; a message id this
 # dialect does not know (UNKNOWN_<id>) has no CRC extra to check it by, so it is dropped too.
 _DROPPED = frozenset({"BAD_DATA"})
+
+
+_STX_V2 = 0xFD
+_HEADER = struct.Struct("<BBBBBBBHB")  # stx, len, incompat, compat, seq, sys, comp, msgid
+_MCRF4XX = getattr(mavlink, "mcrf4xx", None)  # pymavlink's C CRC (fastcrc), if installed
+FAST_MESSAGES = (mavlink.MAVLink_global_position_int_message, mavlink.MAVLink_attitude_message)
+_FAST = {cls.id: (cls.unpacker, cls.crc_extra) for cls in FAST_MESSAGES}
+
+
+def crc16(data: bytes) -> int:
+    """MAVLink's CRC-16/MCRF4XX (X.25) of `data`, as pymavlink computes it."""
+    if _MCRF4XX is not None:
+        return _MCRF4XX(data, 0xFFFF)
+    return mavlink.x25crc(data).crc
+
+
+class Packet(NamedTuple):
+    """A GLOBAL_POSITION_INT or ATTITUDE decoded by `decode_fast`.
+
+    msgid: MAVLink message id. sysid, compid: its source. values: the fields in wire order
+    (the pymavlink class's ordered_fieldnames). raw: the packet as received.
+    """
+
+    msgid: int
+    sysid: int
+    compid: int
+    values: tuple
+    raw: bytes
+
+
+def decode_fast(data: bytes) -> Packet | None:
+    """`data` as a Packet if it is exactly one unsigned MAVLink 2 GLOBAL_POSITION_INT or
+    ATTITUDE packet with a good CRC, else None (pymavlink then judges it)."""
+    size = len(data)
+    if size < 13 or data[0] != _STX_V2 or data[2] != 0 or size != data[1] + 12:
+        return None
+    msgid = data[7] | data[8] << 8 | data[9] << 16
+    fast = _FAST.get(msgid)
+    if fast is None:
+        return None
+    unpacker, crc_extra = fast
+    end = size - 2
+    if end - 10 > unpacker.size or crc16(data[1:end] + bytes((crc_extra,))) != (
+        data[end] | data[end + 1] << 8
+    ):
+        return None
+    payload = data[10:end]
+    if len(payload) < unpacker.size:  # MAVLink 2 trims trailing zero bytes
+        payload += bytes(unpacker.size - len(payload))
+    return Packet(msgid, data[5], data[6], unpacker.unpack(payload), data)
 
 
 def new_parser() -> mavlink.MAVLink:
@@ -78,9 +138,10 @@ class Endpoint:
         """The socket's file descriptor (for selectors)."""
         return self.sock.fileno()
 
-    def receive(self) -> list[tuple[mavlink.MAVLink_message, Address]]:
-        """Read everything available now; return the good messages with their source address."""
-        good: list[tuple[mavlink.MAVLink_message, Address]] = []
+    def receive(self) -> list[tuple[mavlink.MAVLink_message | Packet, Address]]:
+        """Read everything available now; return the good messages (pymavlink messages, or
+        Packets from the fast path) with their source address."""
+        good: list[tuple[mavlink.MAVLink_message | Packet, Address]] = []
         for _ in range(self.max_reads):
             try:
                 if self.stream:
@@ -105,6 +166,12 @@ class Endpoint:
         parser = self._parsers.get(addr)
         if parser is None:
             parser = self._parsers[addr] = new_parser()
+        if not self.stream:  # a TCP chunk need not start at a packet
+            packet = decode_fast(data)
+            if packet is not None:
+                good.append((packet, addr))
+                self.packets_in += 1
+                return
         bad = 0
         try:
             msgs = parser.parse_buffer(data) or ()
@@ -134,6 +201,22 @@ class Endpoint:
         if self.peer is not None:
             return [self.peer]
         return list(self._parsers)
+
+    def encode(self, cls: type[mavlink.MAVLink_message], payload: bytes) -> bytes:
+        """An unsigned MAVLink 2 packet of message class `cls` around `payload` (its fields
+        packed with `cls.unpacker`), from this endpoint's packer: byte for byte what pymavlink's
+        `pack` gives when the packer does not sign (see `signs`)."""
+        body = payload.rstrip(b"\x00") or payload[:1]
+        p = self.packer
+        head = _HEADER.pack(_STX_V2, len(body), 0, 0, p.seq, p.srcSystem, p.srcComponent,
+                            cls.id & 0xFFFF, cls.id >> 16)
+        framed = head + body
+        return framed + struct.pack("<H", crc16(framed[1:] + bytes((cls.crc_extra,))))
+
+    @property
+    def signs(self) -> bool:
+        """True if outgoing packets must be signed (then pack with pymavlink, not encode)."""
+        return bool(self.packer.signing.sign_outgoing)
 
     def send(self, data: bytes, addr: Address = None) -> bool:
         """Send one packet to `addr` (default: the fixed peer); False if it could not be sent."""

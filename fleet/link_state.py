@@ -7,7 +7,7 @@ reads each control tick, as numpy arrays over the vehicles asked for.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -42,11 +42,12 @@ class VehicleState:
     Attributes:
         sysid: MAVLink system id.
         component: component id of its autopilot.
-        position: (2,) metres ENU around the mission origin (GLOBAL_POSITION_INT).
+        east, north: metres ENU around the mission origin (GLOBAL_POSITION_INT); `position`
+            gives them as a (2,) array.
         altitude: metres above home (relative_alt).
-        velocity: (2,) m/s ENU over ground (GLOBAL_POSITION_INT vx, vy).
-        heading: radians, the paper's alpha (CCW from East), from GLOBAL_POSITION_INT hdg or
-            ATTITUDE yaw, whichever is newer.
+        v_east, v_north: m/s ENU over ground (GLOBAL_POSITION_INT vx, vy); `velocity` (2,).
+        yaw: radians, NED yaw psi (clockwise from North), from GLOBAL_POSITION_INT hdg or
+            ATTITUDE yaw, whichever is newer; `heading` gives it as the paper's alpha.
         bank: radians, ATTITUDE roll (positive right wing down).
         groundspeed, airspeed: m/s (VFR_HUD).
         mode: Plane mode name ("" until the first heartbeat); custom_mode its number.
@@ -62,10 +63,12 @@ class VehicleState:
 
     sysid: int
     component: int = 1
-    position: np.ndarray = field(default_factory=lambda: np.full(2, np.nan))
+    east: float = NAN
+    north: float = NAN
     altitude: float = NAN
-    velocity: np.ndarray = field(default_factory=lambda: np.full(2, np.nan))
-    heading: float = NAN
+    v_east: float = NAN
+    v_north: float = NAN
+    yaw: float = NAN
     bank: float = NAN
     groundspeed: float = NAN
     airspeed: float = NAN
@@ -82,6 +85,21 @@ class VehicleState:
     seen_heartbeat: float = NAN
     alive: bool = False
     packets: int = 0
+
+    @property
+    def position(self) -> np.ndarray:
+        """(2,) metres ENU (east, north)."""
+        return np.array((self.east, self.north))
+
+    @property
+    def velocity(self) -> np.ndarray:
+        """(2,) m/s ENU over ground."""
+        return np.array((self.v_east, self.v_north))
+
+    @property
+    def heading(self) -> float:
+        """Radians, the paper's alpha (CCW from East) in (-pi, pi]."""
+        return geo.yaw_to_alpha(self.yaw)
 
     @property
     def speed(self) -> float:
@@ -122,9 +140,9 @@ def telemetry(states: list[VehicleState], t: float) -> Telemetry:
     return Telemetry(
         t=t,
         ids=np.array([s.sysid for s in states], dtype=int),
-        positions=np.array([s.position for s in states], dtype=float).reshape(n, 2),
+        positions=np.array([(s.east, s.north) for s in states], dtype=float).reshape(n, 2),
         altitudes=np.array([s.altitude for s in states], dtype=float),
-        headings=np.array([s.heading for s in states], dtype=float),
+        headings=geo.yaw_to_alpha(np.array([s.yaw for s in states], dtype=float)),
         speeds=np.array([s.speed for s in states], dtype=float),
         values=np.array([s.field_value for s in states], dtype=float),
         age=t - np.array([s.seen_position for s in states], dtype=float),
@@ -135,6 +153,9 @@ def telemetry(states: list[VehicleState], t: float) -> Telemetry:
 class StateUpdater:
     """Applies telemetry messages to vehicle states (no I/O); one per link.
 
+    Runs for every packet (N vehicles x 80 Hz), so it only stores numbers: the frame
+    conversions that need numpy happen once per snapshot, over all vehicles, in `telemetry`.
+
     Args:
         frame: the mission's local frame (geodetic -> ENU).
     """
@@ -143,23 +164,34 @@ class StateUpdater:
         self.frame = frame
 
     def position(self, s: VehicleState, m, seen: float, wall: float) -> None:
-        """GLOBAL_POSITION_INT: position, altitude, velocity and (if newer) heading."""
-        east, north = self.frame.to_enu(m.lat * 1e-7, m.lon * 1e-7)
-        s.position = np.array((east, north))
-        s.altitude = m.relative_alt * 1e-3
-        s.velocity = np.array((m.vy * 1e-2, m.vx * 1e-2))
-        t = m.time_boot_ms * 1e-3
+        """GLOBAL_POSITION_INT (a pymavlink message): see position_fields."""
+        self.position_fields(s, (m.time_boot_ms, m.lat, m.lon, m.alt, m.relative_alt, m.vx,
+                                 m.vy, m.vz, m.hdg), seen, wall)
+
+    def position_fields(self, s: VehicleState, values: tuple, seen: float, wall: float) -> None:
+        """GLOBAL_POSITION_INT fields in wire order (time_boot_ms, lat, lon, alt, relative_alt,
+        vx, vy, vz, hdg): position, altitude, velocity and (if newer) heading."""
+        t_ms, lat, lon, _, relative_alt, vx, vy, _, hdg = values
+        s.east, s.north = self.frame.to_enu(lat * 1e-7, lon * 1e-7)
+        s.altitude = relative_alt * 1e-3
+        s.v_east, s.v_north = vy * 1e-2, vx * 1e-2
+        t = t_ms * 1e-3
         s.t_position, s.seen_position, s.wall_position = t, seen, wall
-        if m.hdg != 65535 and not t < s.t_heading:
-            s.heading = geo.yaw_to_alpha(math.radians(m.hdg * 1e-2))
+        if hdg != 65535 and not t < s.t_heading:
+            s.yaw = math.radians(hdg * 1e-2)
             s.t_heading = t
 
     def attitude(self, s: VehicleState, m) -> None:
-        """ATTITUDE: bank and (if newer) heading."""
-        t = m.time_boot_ms * 1e-3
-        s.bank = m.roll
+        """ATTITUDE (a pymavlink message): see attitude_fields."""
+        self.attitude_fields(s, (m.time_boot_ms, m.roll, m.pitch, m.yaw))
+
+    def attitude_fields(self, s: VehicleState, values: tuple) -> None:
+        """ATTITUDE fields in wire order (time_boot_ms, roll, pitch, yaw, ...): bank and (if
+        newer) heading."""
+        t = values[0] * 1e-3
+        s.bank = values[1]
         if not t < s.t_heading:
-            s.heading = geo.yaw_to_alpha(m.yaw)
+            s.yaw = values[3]
             s.t_heading = t
 
     def vfr_hud(self, s: VehicleState, m) -> None:
