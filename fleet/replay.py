@@ -284,7 +284,7 @@ class Replayer:
         self.clock = VehicleClock(initial_rate=rate, wall=lambda: self._wall)
         self._gcs: set[int] = {GCS_SYSID}
         self._burst: list = []
-        self._burst_at = (0.0, 0.0)  # (mission time, wall) of the last packet before a burst
+        self._burst_now = self._burst_wall = 0.0  # mission time, wall: last packet before a burst
         self._t0: float | None = None  # replay-clock time of t = 0
         self._wall_t0 = 0.0
         self._stamp0: float | None = None  # the station's clock stamp of the first burst
@@ -294,7 +294,7 @@ class Replayer:
         self._next_link_log = 0.0
         self._next_sample = 0.0
         self._handlers = {
-            "HEARTBEAT": self._heartbeat, "GLOBAL_POSITION_INT": self._position,
+            "GLOBAL_POSITION_INT": self._position,
             "ATTITUDE": self._attitude, "VFR_HUD": self._vfr_hud,
             "NAMED_VALUE_FLOAT": self._named_value, "SYSTEM_TIME": self._system_time,
             "STATUSTEXT": self._statustext,
@@ -320,11 +320,17 @@ class Replayer:
             self._close_burst()
         now = self._now = self.clock.now()  # when the link saw it, as its `seen`
         if src not in self._gcs:
-            handler = self._handlers.get(kind)
-            if handler is not None:
-                handler(src, msg)
+            if kind == "HEARTBEAT":
+                self._heartbeat(src, msg)
+            else:
+                handler = self._handlers.get(kind)
+                s = self.states.get(src)
+                # As the link: only the heartbeat's component speaks for a vehicle.
+                if handler is not None and s is not None and msg.get_srcComponent() == s.component:
+                    s.packets += 1
+                    handler(s, msg)
         # The station's tick began right after the last packet it read before the burst.
-        self._burst_at = (now, self._wall)
+        self._burst_now, self._burst_wall = now, self._wall
         if now >= self._next_housekeeping:
             self._housekeeping(now)
 
@@ -333,10 +339,6 @@ class Replayer:
                             or any(m.target_system == msg.target_system for m in self._burst)):
             self._close_burst()
         self._burst.append(msg)
-
-    def _state(self, src: int, msg) -> VehicleState | None:
-        s = self.states.get(src)
-        return s if s is not None and msg.get_srcComponent() == s.component else None
 
     def _heartbeat(self, src: int, msg) -> None:
         if msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID:
@@ -353,56 +355,43 @@ class Replayer:
             return
         elif not s.alive:
             self._event(seen, "info", f"vehicle {src} back ({mode})", src)
-            self._links(seen, force=True, alive_now=src)
         else:
             if mode != s.mode:
                 self._event(seen, "info", f"vehicle {src} mode {s.mode} -> {mode}", src)
             if armed != s.armed:
                 self._event(seen, "info", f"vehicle {src} {'armed' if armed else 'disarmed'}",
                             src)
+        back = not s.alive
         s.packets += 1
         s.seen_heartbeat = seen
         s.alive = True
         s.mode, s.custom_mode, s.armed = mode, msg.custom_mode, armed
+        if back:
+            self._links(seen, force=True)
 
-    def _position(self, src: int, msg) -> None:
-        s = self._state(src, msg)
-        if s is None:
-            return
+    def _position(self, s: VehicleState, msg) -> None:
         if self._updater is None:  # no mission: the first position is the origin
             self._updater = StateUpdater(geo.LocalFrame(msg.lat * 1e-7, msg.lon * 1e-7))
-        s.packets += 1
         self._updater.position(s, msg, self._now, self._wall)
-        self.clock.observe(src, msg.time_boot_ms * 1e-3, self._wall)
+        self.clock.observe(s.sysid, msg.time_boot_ms * 1e-3, self._wall)
 
-    def _attitude(self, src: int, msg) -> None:
-        s = self._state(src, msg)
-        if s is not None:
-            s.packets += 1
-            self._plain.attitude(s, msg)
-            self.clock.observe(src, msg.time_boot_ms * 1e-3, self._wall)
+    def _attitude(self, s: VehicleState, msg) -> None:
+        self._plain.attitude(s, msg)
+        self.clock.observe(s.sysid, msg.time_boot_ms * 1e-3, self._wall)
 
-    def _vfr_hud(self, src: int, msg) -> None:
-        s = self._state(src, msg)
-        if s is not None:
-            s.packets += 1
-            self._plain.vfr_hud(s, msg)
+    def _vfr_hud(self, s: VehicleState, msg) -> None:
+        self._plain.vfr_hud(s, msg)
 
-    def _named_value(self, src: int, msg) -> None:
-        s = self._state(src, msg)
-        if s is not None:
-            s.packets += 1
-            self._plain.named_value(s, msg, self._now)
+    def _named_value(self, s: VehicleState, msg) -> None:
+        self._plain.named_value(s, msg, self._now)
 
-    def _system_time(self, src: int, msg) -> None:
-        if self._state(src, msg) is not None:
-            self.clock.observe(src, msg.time_boot_ms * 1e-3, self._wall)
+    def _system_time(self, s: VehicleState, msg) -> None:
+        self.clock.observe(s.sysid, msg.time_boot_ms * 1e-3, self._wall)
 
-    def _statustext(self, src: int, msg) -> None:
-        if self._state(src, msg) is not None:
-            text = msg.text if isinstance(msg.text, str) else msg.text.decode(errors="replace")
-            self._event(self._now, _SEVERITY_LEVEL.get(msg.severity, "info"),
-                        f"vehicle {src}: {text}", src)
+    def _statustext(self, s: VehicleState, msg) -> None:
+        text = msg.text if isinstance(msg.text, str) else msg.text.decode(errors="replace")
+        self._event(self._now, _SEVERITY_LEVEL.get(msg.severity, "info"),
+                    f"vehicle {s.sysid}: {text}", s.sysid)
 
     def _housekeeping(self, now: float) -> None:
         self._next_housekeeping = now + HOUSEKEEPING
@@ -427,20 +416,23 @@ class Replayer:
         else:
             self.recorder.log_event(Event(self._since(t), level, text, vehicle))
 
-    def _links(self, t: float, force: bool = False, alive_now: int | None = None) -> None:
+    def _links(self, t: float, force: bool = False) -> None:
+        """Log every vehicle's link state: on a change (`force`), else every 0.5 s."""
+        if not force and (self._t0 is None or self._since(t) < self._next_link_log):
+            return
         states = [self.states[i] for i in sorted(self.states)]
         frame = LinkFrame(
             t_vehicle=t, ids=np.array([s.sysid for s in states], dtype=int),
-            alive=np.array([s.alive or s.sysid == alive_now for s in states], dtype=bool),
+            alive=np.array([s.alive for s in states], dtype=bool),
             modes=tuple(s.mode for s in states),
             armed=np.array([s.armed for s in states], dtype=bool),
         )
         if self._t0 is None:
             self._pending.append(("links", frame))
-        elif force or self._since(t) >= self._next_link_log:
-            if not force:
-                self._next_link_log = self._since(t) + LINK_LOG_PERIOD
-            self.recorder.log_links(replace(frame, t_vehicle=self._since(t)))
+            return
+        if not force:
+            self._next_link_log = self._since(t) + LINK_LOG_PERIOD
+        self.recorder.log_links(replace(frame, t_vehicle=self._since(t)))
 
     def _sample(self, now: float) -> None:
         """A frame of the fresh vehicles, for a log the station never commanded from."""
@@ -494,7 +486,7 @@ class Replayer:
 
     def _close_burst(self) -> None:
         burst, self._burst = self._burst, []
-        now, wall = self._burst_at
+        now, wall = self._burst_now, self._burst_wall
         if self._t0 is None:
             self._start(now, wall, bursts=True)
         self._follow_station(now, burst[0].time_boot_ms * 1e-3)

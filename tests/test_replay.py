@@ -58,12 +58,14 @@ def test_replay_matches_the_live_recording_tick_by_tick(live, replayed):
     # Commands decoded from the sent bank angles (float32 quaternions) back into turn rates.
     assert np.nanmax(np.abs(mine.omega - theirs.omega)) < 1e-4
     assert np.array_equal(np.isnan(mine.omega), np.isnan(theirs.omega))
-    # Times: the live t is read at the start of a tick, the burst is stamped with the station's
-    # clock when it is sent, after computing (a few wall ms, x10 at this speed-up): every
-    # burst lies within its own tick (one control period) and nearly all within 10 ms.
+    # Times: the live t is read at the start of a tick; the burst is stamped with the station's
+    # clock when it is sent, after computing (a few wall ms, x10 at this speed-up), and t = 0 is
+    # the first burst. So every burst lies within its own tick (one control period), and the
+    # offset is nearly constant: the first tick's compute time, give or take a tick's jitter.
     period = 1.0 / load_mission(MISSION).control.rate_hz
-    dt = np.abs(mine.times - theirs.times)
-    assert dt.max() < period and np.percentile(dt, 90) < 0.01
+    dt = mine.times - theirs.times
+    assert np.abs(dt).max() < period
+    assert np.percentile(np.abs(dt - np.median(dt)), 90) < 0.2 * period
     assert "5 vehicles (v1, v2, v3, v4, v5)" in proc.stdout
     assert "0 bytes skipped" in proc.stdout and proc.stderr == ""
 
@@ -75,7 +77,9 @@ def test_replay_logs_the_link_events_and_states(replayed):
         assert any(f"vehicle {sysid} joined" in t for t in texts)
         assert any(f"vehicle {sysid} mode LOITER -> GUIDED" in t for t in texts)
     t_alive, ids, alive = rec.vehicle_series(bp.ALIVE)
-    assert sorted(ids) == [1, 2, 3, 4, 5] and len(t_alive) > 10 and np.all(alive == 1.0)
+    assert sorted(ids) == [1, 2, 3, 4, 5] and len(t_alive) > 10
+    # Each vehicle alive from when it joined (NaN before) to the end: no link gaps here.
+    assert np.all(alive[np.isfinite(alive)] == 1.0) and np.all(alive[-1] == 1.0)
 
 
 def test_pymavlink_reads_as_many_packets_as_the_station_logged(live):
