@@ -43,16 +43,23 @@ _DROPPED = frozenset({"BAD_DATA"})
 
 _STX_V2 = 0xFD
 _HEADER = struct.Struct("<BBBBBBBHB")  # stx, len, incompat, compat, seq, sys, comp, msgid
+_CRC = struct.Struct("<H")
 _MCRF4XX = getattr(mavlink, "mcrf4xx", None)  # pymavlink's C CRC (fastcrc), if installed
 FAST_MESSAGES = (mavlink.MAVLink_global_position_int_message, mavlink.MAVLink_attitude_message)
 _FAST = {cls.id: (cls.unpacker, cls.crc_extra) for cls in FAST_MESSAGES}
 
 
-def crc16(data: bytes) -> int:
-    """MAVLink's CRC-16/MCRF4XX (X.25) of `data`, as pymavlink computes it."""
+_EXTRA = [bytes((k,)) for k in range(256)]
+
+
+def crc16(data: bytes, crc_extra: int) -> int:
+    """MAVLink's CRC-16/MCRF4XX (X.25) of `data` then the message's CRC extra byte, as
+    pymavlink computes it."""
     if _MCRF4XX is not None:
-        return _MCRF4XX(data, 0xFFFF)
-    return mavlink.x25crc(data).crc
+        return _MCRF4XX(_EXTRA[crc_extra], _MCRF4XX(data, 0xFFFF))
+    crc = mavlink.x25crc(data)
+    crc.accumulate(_EXTRA[crc_extra])
+    return crc.crc
 
 
 class Packet(NamedTuple):
@@ -81,7 +88,7 @@ def decode_fast(data: bytes) -> Packet | None:
         return None
     unpacker, crc_extra = fast
     end = size - 2
-    if end - 10 > unpacker.size or crc16(data[1:end] + bytes((crc_extra,))) != (
+    if end - 10 > unpacker.size or crc16(data[1:end], crc_extra) != (
         data[end] | data[end + 1] << 8
     ):
         return None
@@ -211,7 +218,7 @@ class Endpoint:
         head = _HEADER.pack(_STX_V2, len(body), 0, 0, p.seq, p.srcSystem, p.srcComponent,
                             cls.id & 0xFFFF, cls.id >> 16)
         framed = head + body
-        return framed + struct.pack("<H", crc16(framed[1:] + bytes((cls.crc_extra,))))
+        return framed + _CRC.pack(crc16(framed[1:], cls.crc_extra))
 
     @property
     def signs(self) -> bool:
