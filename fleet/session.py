@@ -179,9 +179,11 @@ def fly(
             station = Station(mission, link, recorder, expected=len(endpoints),
                               on_event=on_event)
             t0 = time.monotonic()
-            summary = station.run()
-            manifest["wall_seconds"] = round(time.monotonic() - t0, 3)
-            manifest["packets"] = {"tlog": tlog.packets}
+            try:
+                summary = station.run()
+            finally:
+                manifest["wall_seconds"] = round(time.monotonic() - t0, 3)
+                manifest["packets"] = {"tlog": tlog.packets}
         manifest["status"] = "finished"
         manifest["summary"] = summary.as_dict()
         return run_dir, summary

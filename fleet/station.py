@@ -310,6 +310,8 @@ class Station:
             next_tick += period
             if next_tick < now:  # fell behind: skip, do not burst
                 next_tick = now + period
+            # Drain what arrived while we were busy, so the snapshot is the freshest there is.
+            self._poll(0.0)
             wall_tick = time.monotonic()
             self._progress_commands(now)
             t = now - self._t0
