@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import random
 import socket
 import statistics
 import struct
@@ -28,6 +27,8 @@ from pathlib import Path
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from fakes.ports import free_base_port
+
 ROOT = Path(__file__).resolve().parents[1]
 GPI, ATT = mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_ATTITUDE
 HZ = 20.0
@@ -37,24 +38,6 @@ TICK = os.sysconf("SC_CLK_TCK")
 def cpu_seconds(pid: int) -> float:
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / TICK
-
-
-def free_port_range(n: int) -> int:
-    for _ in range(100):
-        base = random.randrange(20000, 64000 - 10 * n, 10)
-        socks = []
-        try:
-            for i in range(n):
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(s)
-                s.bind(("127.0.0.1", base + 10 * i))
-            return base
-        except OSError:
-            continue
-        finally:
-            for s in socks:
-                s.close()
-    raise RuntimeError("no free port range")
 
 
 def baseline_share(n: int, seconds: float = 0.5) -> float:
@@ -71,7 +54,7 @@ def baseline_share(n: int, seconds: float = 0.5) -> float:
 
 
 def measure(n: int, window: float) -> dict:
-    base = free_port_range(n + 1)
+    base = free_base_port(n + 1)
     gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     gcs.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 24)
     gcs.bind(("127.0.0.1", base + 10 * n))

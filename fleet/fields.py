@@ -38,6 +38,16 @@ class Field(Protocol):
         ...
 
 
+def _positive_definite(value, what: str) -> np.ndarray:
+    """`value` as a symmetric positive definite 2x2 array, else FieldError naming `what`."""
+    a = np.asarray(value, dtype=float)
+    if a.shape != (2, 2) or not np.allclose(a, a.T):
+        raise FieldError(f"{what} must be a symmetric 2x2 matrix, got {a.tolist()}")
+    if np.linalg.eigvalsh(a).min() <= 0:
+        raise FieldError(f"{what} must be positive definite, got {a.tolist()}")
+    return a
+
+
 def _points(points) -> np.ndarray:
     p = np.asarray(points, dtype=float)
     if p.shape[-1:] != (2,):
@@ -59,13 +69,7 @@ class GaussianField:
     _precision: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        cov = np.asarray(self.covariance, dtype=float)
-        if cov.shape != (2, 2) or not np.allclose(cov, cov.T):
-            raise FieldError(
-                f"gaussian covariance must be a symmetric 2x2 matrix, got {cov.tolist()}"
-            )
-        if np.linalg.eigvalsh(cov).min() <= 0:
-            raise FieldError(f"gaussian covariance must be positive definite, got {cov.tolist()}")
+        cov = _positive_definite(self.covariance, "gaussian covariance")
         if self.peak <= 0:
             raise FieldError(f"gaussian peak must be positive, got {self.peak}")
         object.__setattr__(self, "_precision", np.linalg.inv(cov))
@@ -112,13 +116,7 @@ class QuadraticField:
     matrix: tuple[tuple[float, float], tuple[float, float]]
 
     def __post_init__(self) -> None:
-        a = np.asarray(self.matrix, dtype=float)
-        if a.shape != (2, 2) or not np.allclose(a, a.T):
-            raise FieldError(f"quadratic matrix must be a symmetric 2x2 matrix, got {a.tolist()}")
-        if np.linalg.eigvalsh(a).min() <= 0:
-            raise FieldError(
-                f"quadratic matrix must be positive definite (a maximum), got {a.tolist()}"
-            )
+        _positive_definite(self.matrix, "quadratic matrix (a maximum needs it)")
 
     @property
     def source(self) -> np.ndarray:

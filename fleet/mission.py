@@ -278,21 +278,26 @@ class _Checker:
             return self.rejects(key, value)
         raise self.fail(key, f"unsupported list {value!r}")
 
-    def faults(self, key: str, value: Any) -> tuple[FaultSpec, ...]:
+    def vehicle_tables(self, key: str, value: Any, keys: tuple[str, ...]):
+        """Yield (key of the item, item, vehicle id) for a list of tables naming a vehicle."""
         if not isinstance(value, list):
-            raise self.fail(key, "expected a list of tables {vehicle, silent_at, back_at}")
-        out = []
+            raise self.fail(key, f"expected a list of tables {{{', '.join(keys)}}}")
         for i, item in enumerate(value):
             k = f"{key}[{i}]"
             if not isinstance(item, dict):
                 raise self.fail(k, f"expected a table, got {item!r}")
-            unknown = set(item) - {"vehicle", "silent_at", "back_at"}
+            unknown = set(item) - set(keys)
             if unknown:
                 raise self.fail(k, f"unknown key '{sorted(unknown)[0]}'")
-            vid, silent = item.get("vehicle"), item.get("silent_at")
-            back = item.get("back_at", math.inf)
+            vid = item.get("vehicle")
             if isinstance(vid, bool) or not isinstance(vid, int) or vid < 1:
                 raise self.fail(f"{k}.vehicle", f"expected a system id >= 1, got {vid!r}")
+            yield k, item, vid
+
+    def faults(self, key: str, value: Any) -> tuple[FaultSpec, ...]:
+        out = []
+        for k, item, vid in self.vehicle_tables(key, value, ("vehicle", "silent_at", "back_at")):
+            silent, back = item.get("silent_at"), item.get("back_at", math.inf)
             for name, v in (("silent_at", silent), ("back_at", back)):
                 if isinstance(v, bool) or not isinstance(v, _NUMBER) or v < 0:
                     raise self.fail(f"{k}.{name}", f"expected seconds >= 0, got {v!r}")
@@ -302,19 +307,9 @@ class _Checker:
         return tuple(out)
 
     def rejects(self, key: str, value: Any) -> tuple[RejectSpec, ...]:
-        if not isinstance(value, list):
-            raise self.fail(key, "expected a list of tables {vehicle, command, count}")
         out = []
-        for i, item in enumerate(value):
-            k = f"{key}[{i}]"
-            if not isinstance(item, dict):
-                raise self.fail(k, f"expected a table, got {item!r}")
-            unknown = set(item) - {"vehicle", "command", "count"}
-            if unknown:
-                raise self.fail(k, f"unknown key '{sorted(unknown)[0]}'")
-            vid, command, count = item.get("vehicle"), item.get("command"), item.get("count", 1)
-            if isinstance(vid, bool) or not isinstance(vid, int) or vid < 1:
-                raise self.fail(f"{k}.vehicle", f"expected a system id >= 1, got {vid!r}")
+        for k, item, vid in self.vehicle_tables(key, value, ("vehicle", "command", "count")):
+            command, count = item.get("command"), item.get("count", 1)
             if isinstance(command, int) and not isinstance(command, bool):
                 command = str(command)
             if not isinstance(command, str) or not (command.isdigit() or _is_command(command)):

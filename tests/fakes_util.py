@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import math
 import os
-import random
 import signal
-import socket
 import subprocess
 import sys
 import threading
@@ -16,27 +14,10 @@ from pathlib import Path
 
 from pymavlink import mavutil
 
+from fakes.ports import free_base_port
+
 ROOT = Path(__file__).resolve().parents[1]
 G = 9.80665
-
-
-def free_base_port(n: int) -> int:
-    """A base port P such that P + 10 i is free for i < n (checked by binding each)."""
-    for _ in range(200):
-        base = random.randrange(20000, 60000 - 10 * n, 10)
-        socks = []
-        try:
-            for i in range(n):
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(s)
-                s.bind(("127.0.0.1", base + 10 * i))
-            return base
-        except OSError:
-            continue
-        finally:
-            for s in socks:
-                s.close()
-    raise RuntimeError("no free UDP port range")
 
 
 @contextmanager

@@ -2,9 +2,7 @@
 
 import math
 import os
-import random
 import signal
-import socket
 import subprocess
 import sys
 from contextlib import contextmanager
@@ -15,6 +13,7 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from fakes.ports import free_base_port
 from fleet.errors import CommandRejected
 from fleet.link import Link
 from fleet.tlog import TlogWriter
@@ -25,26 +24,10 @@ STARTS = [(100.0, 200.0, 100.0, 0.0), (-150.0, 50.0, 110.0, 90.0), (0.0, -250.0,
 STREAMS = {"GLOBAL_POSITION_INT": 10, "ATTITUDE": 10, "VFR_HUD": 2}
 
 
-def _base_port(n):
-    for _ in range(100):
-        base = random.randrange(20000, 60000 - 10 * n, 10)
-        socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(n)]
-        try:
-            for i, s in enumerate(socks):
-                s.bind(("127.0.0.1", base + 10 * i))
-            return base
-        except OSError:
-            continue
-        finally:
-            for s in socks:
-                s.close()
-    raise RuntimeError("no free port range")
-
-
 @contextmanager
 def fakes(*args, vehicles=3, speedup=5.0):
     """`python -m fakes` in a subprocess; yields the udpout endpoints of its vehicles."""
-    base = _base_port(vehicles)
+    base = free_base_port(vehicles)
     cmd = [sys.executable, "-m", "fakes", "--vehicles", str(vehicles), "--base-port", str(base),
            "--speedup", str(speedup), *args]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
