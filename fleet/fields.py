@@ -55,8 +55,19 @@ def _points(points) -> np.ndarray:
     return p
 
 
+class _Unbounded:
+    """A field over the whole plane with its maximum at `centre`."""
+
+    centre: tuple[float, float]
+    extent = None
+
+    @property
+    def source(self) -> np.ndarray:
+        return np.asarray(self.centre, dtype=float)
+
+
 @dataclass(frozen=True)
-class GaussianField:
+class GaussianField(_Unbounded):
     """sigma(r) = peak * exp(-1/2 (r - c)^T S^-1 (r - c)), S the covariance (metres^2).
 
     The Hessian is sigma * (S^-1 d d^T S^-1 - S^-1); its norm is largest at the centre, where it
@@ -83,14 +94,6 @@ class GaussianField:
         return cls(peak=float(peak), centre=_pair(centre), covariance=((s2, 0.0), (0.0, s2)))
 
     @property
-    def source(self) -> np.ndarray:
-        return np.asarray(self.centre, dtype=float)
-
-    @property
-    def extent(self) -> None:
-        return None
-
-    @property
     def hessian_bound(self) -> float:
         return float(self.peak * np.linalg.eigvalsh(self._precision).max())
 
@@ -105,7 +108,7 @@ class GaussianField:
 
 
 @dataclass(frozen=True)
-class QuadraticField:
+class QuadraticField(_Unbounded):
     """sigma(r) = peak - (r - c)^T A (r - c), A symmetric positive definite (per metre^2).
 
     Its Hessian is -2A everywhere, so the bound is 2 lambda_max(A).
@@ -117,14 +120,6 @@ class QuadraticField:
 
     def __post_init__(self) -> None:
         _positive_definite(self.matrix, "quadratic matrix (a maximum needs it)")
-
-    @property
-    def source(self) -> np.ndarray:
-        return np.asarray(self.centre, dtype=float)
-
-    @property
-    def extent(self) -> None:
-        return None
 
     @property
     def hessian_bound(self) -> float:
