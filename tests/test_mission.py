@@ -1,6 +1,7 @@
 """Mission files: valid ones load into dataclasses; every fault is one line naming file and key."""
 
 import math
+from pathlib import Path
 
 import pytest
 
@@ -101,3 +102,12 @@ def test_rejects_name_a_known_command(tmp_path):
     assert m.vehicles.rejects[0].command == "DO_SET_MODE" and m.vehicles.rejects[0].count == 2
     with pytest.raises(MissionError, match=r"rejects\[0\].command: expected a MAV_CMD name"):
         parse_mission(text.replace("do_set_mode", "fly_away"), path)
+
+
+@pytest.mark.parametrize("path", sorted((Path(__file__).parents[1] / "missions").glob("*.toml")),
+                         ids=lambda p: p.stem)
+def test_every_shipped_mission_is_valid(path):
+    m = load_mission(path)
+    assert m.name == path.stem and m.build_field().source is not None
+    if m.vehicles.kind == "endpoints":
+        assert len(m.vehicles.endpoints) == m.swarm.count
