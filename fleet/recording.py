@@ -11,6 +11,12 @@ Map coordinates: a Rerun 2D view draws y downwards, so every map point is logged
 Per-vehicle time series (delta, omega, link state) are one `rr.Scalars` batch per frame, one
 series per vehicle. Rerun matches series by their index in the batch, so each system id keeps
 a stable slot for the whole recording and absent vehicles are NaN in theirs.
+
+Two ways to send the same rows: live (default), one `rr.log` per entity as each frame comes, for
+a viewer that shows it at once; batched (`batch=True`, for replay as fast as possible), rows held
+per entity and sent with `rr.send_columns` every `batch_frames` frames, every second of wall time
+and on flush/close. Both build each row with the same code (`_Rows`), so the `.rrd` holds the
+same entities, rows, times and values either way; only the chunking differs.
 """
 
 from __future__ import annotations
@@ -22,10 +28,13 @@ import socket
 import subprocess
 import sys
 import time
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
 
 import numpy as np
+import pyarrow as pa
 import rerun as rr
 
 from fleet import blueprint as bp
@@ -34,6 +43,7 @@ from fleet.frames import ControlFrame, Event, LinkFrame
 log = logging.getLogger(__name__)
 
 FLUSH_INTERVAL = 1.0  # wall seconds between flushes: a crash loses at most this much
+BATCH_FRAMES = 256  # frames held per send in batched mode (about 26 s of a 10 Hz run)
 HEATMAP_PIXELS = 256
 MAX_SYSID = 256  # MAVLink system ids are one byte
 
@@ -52,6 +62,102 @@ _VIRIDIS = np.array(
 _LEVELS = {"info": rr.TextLogLevel.INFO, "warn": rr.TextLogLevel.WARN,
            "error": rr.TextLogLevel.ERROR}  # fmt: skip
 _FLIP = np.array([1.0, -1.0])  # ENU (east, north) -> Rerun 2D (east, -north), and back
+_VEC2 = pa.list_(pa.field("item", pa.float32(), nullable=False), 2)
+
+
+class _Arrow:
+    """A ready Arrow array as a Rerun component batch (skips the archetypes' converters)."""
+
+    __slots__ = ("array",)
+
+    def __init__(self, array: pa.Array) -> None:
+        self.array = array
+
+    def as_arrow_array(self) -> pa.Array:
+        return self.array
+
+
+@dataclass(frozen=True, eq=False)  # identity hash: each is a module constant
+class _Component:
+    """One archetype field: its descriptor, the numpy dtype of its rows, and the Arrow form."""
+
+    descriptor: rr.ComponentDescriptor
+    dtype: type
+    to_arrow: Callable[[np.ndarray], pa.Array]
+
+    def batch(self, values: np.ndarray) -> rr.DescribedComponentBatch:
+        return rr.DescribedComponentBatch(_Arrow(self.to_arrow(values)), self.descriptor)
+
+    def column(self, rows: list[np.ndarray]) -> rr.ComponentColumn:
+        values = self.to_arrow(np.concatenate(rows))
+        return rr.ComponentColumn(self.descriptor, _Arrow(values), lengths=[len(r) for r in rows])
+
+
+def _vec2(values: np.ndarray) -> pa.Array:
+    return pa.FixedSizeListArray.from_arrays(pa.array(values.reshape(-1)), type=_VEC2)
+
+
+def _flat(values: np.ndarray) -> pa.Array:
+    return pa.array(values)
+
+
+def _text(values: np.ndarray) -> pa.Array:
+    return pa.array(values, type=pa.string())
+
+
+_POSITIONS = _Component(rr.Points2D.descriptor_positions(), np.float32, _vec2)
+_POINT_IDS = _Component(rr.Points2D.descriptor_class_ids(), np.uint16, _flat)
+_ORIGINS = _Component(rr.Arrows2D.descriptor_origins(), np.float32, _vec2)
+_VECTORS = _Component(rr.Arrows2D.descriptor_vectors(), np.float32, _vec2)
+_ARROW_IDS = _Component(rr.Arrows2D.descriptor_class_ids(), np.uint16, _flat)
+_ARROW_COLORS = _Component(rr.Arrows2D.descriptor_colors(), np.uint32, _flat)
+_SCALARS = _Component(rr.Scalars.descriptor_scalars(), np.float64, _flat)
+_TEXT = _Component(rr.TextLog.descriptor_text(), object, _text)
+_LEVEL = _Component(rr.TextLog.descriptor_level(), object, _text)
+_M_D_COLORS = {True: 0xFFFFFFFF, False: 0x969696FF}  # RGBA; grey: m_d is the held previous one
+
+
+def _row(component: _Component, values) -> np.ndarray:
+    return np.asarray(values, dtype=component.dtype)
+
+
+def _nanos(seconds: list[float]) -> np.ndarray:
+    """Seconds -> timedelta64[ns], rounded as `set_time(duration=...)` rounds a float."""
+    ns = np.round(np.asarray(seconds, dtype=float) * 1e9).astype(np.int64)
+    return ns.astype("timedelta64[ns]")
+
+
+class _Rows:
+    """Rows of one entity (one set of components) held for one `send_columns` call."""
+
+    __slots__ = ("entity", "components", "t_vehicle", "t_wall", "values")
+
+    def __init__(self, entity: str, components: tuple[_Component, ...]) -> None:
+        self.entity = entity
+        self.components = components
+        self.t_vehicle: list[float] = []
+        self.t_wall: list[float] = []
+        self.values: list[list[np.ndarray]] = [[] for _ in components]
+
+    def add(self, t_vehicle: float, t_wall: float, values: tuple[np.ndarray, ...]) -> None:
+        self.t_vehicle.append(t_vehicle)
+        self.t_wall.append(t_wall)
+        for column, v in zip(self.values, values, strict=True):
+            column.append(v)
+
+    def send(self, stream: rr.RecordingStream) -> None:
+        if not self.t_vehicle:
+            return
+        stream.send_columns(
+            self.entity,
+            indexes=[
+                rr.TimeColumn(bp.VEHICLE_TIME, duration=_nanos(self.t_vehicle)),
+                rr.TimeColumn(bp.WALL_TIME, duration=_nanos(self.t_wall)),
+            ],
+            columns=[c.column(rows) for c, rows in zip(self.components, self.values, strict=True)],
+        )
+        self.t_vehicle, self.t_wall = [], []
+        self.values = [[] for _ in self.components]
 
 
 class ScalarField(Protocol):
@@ -113,7 +219,7 @@ class Recorder:
     Timelines: "vehicle_time" (seconds of vehicle/simulation time since the mission started) and
     "wall_time" (seconds of wall-clock time since the mission started). Use as a context manager
     or call `close()`; data is flushed to the file about every second and on close, so a crash
-    or Ctrl-C loses at most the last second.
+    or Ctrl-C loses at most the last second (batched or not).
     """
 
     def __init__(
@@ -128,6 +234,8 @@ class Recorder:
         epsilon: float | None = None,
         viewer: bool = False,
         trail_seconds: float = 30.0,
+        batch: bool = False,
+        batch_frames: int = BATCH_FRAMES,
     ) -> None:
         """Open the recording and log the static map.
 
@@ -144,8 +252,16 @@ class Recorder:
                 display, open a Rerun viewer on it; otherwise `viewer_note` says how to
                 connect. Saving never depends on the viewer.
             trail_seconds: seconds of vehicle time of past positions drawn as trails.
+            batch: hold rows and send them column-wise every `batch_frames` frames and at least
+                every second of wall time: several times cheaper per frame, for replay as fast
+                as possible; a live viewer then sees the data in bursts.
+            batch_frames: frames per batch when `batch` is set.
         """
         self.path = Path(path)
+        self.batch = batch
+        self._batch_frames = max(1, int(batch_frames))
+        self._pending: dict[tuple[str, tuple[_Component, ...]], _Rows] = {}
+        self._pending_frames = 0
         if extent is None and field is not None:
             extent = getattr(field, "extent", None)
         self.extent = None if extent is None else tuple(float(v) for v in extent)
@@ -260,11 +376,31 @@ class Recorder:
         )
         s.log(bp.M_D, rr.Arrows2D.from_fields(radii=ui(2.0)), static=True)
 
-    def _set_time(self, t_vehicle: float, t_wall: float | None = None) -> None:
-        if t_wall is None:
-            t_wall = self._estimate_wall(t_vehicle)
-        self._stream.set_time(bp.VEHICLE_TIME, duration=t_vehicle)
-        self._stream.set_time(bp.WALL_TIME, duration=t_wall)
+    def _times(self, t_vehicle: float, t_wall: float | None = None) -> tuple[float, float]:
+        """(vehicle, wall) seconds of a record; live, also the stream's time for its rows."""
+        t_vehicle = float(t_vehicle)
+        t_wall = self._estimate_wall(t_vehicle) if t_wall is None else float(t_wall)
+        if not self.batch:
+            self._stream.set_time(bp.VEHICLE_TIME, duration=t_vehicle)
+            self._stream.set_time(bp.WALL_TIME, duration=t_wall)
+        return t_vehicle, t_wall
+
+    def _emit(
+        self,
+        times: tuple[float, float],
+        entity: str,
+        components: tuple[_Component, ...],
+        *values: np.ndarray,
+    ) -> None:
+        """One row of `entity`: logged now (live) or held for the next batch."""
+        if not self.batch:
+            batches = [c.batch(v) for c, v in zip(components, values, strict=True)]
+            self._stream.log(entity, batches)
+            return
+        rows = self._pending.get((entity, components))
+        if rows is None:
+            rows = self._pending[(entity, components)] = _Rows(entity, components)
+        rows.add(*times, values)
 
     def _estimate_wall(self, t_vehicle: float) -> float:
         """Wall time of a non-frame record: from the frames' clock rate, else the recorder's."""
@@ -319,47 +455,55 @@ class Recorder:
         Positions are metres ENU, headings radians CCW from East, times seconds (see
         `fleet.frames.ControlFrame`). Vehicles are drawn with label "v<id>" and class id = sysid.
         """
-        s = self._stream
         if self._first_times is None:
             self._first_times = (frame.t_vehicle, frame.t_wall)
         self._last_times = (frame.t_vehicle, frame.t_wall)
-        self._set_time(frame.t_vehicle, frame.t_wall)
+        at = self._times(frame.t_vehicle, frame.t_wall)
         ids = np.asarray(frame.ids, dtype=np.int64)
         slots = self._slots(ids)
-        p = np.asarray(frame.positions, dtype=float) * _FLIP
-        heading = np.stack([np.cos(frame.headings), -np.sin(frame.headings)], axis=-1)
-        c = np.asarray(frame.centroid, dtype=float) * _FLIP
-        s.log(bp.VEHICLES, rr.Points2D(p, class_ids=ids))
-        s.log(bp.TRAILS, rr.Points2D(p, class_ids=ids))
-        s.log(bp.HEADINGS, rr.Arrows2D(origins=p, vectors=self._arrow * heading, class_ids=ids))
-        s.log(bp.CENTROID, rr.Points2D([c]))
-        s.log(bp.M_D, rr.Arrows2D(origins=[c], vectors=[2.5 * self._arrow * frame.m_d * _FLIP]))
+        class_ids = ids.astype(np.uint16)
+        p = (np.asarray(frame.positions, dtype=float) * _FLIP).astype(np.float32)
+        headings = np.asarray(frame.headings, dtype=float)
+        arrows = self._arrow * np.stack([np.cos(headings), -np.sin(headings)], axis=-1)
+        c = (np.asarray(frame.centroid, dtype=float) * _FLIP).astype(np.float32).reshape(1, 2)
+        m_d = (2.5 * self._arrow * np.asarray(frame.m_d, dtype=float) * _FLIP).reshape(1, 2)
+        emit = self._emit
+        emit(at, bp.VEHICLES, (_POSITIONS, _POINT_IDS), p, class_ids)
+        emit(at, bp.TRAILS, (_POSITIONS, _POINT_IDS), p, class_ids)
+        emit(at, bp.HEADINGS, (_ORIGINS, _VECTORS, _ARROW_IDS), p, arrows.astype(np.float32),
+             class_ids)
+        emit(at, bp.CENTROID, (_POSITIONS,), c)
+        emit(at, bp.M_D, (_ORIGINS, _VECTORS), c, m_d.astype(np.float32))
         if frame.m_d_valid != self._m_d_valid:
-            self._m_d_valid = frame.m_d_valid
-            color = (255, 255, 255) if frame.m_d_valid else (150, 150, 150)  # grey: held m_d
-            s.log(bp.M_D, rr.Arrows2D.from_fields(colors=[color]))
-        s.log(bp.DISTANCE, rr.Scalars(frame.distance_to_source))
-        s.log(bp.SIGMA_CENTROID, rr.Scalars(frame.sigma_centroid))
-        s.log(bp.L_HAT_NORM, rr.Scalars(float(np.hypot(*frame.l_hat))))
-        s.log(bp.DEGENERACY, rr.Scalars(frame.degeneracy))
-        s.log(bp.DELTA, rr.Scalars(self._per_slot(slots, frame.delta)))
-        s.log(bp.OMEGA, rr.Scalars(self._per_slot(slots, frame.omega)))
+            self._m_d_valid = bool(frame.m_d_valid)
+            emit(at, bp.M_D, (_ARROW_COLORS,), _row(_ARROW_COLORS, [_M_D_COLORS[self._m_d_valid]]))
+        l_hat_norm = float(np.hypot(*frame.l_hat))
+        for entity, value in (
+            (bp.DISTANCE, frame.distance_to_source),
+            (bp.SIGMA_CENTROID, frame.sigma_centroid),
+            (bp.L_HAT_NORM, l_hat_norm),
+            (bp.DEGENERACY, frame.degeneracy),
+        ):
+            emit(at, entity, (_SCALARS,), _row(_SCALARS, [value]))
+        emit(at, bp.DELTA, (_SCALARS,), self._per_slot(slots, frame.delta))
+        emit(at, bp.OMEGA, (_SCALARS,), self._per_slot(slots, frame.omega))
+        self._pending_frames += 1
         self._maybe_flush()
 
     def log_links(self, frame: LinkFrame) -> None:
         """Log every known vehicle's link state (1 alive, 0 lost) at `frame.t_vehicle` seconds."""
-        self._set_time(frame.t_vehicle)
+        at = self._times(frame.t_vehicle)
         slots = self._slots(frame.ids)
         alive = np.asarray(frame.alive, dtype=float)
-        self._stream.log(bp.ALIVE, rr.Scalars(self._per_slot(slots, alive)))
+        self._emit(at, bp.ALIVE, (_SCALARS,), self._per_slot(slots, alive))
         self._maybe_flush()
 
     def log_event(self, event: Event) -> None:
         """Log one event line to the text log at `event.t_vehicle` seconds, with its level."""
-        self._set_time(event.t_vehicle)
+        at = self._times(event.t_vehicle)
         text = event.text if event.vehicle is None else f"[v{event.vehicle}] {event.text}"
         level = _LEVELS.get(event.level, rr.TextLogLevel.INFO)
-        self._stream.log(bp.EVENTS, rr.TextLog(text, level=level))
+        self._emit(at, bp.EVENTS, (_TEXT, _LEVEL), _row(_TEXT, [text]), _row(_LEVEL, [str(level)]))
         self._maybe_flush()
 
     def log_commanded(
@@ -379,13 +523,13 @@ class Recorder:
                 self.extent, trail_seconds=self._trail_seconds, with_commanded=True
             )
             self._stream.send_blueprint(self._blueprint)
-        self._set_time(t_vehicle)
+        at = self._times(t_vehicle)
         slots = self._slots(ids)
         if label not in self._commanded_labels:
             self._commanded_labels.add(label)
             self._log_commanded_names(label)
         values = self._per_slot(slots, np.asarray(omega, dtype=float))
-        self._stream.log(f"{bp.COMMANDED}/{label}", rr.Scalars(values))
+        self._emit(at, f"{bp.COMMANDED}/{label}", (_SCALARS,), values)
         self._maybe_flush()
 
     def _log_commanded_names(self, label: str) -> None:
@@ -396,16 +540,22 @@ class Recorder:
         )
 
     def _maybe_flush(self) -> None:
-        now = time.monotonic()
-        if now - self._last_flush >= FLUSH_INTERVAL:
+        full = self.batch and self._pending_frames >= self._batch_frames
+        if full or time.monotonic() - self._last_flush >= FLUSH_INTERVAL:
             self.flush(wait=False)
+
+    def _send_pending(self) -> None:
+        for rows in self._pending.values():
+            rows.send(self._stream)
+        self._pending_frames = 0
 
     def flush(self, *, wait: bool = True) -> None:
         """Write everything logged so far to the file; with wait=False only start doing so.
 
         The periodic flush does not wait, so the control loop never stalls on the disk; the
-        writer thread finishes it within milliseconds.
+        writer thread finishes it within milliseconds. Batched rows are sent first.
         """
+        self._send_pending()
         self._stream.flush(timeout_sec=1e38 if wait else 0.0)
         self._last_flush = time.monotonic()
 
@@ -414,6 +564,7 @@ class Recorder:
         if self._closed:
             return
         self._closed = True
+        self._send_pending()
         self._stream.flush()
         self._stream.disconnect()
 

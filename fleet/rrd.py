@@ -67,6 +67,17 @@ class RrdRecording:
         """Entity paths with data, without the leading slash (e.g. "map/vehicles")."""
         return {path.lstrip("/") for path in self._chunks if not path.startswith("/__")}
 
+    def components(self, entity: str, *, static: bool = False) -> set[str]:
+        """Names of the components logged to `entity` ("Points2D:positions", ...), temporal
+        ones by default, else the static ones."""
+        return {
+            name
+            for chunk in self._chunks.get(_key(entity), [])
+            if chunk.is_static == static
+            for name in chunk.to_record_batch().schema.names
+            if ":" in name
+        }
+
     def component(
         self, entity: str, component: str, timeline: str = bp.VEHICLE_TIME
     ) -> tuple[np.ndarray, list[np.ndarray]]:

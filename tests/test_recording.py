@@ -63,13 +63,12 @@ def frames_with_dropout() -> list[ControlFrame]:
     return out
 
 
-@pytest.fixture
-def recording(tmp_path: Path) -> tuple[Path, list[ControlFrame]]:
-    frames = frames_with_dropout()
-    path = tmp_path / "session.rrd"
+def record_session(path: Path, frames: list[ControlFrame], **options) -> None:
+    """The station's sequence of calls: frames, link states every 10th tick, two events."""
     field = GaussianField.isotropic(peak=1.0, centre=SOURCE, std=60.0)
     with Recorder(
-        path, recording_name="test", field=field, extent=EXTENT, source=SOURCE, epsilon=10.0
+        path, recording_name="test", field=field, extent=EXTENT, source=SOURCE, epsilon=10.0,
+        **options,
     ) as rec:
         for k, frame in enumerate(frames):
             rec.log_frame(frame)
@@ -80,6 +79,13 @@ def recording(tmp_path: Path) -> tuple[Path, list[ControlFrame]]:
                 )
         rec.log_event(Event(t_vehicle=1.0, level="warn", text="link lost", vehicle=3))
         rec.log_event(Event(t_vehicle=3.0, level="info", text="joined", vehicle=6))
+
+
+@pytest.fixture(params=[False, True], ids=["live", "batched"])
+def recording(tmp_path: Path, request) -> tuple[Path, list[ControlFrame]]:
+    frames = frames_with_dropout()
+    path = tmp_path / "session.rrd"
+    record_session(path, frames, batch=request.param, batch_frames=16)
     return path, frames
 
 
@@ -176,6 +182,76 @@ def test_recorded_and_recomputed_commands_are_separate_series(tmp_path):
     assert data.blueprint_count == 2  # the default, then one with the comparison plot
 
 
+def replay_like_session(path: Path, **options) -> None:
+    """What a replay logs: frames of 1-7 vehicles in any order (joins, dropouts), recorded and
+    recomputed commands (some for no vehicle), events and link states between the frames,
+    several records at one instant, and a link state before the first frame."""
+    rng = np.random.default_rng(7)
+    with Recorder(path, recording_name="replay", **options) as rec:
+        rec.log_links(LinkFrame(t_vehicle=0.0, ids=np.array([4]), alive=np.array([True])))
+        for k in range(90):
+            ids = rng.permutation(np.arange(1, 8))[: rng.integers(1, 8)] if k % 13 else [4, 2]
+            frame = swarm_frame(k, ids=np.asarray(ids, dtype=int))
+            rec.log_frame(frame)
+            rec.log_commanded(frame.t_vehicle, frame.ids, frame.omega, label="recorded")
+            usable = slice(0, k % 3)
+            rec.log_commanded(frame.t_vehicle, frame.ids[usable], frame.delta[usable], "recomputed")
+            if k % 9 == 0:
+                rec.log_event(Event(t_vehicle=frame.t_vehicle, level="error", text=f"tick {k}"))
+                rec.log_event(Event(frame.t_vehicle, "info", "same instant", vehicle=k % 5 + 1))
+            if k % 4 == 0:
+                known = np.arange(1, 9)
+                rec.log_links(LinkFrame(frame.t_vehicle + 0.05, known, rng.random(8) > 0.3))
+
+
+def dump(path: Path) -> dict:
+    """Everything `fleet.rrd` reads from a recording: per entity, its static components and, on
+    both timelines, each temporal component's times and rows."""
+    rec = RrdRecording(path)
+    out: dict = {"blueprints": rec.blueprint_count, "complete": rec.complete}
+    for entity in sorted(rec.entities):
+        out[entity, "static"] = {
+            name: rec.static(entity, name).tolist() for name in rec.components(entity, static=True)
+        }
+        for name in sorted(rec.components(entity)):
+            for timeline in (bp.VEHICLE_TIME, bp.WALL_TIME):
+                times, rows = rec.component(entity, name, timeline)
+                out[entity, name, timeline] = (times.tolist(), [r.tolist() for r in rows])
+    return out
+
+
+def assert_same_recording(a: dict, b: dict) -> None:
+    assert a.keys() == b.keys()
+    for key in a:
+        # repr: NaN == NaN, and 0.1 != 0.1000001 (the batched rows must be the same numbers)
+        assert repr(a[key]) == repr(b[key]), key
+
+
+def test_batched_recording_reads_back_the_same_as_the_live_one(tmp_path):
+    frames = frames_with_dropout()
+    record_session(tmp_path / "live.rrd", frames)
+    record_session(tmp_path / "batched.rrd", frames, batch=True, batch_frames=7)
+    live, batched = dump(tmp_path / "live.rrd"), dump(tmp_path / "batched.rrd")
+    assert len(live[bp.VEHICLES, "Points2D:positions", bp.VEHICLE_TIME][0]) == len(frames)
+    assert_same_recording(live, batched)
+
+
+@pytest.mark.parametrize("batch_frames", [1, 10, 1000])
+def test_batched_replay_with_joins_dropouts_and_commands_reads_back_the_same(
+    tmp_path, batch_frames
+):
+    replay_like_session(tmp_path / "live.rrd")
+    replay_like_session(tmp_path / "batched.rrd", batch=True, batch_frames=batch_frames)
+    live, batched = dump(tmp_path / "live.rrd"), dump(tmp_path / "batched.rrd")
+    # Before any frame, a record's wall time is the recorder's own clock: drop that one.
+    for data in (live, batched):
+        times, rows = data[bp.ALIVE, "Scalars:scalars", bp.WALL_TIME]
+        data[bp.ALIVE, "Scalars:scalars", bp.WALL_TIME] = (times[1:], rows)
+    assert live[f"{bp.COMMANDED}/recorded", "static"]["SeriesLines:names"][0] == "v4 recorded"
+    assert len(live[bp.EVENTS, "TextLog:text", bp.WALL_TIME][0]) == 20
+    assert_same_recording(live, batched)
+
+
 def test_viewer_without_display_still_saves(tmp_path, monkeypatch):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
@@ -193,7 +269,7 @@ KILLED_WRITER = textwrap.dedent(
     sys.path[:0] = [{repo!r}, {tests!r}]
     from test_recording import swarm_frame
     from fleet.recording import Recorder
-    rec = Recorder(Path(sys.argv[1]), recording_name="killed")
+    rec = Recorder(Path(sys.argv[1]), recording_name="killed", batch=sys.argv[2] == "batch")
     for k in range(100_000):
         rec.log_frame(swarm_frame(k))
         if k == 50:
@@ -204,11 +280,12 @@ KILLED_WRITER = textwrap.dedent(
 )
 
 
-def test_frames_flushed_before_a_sigkill_survive(tmp_path):
+@pytest.mark.parametrize("mode", ["live", "batch"])
+def test_frames_flushed_before_a_sigkill_survive(tmp_path, mode):
     path = tmp_path / "killed.rrd"
     script = KILLED_WRITER.format(repo=str(REPO), tests=str(REPO / "tests"))
     child = subprocess.Popen(
-        [sys.executable, "-c", script, str(path)], stdout=subprocess.PIPE, text=True
+        [sys.executable, "-c", script, str(path), mode], stdout=subprocess.PIPE, text=True
     )
     try:
         assert child.stdout.readline().strip() == "flushed"
