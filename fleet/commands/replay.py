@@ -74,7 +74,8 @@ def replay(tlog: Path, out: Path, mission=None, k_gamma=None, profile=None, spee
                       epsilon=mission.run.epsilon)
     pacer = Pacer(speed)
     streamer = UdpStreamer(to) if to is not None else None
-    with Recorder(out, recording_name=f"replay of {tlog}", viewer=viewer, **kwargs) as rec:
+    with Recorder(out, recording_name=f"replay of {tlog}", viewer=viewer, batch=speed == 0,
+                  **kwargs) as rec:
         if rec.viewer_note:
             print(rec.viewer_note)
         replayer = Replayer(rec, mission, k_gamma=k_gamma, profile=profile)
