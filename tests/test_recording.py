@@ -300,6 +300,46 @@ def test_frames_flushed_before_a_sigkill_survive(tmp_path, mode):
         np.testing.assert_allclose(positions[k], swarm_frame(k).positions, atol=1e-3)
 
 
+UNFLUSHED_BATCH_WRITER = textwrap.dedent(
+    """
+    import sys, time
+    from pathlib import Path
+    sys.path[:0] = [{repo!r}, {tests!r}]
+    from test_recording import swarm_frame
+    from fleet.recording import FLUSH_INTERVAL, Recorder
+    rec = Recorder(Path(sys.argv[1]), recording_name="killed", batch=True, batch_frames=10**9)
+    start = time.monotonic()
+    for k in range(100_000):
+        rec.log_frame(swarm_frame(k))
+        if time.monotonic() - start > 1.5 * FLUSH_INTERVAL:
+            break
+        time.sleep(0.002)
+    time.sleep(0.5)  # the writer thread finishes the periodic flush
+    print("logged", k + 1, flush=True)
+    time.sleep(600)
+    """
+)
+
+
+def test_a_batched_recorder_never_flushed_by_hand_keeps_its_first_second_after_a_sigkill(
+    tmp_path,
+):
+    path = tmp_path / "killed.rrd"
+    script = UNFLUSHED_BATCH_WRITER.format(repo=str(REPO), tests=str(REPO / "tests"))
+    child = subprocess.Popen(
+        [sys.executable, "-c", script, str(path)], stdout=subprocess.PIPE, text=True
+    )
+    try:
+        logged = int(child.stdout.readline().split()[1])
+    finally:
+        os.kill(child.pid, signal.SIGKILL)
+        child.wait()
+    times, positions = RrdRecording(path).points()
+    assert 0 < len(times) < logged  # the rows of the last half second were still held
+    for k in range(len(times)):
+        np.testing.assert_allclose(positions[k], swarm_frame(k).positions, atol=1e-3)
+
+
 def run_cli(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
     return subprocess.run(
         [sys.executable, "-m", "fleet.cli", *args],
