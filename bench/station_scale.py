@@ -11,10 +11,11 @@ seeking phase only (after take-off, streams and GUIDED are set up) it reports:
 - telemetry-to-command latency, wall_sent - wall_newest: from the arrival of the newest position
   used to the last command sent; it also holds the wait for the tick (up to one period, 50 ms);
 - station CPU seconds per second of flight (time.process_time, user + system);
-- the baseline, measured in the same run on the same traffic: bare pymavlink parsing every packet
-  the station received during the flight (read back from the tlog, one `parse_buffer` call per
-  packet as it arrived in one datagram) and encoding as many SET_ATTITUDE_TARGET and HEARTBEAT
-  messages as it sent, in CPU seconds per second of flight, and the ratio station / bare.
+- the baseline, measured in the same run on the same traffic while the fakes still fly: bare
+  pymavlink parsing every packet the station received during the flight (read back from the
+  tlog, one `parse_buffer` call per packet as it arrived in one datagram) and encoding as many
+  SET_ATTITUDE_TARGET and HEARTBEAT messages as it sent, in CPU seconds per second of flight,
+  and the ratio station / bare.
 
 Targets (issue 4): N = 200 at 20 Hz, p99 processing latency < 10 ms, ratio <= 2. Figures are
 medians over --runs repetitions; the table at the end is markdown for the README. The machine's
@@ -196,14 +197,17 @@ def fly(n: int, seconds: float, recorder: bool) -> Flight:
             station.run()
             if rec is not None:
                 rec.close()
-        packets = tlog_packets(tmp / "station.tlog")
+            # The baseline runs while the fakes still fly and stream, so it shares the
+            # station's conditions (the other core busy with the fakes).
+            tlog.flush()
+            window = [p for p in tlog_packets(tmp / "station.tlog")
+                      if station.epoch0 <= p[0] <= station.epoch1]
+            received = [p[3] for p in window if p[1] != GCS]
+            sent_sat = sum(1 for p in window if p[1] == GCS and p[2] == SAT)
+            sent_hb = sum(1 for p in window if p[1] == GCS and p[2] == HB)
+            parse, encode = bare_pymavlink(received, sent_sat, sent_hb)
     stats = station.tick_stats
     flight = station.epoch1 - station.epoch0
-    window = [p for p in packets if station.epoch0 <= p[0] <= station.epoch1]
-    received = [p[3] for p in window if p[1] != GCS]
-    sent_sat = sum(1 for p in window if p[1] == GCS and p[2] == SAT)
-    sent_hb = sum(1 for p in window if p[1] == GCS and p[2] == HB)
-    parse, encode = bare_pymavlink(received, sent_sat, sent_hb)
     proc = np.array([s.wall_sent - s.wall_tick for s in stats]) * 1e3
     t2c = np.array([s.wall_sent - s.wall_newest for s in stats]) * 1e3
     span = stats[-1].t - stats[0].t

@@ -1,7 +1,7 @@
 """The station's MAVLink link to every vehicle: one selectors loop over all endpoints.
 
 Single-threaded and non-blocking, so N = 200 vehicles cost one `select` and one parse per
-packet: `poll()` reads everything available, updates the per-vehicle states, resolves pending
+packet: `poll()` reads what is available, updates the per-vehicle states, resolves pending
 commands, sends the GCS heartbeat (1 Hz of vehicle time) and marks vehicles lost after 3 s of
 vehicle time without a heartbeat. Time is the vehicles' time, from a `fleet.clock` clock fed
 by their time_boot_ms. Every packet received or sent is written to an optional TlogWriter.
@@ -55,6 +55,7 @@ LOST_AFTER = 3.0  # s of vehicle time without a heartbeat
 # time), so loss is detected within 0.05 s of its 3 s whatever the speed-up.
 HOUSEKEEPING_VEHICLE = 0.05
 HOUSEKEEPING_WALL = 0.02
+DRAIN_ROUNDS = 2  # selects per poll step after the first ready one (see _step)
 MASK_ARDUPILOT = 198  # ArduPlane: roll from q only (see send_turn_rates)
 MASK_RATE = 195  # body_yaw_rate only, attitude ignored
 _SEVERITY_LEVEL = {0: "error", 1: "error", 2: "error", 3: "error", 4: "warn"}
@@ -133,7 +134,7 @@ class Link(CommandHelpers):
 
 
     def poll(self, timeout: float = 0.0) -> list[Event]:
-        """Wait up to `timeout` wall seconds for traffic, read everything available, update
+        """Wait up to `timeout` wall seconds for traffic, read what is available, update
         states, resolve commands, send due heartbeats; return the events since the last poll.
 
         Returns as soon as anything was read (or at `timeout`), so call it in a loop.
@@ -150,8 +151,16 @@ class Link(CommandHelpers):
             ready = self._selector.select(wait)
             now = time.monotonic()
             got = False
-            for key, _ in ready:
-                got |= self._receive(key.data, now)
+            # A udpout endpoint gives one datagram per receive(); select again (without
+            # waiting) for what is left or has arrived since, so a poll reads everything
+            # available, within a bound.
+            for _ in range(DRAIN_ROUNDS):
+                if not ready:
+                    break
+                for key, _ in ready:
+                    got |= self._receive(key.data, now)
+                ready = self._selector.select(0.0)
+                now = time.monotonic()
             if now >= self._next_housekeeping:
                 self._housekeeping(now)
             if got or now >= deadline:

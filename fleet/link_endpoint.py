@@ -126,7 +126,12 @@ class Endpoint:
         closed: True once the peer closed (TCP) or close() was called.
     """
 
-    max_reads = 2000  # datagrams per receive() call, so one flooding socket cannot starve others
+    # Reads per receive() call: up to max_reads, so one flooding socket cannot starve the
+    # others. A udpout socket (one vehicle, ~80 datagrams a second) takes one datagram: when
+    # ready it seldom holds more, the level-triggered selector reports it again if it does, and
+    # the failed read that would find it empty costs as much as the parse. A udpin socket
+    # (many vehicles) and a TCP stream are drained.
+    max_reads = 2000
 
     def __init__(self, spec: str, sock: socket.socket, peer: Address, stream: bool) -> None:
         self.spec = spec
@@ -140,16 +145,18 @@ class Endpoint:
         self.closed = False
         self._parsers: dict[Address, mavlink.MAVLink] = {}
         self._out = bytearray()
+        self._reads = 1 if peer is not None and not stream else self.max_reads
 
     def fileno(self) -> int:
         """The socket's file descriptor (for selectors)."""
         return self.sock.fileno()
 
     def receive(self) -> list[tuple[mavlink.MAVLink_message | Packet, Address]]:
-        """Read everything available now; return the good messages (pymavlink messages, or
-        Packets from the fast path) with their source address."""
+        """Read what is available now (one datagram on udpout, else up to max_reads); return
+        the good messages (pymavlink messages, or Packets from the fast path) with their source
+        address."""
         good: list[tuple[mavlink.MAVLink_message | Packet, Address]] = []
-        for _ in range(self.max_reads):
+        for _ in range(self._reads):
             try:
                 if self.stream:
                     data, addr = self.sock.recv(65536), self.peer
