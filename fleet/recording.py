@@ -85,9 +85,6 @@ class _Component:
     dtype: type
     to_arrow: Callable[[np.ndarray], pa.Array]
 
-    def batch(self, values: np.ndarray) -> rr.DescribedComponentBatch:
-        return rr.DescribedComponentBatch(_Arrow(self.to_arrow(values)), self.descriptor)
-
     def column(self, rows: list[np.ndarray]) -> rr.ComponentColumn:
         values = self.to_arrow(np.concatenate(rows))
         return rr.ComponentColumn(self.descriptor, _Arrow(values), lengths=[len(r) for r in rows])
@@ -262,6 +259,7 @@ class Recorder:
         self._batch_frames = max(1, int(batch_frames))
         self._pending: dict[tuple[str, tuple[_Component, ...]], _Rows] = {}
         self._pending_frames = 0
+        self._arrow_of: dict[tuple[int, Callable], tuple[np.ndarray, pa.Array]] = {}
         if extent is None and field is not None:
             extent = getattr(field, "extent", None)
         self.extent = None if extent is None else tuple(float(v) for v in extent)
@@ -381,6 +379,7 @@ class Recorder:
         t_vehicle = float(t_vehicle)
         t_wall = self._estimate_wall(t_vehicle) if t_wall is None else float(t_wall)
         if not self.batch:
+            self._arrow_of.clear()
             self._stream.set_time(bp.VEHICLE_TIME, duration=t_vehicle)
             self._stream.set_time(bp.WALL_TIME, duration=t_wall)
         return t_vehicle, t_wall
@@ -394,13 +393,22 @@ class Recorder:
     ) -> None:
         """One row of `entity`: logged now (live) or held for the next batch."""
         if not self.batch:
-            batches = [c.batch(v) for c, v in zip(components, values, strict=True)]
+            batches = [self._described(c, v) for c, v in zip(components, values, strict=True)]
             self._stream.log(entity, batches)
             return
         rows = self._pending.get((entity, components))
         if rows is None:
             rows = self._pending[(entity, components)] = _Rows(entity, components)
         rows.add(*times, values)
+
+    def _described(self, component: _Component, values: np.ndarray) -> rr.DescribedComponentBatch:
+        """`values` as a component batch, converted once per record however many entities
+        share it (positions and ids go to the vehicles, trails and headings)."""
+        key = (id(values), component.to_arrow)
+        cached = self._arrow_of.get(key)
+        if cached is None:  # the cache holds `values` too, so its id is not reused meanwhile
+            cached = self._arrow_of[key] = (values, component.to_arrow(values))
+        return rr.DescribedComponentBatch(_Arrow(cached[1]), component.descriptor)
 
     def _estimate_wall(self, t_vehicle: float) -> float:
         """Wall time of a non-frame record: from the frames' clock rate, else the recorder's."""
