@@ -20,8 +20,11 @@ seeking phase only (after take-off, streams and GUIDED are set up) it reports:
 Targets (issue 4): N = 200 at 20 Hz, p99 processing latency < 10 ms, ratio <= 2. Figures are
 medians over --runs repetitions; the table at the end is markdown for the README. The machine's
 load average is printed beside each size: the fakes take about one core of a small machine.
+With --pin the fakes get the last CPU and the station the others: on one shared core the fakes,
+woken by the station's own commands, can preempt it in the middle of a tick.
 
     .venv/bin/python bench/station_scale.py [--sizes 10 50 100 200] [--seconds 20] [--runs 2]
+        [--pin] [--recorder]
 """
 
 from __future__ import annotations
@@ -167,8 +170,19 @@ def bare_pymavlink(received: list[bytes], attitude_targets: int, heartbeats: int
     return parse, time.process_time() - t0
 
 
-def fly(n: int, seconds: float, recorder: bool) -> Flight:
-    """Fly one mission with n fakes for `seconds` of vehicle time; measure it."""
+def pin(fakes_pid: int) -> set[int]:
+    """Put the fakes on the last CPU and this process on the others; return our old CPU set."""
+    mine = os.sched_getaffinity(0)
+    cpus = sorted(mine)
+    if len(cpus) > 1:
+        os.sched_setaffinity(fakes_pid, {cpus[-1]})
+        os.sched_setaffinity(0, set(cpus[:-1]))
+    return mine
+
+
+def fly(n: int, seconds: float, recorder: bool, pinned: bool = False) -> Flight:
+    """Fly one mission with n fakes for `seconds` of vehicle time; measure it. `pinned` keeps
+    the fakes and the station on different CPUs (see --pin)."""
     base = free_base_port(n)
     mission = parse_mission(MISSION.format(
         n=n, seconds=seconds, rate=RATE_HZ, port=base, radius=max(50.0, 10.0 * math.sqrt(n)),
@@ -194,7 +208,12 @@ def fly(n: int, seconds: float, recorder: bool) -> Flight:
                                epsilon=mission.run.epsilon)
             station = TimedStation(mission, link, rec, expected=n)
             station.fakes_pid = fleet.process.pid
-            station.run()
+            cpus = pin(fleet.process.pid) if pinned else None
+            try:
+                station.run()
+            finally:
+                if cpus is not None:
+                    os.sched_setaffinity(0, cpus)
             if rec is not None:
                 rec.close()
             # The baseline runs while the fakes still fly and stream, so it shares the
@@ -205,7 +224,13 @@ def fly(n: int, seconds: float, recorder: bool) -> Flight:
             received = [p[3] for p in window if p[1] != GCS]
             sent_sat = sum(1 for p in window if p[1] == GCS and p[2] == SAT)
             sent_hb = sum(1 for p in window if p[1] == GCS and p[2] == HB)
-            parse, encode = bare_pymavlink(received, sent_sat, sent_hb)
+            if cpus is not None:  # the baseline on the station's CPU, as the station ran
+                pin(fleet.process.pid)
+            try:
+                parse, encode = bare_pymavlink(received, sent_sat, sent_hb)
+            finally:
+                if cpus is not None:
+                    os.sched_setaffinity(0, cpus)
     stats = station.tick_stats
     flight = station.epoch1 - station.epoch0
     proc = np.array([s.wall_sent - s.wall_tick for s in stats]) * 1e3
@@ -231,7 +256,7 @@ def median(flights: list[Flight]) -> Flight:
     return Flight(**values)
 
 
-def table(rows: list[Flight], seconds: float, runs: int, recorder: bool) -> str:
+def table(rows: list[Flight], seconds: float, runs: int, recorder: bool, pinned: bool) -> str:
     head = ("| N | control Hz | processing p50 / p99 ms | telemetry-to-command p50 / p99 ms "
             "| packets in /s | station CPU s/s | bare pymavlink CPU s/s | ratio | load (1 min) |")
     lines = [head, "|" + "---|" * 9]
@@ -243,7 +268,8 @@ def table(rows: list[Flight], seconds: float, runs: int, recorder: bool) -> str:
         )
     note = (f"\nMedians of {runs} flight(s) of {seconds:g} s vehicle time per size, fakes at "
             f"speed-up 1 in one other process, control at {RATE_HZ:g} Hz, tlog on, Rerun "
-            f"recorder {'on' if recorder else 'off'}; {os.cpu_count()} CPUs. Bare pymavlink = "
+            f"recorder {'on' if recorder else 'off'}; {os.cpu_count()} CPUs"
+            f"{', fakes and station pinned to different CPUs' if pinned else ''}. Bare pymavlink = "
             "parse every received packet + encode the SET_ATTITUDE_TARGET and HEARTBEAT "
             "messages sent (no sockets). Targets (N = 200): 20 Hz, processing p99 < 10 ms, "
             "ratio <= 2.")
@@ -256,12 +282,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seconds", type=float, default=20.0, help="flight, s of vehicle time")
     ap.add_argument("--runs", type=int, default=2, help="repetitions per size")
     ap.add_argument("--recorder", action="store_true", help="also log to a Rerun recording")
+    ap.add_argument("--pin", action="store_true",
+                    help="fakes on the last CPU, the station on the others (no wake-ups of "
+                         "the fakes preempting a tick)")
     args = ap.parse_args(argv)
     rows = []
     for n in args.sizes:
         flights = []
         for k in range(args.runs):
-            f = fly(n, args.seconds, args.recorder)
+            f = fly(n, args.seconds, args.recorder, args.pin)
             flights.append(f)
             print(f"N={n} run {k + 1}: {f.hz:.1f} Hz, processing p50/p99 {f.proc_p50:.2f}/"
                   f"{f.proc_p99:.2f} ms, telemetry-to-command {f.t2c_p50:.1f}/{f.t2c_p99:.1f} ms, "
@@ -271,7 +300,7 @@ def main(argv: list[str] | None = None) -> int:
                   flush=True)
         rows.append(median(flights))
     print()
-    print(table(rows, args.seconds, args.runs, args.recorder))
+    print(table(rows, args.seconds, args.runs, args.recorder, args.pin))
     return 0
 
 
