@@ -415,8 +415,12 @@ class Link(CommandHelpers):
         omega,
         profile: str = "ardupilot",
         speeds=None,
+        t: float | None = None,
     ) -> np.ndarray:
         """Command counter-clockwise turn rates omega (N,) rad/s to vehicles ids (N,).
+
+        `t` (mission-clock seconds, default now) stamps the messages' time_boot_ms: the
+        station passes its tick's time, so a replay can put each burst on the tick it came from.
 
         No ACK exists for these; stream them well inside the autopilot's 3 s time-out.
 
@@ -432,7 +436,7 @@ class Link(CommandHelpers):
         """
         ids = [int(i) for i in ids]
         r = geo.omega_to_yaw_rate(np.broadcast_to(np.asarray(omega, dtype=float), (len(ids),)))
-        t_ms = int(self.clock.now() * 1000) & 0xFFFFFFFF
+        t_ms = int((self.clock.now() if t is None else t) * 1000) & 0xFFFFFFFF
         if profile == "ardupilot":
             if speeds is None:
                 speeds = [self.states[i].speed if i in self.states else 0.0 for i in ids]

@@ -314,6 +314,8 @@ class Station:
             self._poll(0.0)
             wall_tick = time.monotonic()
             self._progress_commands(now)
+            if self.ticks == 0:
+                self._t0 = now  # t = 0 is the first tick, whose burst a replay also calls 0
             t = now - self._t0
             snap, keep = self._controlled(now)
             values = self._readings(snap, keep)
@@ -324,7 +326,7 @@ class Station:
                 snap.headings[keep][usable], snap.altitudes[keep][usable], values[usable],
             )
             if len(ids):
-                self.link.send_turn_rates(ids, frame.omega, c.profile)
+                self.link.send_turn_rates(ids, frame.omega, c.profile, t=now)
             newest = max((self.link.states[int(i)].wall_position for i in ids), default=math.nan)
             self.tick_stats.append(TickStat(t, wall_tick, newest, time.monotonic(), len(ids)))
             self.ticks += 1

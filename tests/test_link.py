@@ -235,6 +235,10 @@ def test_bad_packets_are_counted_and_dropped_on_one_link_while_the_other_works(p
     with Link([f"udpout:127.0.0.1:{a.sock.getsockname()[1]}",
                f"udpout:127.0.0.1:{b.sock.getsockname()[1]}"], ORIGIN) as link:
         link.wait_for_vehicles(2, timeout=5.0)
+        deadline = time.monotonic() + 5.0
+        while not all(np.isfinite(link.states[i].t_position) for i in (1, 2)):
+            assert time.monotonic() < deadline, "no positions from the peers"
+            link.poll(0.05)  # a heartbeat can come before the first position
         a.garbage = True
         t_a, t_b = link.states[1].t_position, link.states[2].t_position
         spin(link, 0.6)

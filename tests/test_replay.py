@@ -58,14 +58,10 @@ def test_replay_matches_the_live_recording_tick_by_tick(live, replayed):
     # Commands decoded from the sent bank angles (float32 quaternions) back into turn rates.
     assert np.nanmax(np.abs(mine.omega - theirs.omega)) < 1e-4
     assert np.array_equal(np.isnan(mine.omega), np.isnan(theirs.omega))
-    # Times: the live t is read at the start of a tick; the burst is stamped with the station's
-    # clock when it is sent, after computing (a few wall ms, x10 at this speed-up), and t = 0 is
-    # the first burst. So every burst lies within its own tick (one control period), and the
-    # offset is nearly constant: the first tick's compute time, give or take a tick's jitter.
-    period = 1.0 / load_mission(MISSION).control.rate_hz
+    # Times: the station stamps each burst's time_boot_ms with its tick's time and t = 0 is the
+    # first tick in both, so they agree to the millisecond resolution of time_boot_ms.
     dt = mine.times - theirs.times
-    assert np.abs(dt).max() < period
-    assert np.percentile(np.abs(dt - np.median(dt)), 90) < 0.2 * period
+    assert np.abs(dt).max() <= 0.0011
     assert "5 vehicles (v1, v2, v3, v4, v5)" in proc.stdout
     assert "0 bytes skipped" in proc.stdout and proc.stderr == ""
 
