@@ -189,8 +189,11 @@ class Station:
         return self._summary(reason)
 
     def _stream_rates(self) -> dict[str, float]:
-        rate = max(2.0 * self.mission.control.rate_hz, 10.0)
-        rates = {"GLOBAL_POSITION_INT": rate, "ATTITUDE": rate, "VFR_HUD": 2.0,
+        # Positions (with the heading) at twice the control rate, so each tick has one at most
+        # half a period old; ATTITUDE only for the bank, at the control rate.
+        c = self.mission.control
+        rate = max(2.0 * c.rate_hz, 10.0)
+        rates = {"GLOBAL_POSITION_INT": rate, "ATTITUDE": max(c.rate_hz, 5.0), "VFR_HUD": 2.0,
                  "SYS_STATUS": 1.0}
         if self.mission.sensor.source == "vehicle":
             rates["NAMED_VALUE_FLOAT"] = rate
