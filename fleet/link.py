@@ -195,9 +195,10 @@ class Link(CommandHelpers):
         s.packets += 1
         if p.msgid == _GPI:
             self._updater.position_fields(s, p.values, seen, wall)
+            # Positions stream fastest and feed the clock; ATTITUDE would only add cost.
+            self.clock.observe(p.sysid, p.values[0] * 1e-3, wall)
         else:
             self._updater.attitude_fields(s, p.values)
-        self.clock.observe(p.sysid, p.values[0] * 1e-3, wall)
 
     def _handle(self, ep: Endpoint, addr: Address, msg, seen: float, wall: float) -> None:
         sysid = msg.get_srcSystem()
@@ -214,7 +215,6 @@ class Link(CommandHelpers):
             self.clock.observe(sysid, msg.time_boot_ms * 1e-3, wall)
         elif kind == "ATTITUDE":
             self._updater.attitude(s, msg)
-            self.clock.observe(sysid, msg.time_boot_ms * 1e-3, wall)
         elif kind == "VFR_HUD":
             self._updater.vfr_hud(s, msg)
         elif kind == "NAMED_VALUE_FLOAT":
