@@ -19,8 +19,8 @@ from fakes_util import Client
 from pymavlink import mavutil
 
 from fleet import blueprint as bp
-from fleet.replay import TlogReader
 from fleet.rrd import RrdRecording
+from fleet.tlog_reader import TlogReader
 
 
 def replay(tlog: Path, out: Path, *extra: str) -> subprocess.CompletedProcess:

@@ -11,8 +11,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from fleet import blueprint as bp
 from fleet import geo
 from fleet.recording import Recorder
-from fleet.replay import Replayer, TlogReader, decode_turn_rates
+from fleet.replay import Replayer, decode_turn_rates
 from fleet.rrd import RrdRecording
+from fleet.tlog_reader import TlogReader
 
 HOME = (-35.363261, 149.165230)
 T0 = 1_700_000_000.0

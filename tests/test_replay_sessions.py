@@ -23,8 +23,8 @@ from replay_util import (
 
 from fleet import blueprint as bp
 from fleet.mission import load_mission
-from fleet.replay import TlogReader
 from fleet.rrd import RrdRecording
+from fleet.tlog_reader import TlogReader
 
 MISSION = ROOT / "missions" / "gaussian-5.toml"
 

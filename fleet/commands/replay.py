@@ -59,9 +59,10 @@ def replay(tlog: Path, out: Path, mission=None, k_gamma=None, profile=None, spee
            viewer: bool = False, to: tuple[str, int] | None = None):
     """Replay `tlog` into the recording `out`; returns (ReplaySummary, TlogReader, streamer)."""
     from fleet.recording import Recorder
-    from fleet.replay import Replayer, TlogReader
+    from fleet.replay import Replayer
     from fleet.replay_stream import Pacer, UdpStreamer
     from fleet.session import map_extent, start_positions
+    from fleet.tlog_reader import TlogReader
 
     reader = TlogReader(tlog)
     reader.check()
