@@ -233,9 +233,13 @@ class Endpoint:
         return bool(self.packer.signing.sign_outgoing)
 
     def send(self, data: bytes, addr: Address = None) -> bool:
-        """Send one packet to `addr` (default: the fixed peer); False if it could not be sent."""
+        """Send one packet to `addr` (default: the fixed peer); False if it could not be sent.
+
+        Each packet packed from this endpoint's packer takes the next sequence number, as
+        pymavlink's own send does, so a receiver can count what it lost."""
         if self.closed:
             return False
+        self.packer.seq = (self.packer.seq + 1) % 256
         try:
             if self.stream:
                 self._out += data

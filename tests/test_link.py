@@ -266,6 +266,10 @@ def test_turn_rates_become_left_bank_for_ccw_omega_or_yaw_rate_in_the_rate_profi
     assert roll == pytest.approx(expected, abs=1e-6)
     assert sent[1].body_yaw_rate == pytest.approx(-0.3) and r[0] == pytest.approx(-0.3)
     assert list(sent[1].q) == [1.0, 0.0, 0.0, 0.0]
+    # Every packet the station sends takes the next sequence number (the GCS's own counter).
+    from_gcs = [m.get_seq() for m in p.received if m.get_srcSystem() == 255]
+    assert len(from_gcs) >= 3
+    assert all((b - a) % 256 == 1 for a, b in zip(from_gcs, from_gcs[1:], strict=False))
 
 
 def test_tlog_holds_every_packet_in_and_out_and_pymavlink_reads_the_same_count(
