@@ -6,6 +6,7 @@ ArduPlane SITL, so this module only builds a command line and watches a process.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -13,6 +14,7 @@ import selectors
 import signal
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -125,15 +127,38 @@ class FakeFleet:
                         break
                     buffer += chunk
                     if b"fakes: ready" in buffer:
+                        self._drain_stdout()
                         return
         finally:
             sel.close()
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            self.process.wait(timeout=1.0)
+        raise LinkError(f"the fake autopilots did not start (exit {self.process.poll()}): "
+                        f"{self._last_log_line()} (see {self.launch.log_path})")
+
+    def _drain_stdout(self) -> None:
+        """Copy whatever the fakes print after their ready line into their log, so a full pipe
+        can never block them."""
+        out, log = self.process.stdout, self._log
+
+        def copy() -> None:
+            with contextlib.suppress(ValueError, OSError):  # closed by stop(): done
+                for line in iter(out.readline, b""):
+                    log.write(line)
+
+        threading.Thread(target=copy, name="fakes-stdout", daemon=True).start()
+
+    def _last_log_line(self) -> str:
         self._log.flush()
-        tail = self.launch.log_path.read_text(errors="replace").strip().splitlines()[-1:] or [""]
-        raise LinkError(
-            f"the fake autopilots did not start (exit {self.process.poll()}): {tail[0]} "
-            f"(see {self.launch.log_path})"
-        )
+        lines = self.launch.log_path.read_text(errors="replace").strip().splitlines()
+        return lines[-1] if lines else "(nothing logged)"
+
+    def failure(self) -> str | None:
+        """None while the fakes run; once they have died, a line saying how."""
+        if self.process is None or self.process.poll() is None:
+            return None
+        return (f"the fake autopilots stopped (exit {self.process.returncode}): "
+                f"{self._last_log_line()} (see {self.launch.log_path})")
 
     def stop(self) -> None:
         """SIGTERM, then SIGKILL after 5 s; idempotent."""

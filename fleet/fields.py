@@ -9,6 +9,7 @@ gradients of shape (..., 2), so one call serves one robot, a swarm or a batch of
 from __future__ import annotations
 
 import csv
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
@@ -41,7 +42,7 @@ class Field(Protocol):
 def _positive_definite(value, what: str) -> np.ndarray:
     """`value` as a symmetric positive definite 2x2 array, else FieldError naming `what`."""
     a = np.asarray(value, dtype=float)
-    if a.shape != (2, 2) or not np.allclose(a, a.T):
+    if a.shape != (2, 2) or not np.all(np.isfinite(a)) or not np.allclose(a, a.T):
         raise FieldError(f"{what} must be a symmetric 2x2 matrix, got {a.tolist()}")
     if np.linalg.eigvalsh(a).min() <= 0:
         raise FieldError(f"{what} must be positive definite, got {a.tolist()}")
@@ -81,14 +82,14 @@ class GaussianField(_Unbounded):
 
     def __post_init__(self) -> None:
         cov = _positive_definite(self.covariance, "gaussian covariance")
-        if self.peak <= 0:
-            raise FieldError(f"gaussian peak must be positive, got {self.peak}")
+        if not (math.isfinite(self.peak) and self.peak > 0):
+            raise FieldError(f"gaussian peak must be a positive number, got {self.peak}")
         object.__setattr__(self, "_precision", np.linalg.inv(cov))
 
     @classmethod
     def isotropic(cls, peak: float = 1.0, centre=(0.0, 0.0), std: float = 10.0) -> GaussianField:
         """A round Gaussian of standard deviation `std` metres."""
-        if std <= 0:
+        if not (math.isfinite(std) and std > 0):
             raise FieldError(f"gaussian std must be positive, got {std}")
         s2 = float(std) ** 2
         return cls(peak=float(peak), centre=_pair(centre), covariance=((s2, 0.0), (0.0, s2)))
@@ -120,6 +121,8 @@ class QuadraticField(_Unbounded):
 
     def __post_init__(self) -> None:
         _positive_definite(self.matrix, "quadratic matrix (a maximum needs it)")
+        if not math.isfinite(self.peak):
+            raise FieldError(f"quadratic peak must be a finite number, got {self.peak}")
 
     @property
     def hessian_bound(self) -> float:
@@ -199,6 +202,8 @@ class GridField:
         if not np.all(np.isfinite(v)):
             raise FieldError(f"{self.name}: grid contains NaN or infinite values")
         xmin, xmax, ymin, ymax = (float(e) for e in self.extent)
+        if self.fill is not None and not math.isfinite(self.fill):
+            raise FieldError(f"{self.name}: fill must be a finite number, got {self.fill}")
         if not (xmax > xmin and ymax > ymin):
             raise FieldError(f"{self.name}: extent must be [xmin, xmax, ymin, ymax] with max > min")
         object.__setattr__(self, "values", v)
@@ -310,6 +315,8 @@ class Sensor:
 def _pair(value, what: str = "centre") -> tuple[float, float]:
     try:
         x, y = (float(v) for v in value)
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise ValueError
     except (TypeError, ValueError):
         raise FieldError(
             f"{what} must be two numbers [east, north] in metres, got {value!r}"

@@ -103,8 +103,9 @@ class VehicleState:
 
     @property
     def speed(self) -> float:
-        """Best airspeed estimate for turn planning, m/s: airspeed, else ground speed, else 0."""
-        for v in (self.airspeed, self.groundspeed):
+        """Best airspeed estimate for turn planning, m/s: VFR_HUD's airspeed, else its ground
+        speed, else the ground speed of GLOBAL_POSITION_INT, else 0."""
+        for v in (self.airspeed, self.groundspeed, math.hypot(self.v_east, self.v_north)):
             if v > 0.0:
                 return v
         return 0.0

@@ -199,7 +199,8 @@ _CHOICES = {
 }
 
 _POSITIVE = {
-    ("swarm", "radius"), ("control", "k_gamma"), ("control", "speed"), ("control", "rate_hz"),
+    ("swarm", "radius"), ("swarm", "count"), ("control", "k_gamma"), ("control", "speed"),
+    ("control", "rate_hz"),
     ("control", "max_turn_rate"), ("run", "duration"), ("run", "epsilon"), ("vehicles", "speedup"),
     ("vehicles", "roll_limit_deg"), ("vehicles", "wait"), ("sim", "swarms"), ("sim", "robots"),
     ("sim", "dt"), ("sim", "centroid_std"),
@@ -207,8 +208,18 @@ _POSITIVE = {
 
 _NON_NEGATIVE = {
     ("run", "hold"), ("vehicles", "roll_tau"), ("vehicles", "altitude_step"),
-    ("sensor", "noise_std"), ("control", "degenerate_below"),
+    ("sensor", "noise_std"), ("control", "degenerate_below"), ("swarm", "seed"),
+    ("sensor", "seed"), ("sim", "seed"),
 }
+
+# Closed ranges beyond the sign: (low, high) and what the bound means.
+_RANGES = {
+    ("vehicles", "roll_limit_deg"): (1.0, 89.0, "a bank limit in degrees"),
+    ("control", "rate_hz"): (0.5, 100.0, "control ticks per second of vehicle time"),
+    ("vehicles", "altitude"): (10.0, 10000.0, "metres above home for the first layer"),
+    ("vehicles", "speedup"): (0.01, 1000.0, "a simulation speed-up"),
+}
+MAX_VEHICLES = 254  # MAVLink system ids 1..255, 255 being the ground station
 
 
 class _Checker:
@@ -336,6 +347,11 @@ class _Checker:
                 raise self.fail(f"[{section}] {name}", f"must be positive, got {value!r}")
             if (section, name) in _NON_NEGATIVE and values[name] < 0:
                 raise self.fail(f"[{section}] {name}", f"must be >= 0, got {value!r}")
+            if (section, name) in _RANGES:
+                low, high, what = _RANGES[section, name]
+                if not low <= values[name] <= high:
+                    raise self.fail(f"[{section}] {name}",
+                                    f"expected {what} in [{low:g}, {high:g}], got {value!r}")
         return cls(**values)
 
 
@@ -398,11 +414,18 @@ def _cross_check(m: Mission, check: _Checker) -> None:
             )
     elif s.count < 3:
         raise check.fail("[swarm] count", f"the swarm needs at least 3 vehicles, got {s.count}")
-    for fault in m.vehicles.faults + m.vehicles.rejects:
-        if fault.vehicle > s.count:
-            raise check.fail(
-                "[vehicles] faults", f"vehicle {fault.vehicle} does not exist (count is {s.count})"
-            )
+    if s.count > MAX_VEHICLES:
+        raise check.fail("[swarm] count", f"at most {MAX_VEHICLES} vehicles (MAVLink system ids "
+                                          f"1..255, 255 is the station's), got {s.count}")
+    for key, items in (("faults", m.vehicles.faults), ("rejects", m.vehicles.rejects)):
+        for item in items:
+            if item.vehicle > s.count:
+                raise check.fail(f"[vehicles] {key}",
+                                 f"vehicle {item.vehicle} does not exist (count is {s.count})")
+    lat, lon, _ = m.vehicles.home
+    if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
+        raise check.fail("[vehicles] home", f"expected [lat, lon, alt] with lat in [-90, 90] "
+                                            f"and lon in [-180, 180], got {list(m.vehicles.home)}")
     lo, hi = m.sim.radius
     if not 0 < lo <= hi:
         raise check.fail("[sim] radius", f"expected 0 < min <= max, got {[lo, hi]}")
@@ -410,8 +433,16 @@ def _cross_check(m: Mission, check: _Checker) -> None:
         raise check.fail("[sim] epsilons", f"must all be positive, got {list(m.sim.epsilons)}")
     if m.sim.robots < 3:
         raise check.fail("[sim] robots", f"the swarm needs at least 3 robots, got {m.sim.robots}")
-    if not 1 <= m.vehicles.base_port <= 65535 - 10 * max(s.count - 1, 0):
-        raise check.fail("[vehicles] base_port", f"out of range: {m.vehicles.base_port}")
+    check_base_port(m.vehicles.base_port, s.count, check.fail)
+
+
+def check_base_port(port: int, count: int, fail) -> None:
+    """Vehicle i of `count` listens on port + 10 i: all of them must be valid unprivileged
+    ports. `fail(key, message)` builds the error."""
+    top = 65535 - 10 * max(count - 1, 0)
+    if not 1024 <= port <= top:
+        raise fail("[vehicles] base_port", f"expected 1024..{top} for {count} vehicles "
+                                           f"(vehicle i on base_port + 10 i), got {port}")
 
 
 def _is_command(name: str) -> bool:

@@ -38,6 +38,7 @@ import pyarrow as pa
 import rerun as rr
 
 from fleet import blueprint as bp
+from fleet.errors import FleetError
 from fleet.frames import ControlFrame, Event, LinkFrame
 
 log = logging.getLogger(__name__)
@@ -266,6 +267,10 @@ class Recorder:
         self.viewer_note: str | None = None
         self._viewer: subprocess.Popen | None = None
         self._trail_seconds = trail_seconds
+        try:  # fail in one line before Rerun starts, not in its sink
+            self.path.open("wb").close()
+        except OSError as exc:
+            raise FleetError(f"cannot write the recording {self.path}: {exc.strerror}") from None
         self._stream = rr.RecordingStream(application_id, recording_id=None)
         self._stream.set_log_time_enabled(False)  # our own timelines carry the time
         self._blueprint = bp.default_blueprint(self.extent, trail_seconds=trail_seconds)
@@ -302,7 +307,10 @@ class Recorder:
                 bind_ip="127.0.0.1", port=_free_port(), server_memory_limit="512MiB"
             )
             sinks.append(server)
-        self._stream.set_sinks(*sinks, default_blueprint=self._blueprint)
+        try:
+            self._stream.set_sinks(*sinks, default_blueprint=self._blueprint)
+        except RuntimeError as exc:  # the file cannot be created
+            raise FleetError(f"cannot write the recording {self.path}: {exc}") from None
         if server is None:
             return
         binary = _viewer_binary()

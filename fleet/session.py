@@ -128,7 +128,10 @@ def fly(
     from fleet.tlog import TlogWriter
 
     field = mission.build_field()
-    positions, headings = start_positions(mission)
+    if mission.vehicles.kind == "fake":
+        positions, headings = start_positions(mission)
+    else:  # aircraft start where they are; the map opens around the swarm's nominal centre
+        positions, headings = np.array([mission.swarm.centre]), None
     run_dir = run_folder(out, mission.name)
     manifest: dict = {
         "mission": mission.name,
@@ -156,8 +159,7 @@ def fly(
                 endpoints = v.endpoints
             manifest["endpoints"] = list(endpoints)
             _write_manifest(manifest_path, manifest)
-            if v.kind == "fake":
-                stack.enter_context(FakeFleet(launch))
+            fakes = stack.enter_context(FakeFleet(launch)) if v.kind == "fake" else None
             tlog = stack.enter_context(TlogWriter(run_dir / "session.tlog"))
             source = field.source
             recorder = stack.enter_context(Recorder(
@@ -177,7 +179,7 @@ def fly(
                 roll_limit=math.radians(v.roll_limit_deg),
             ))
             station = Station(mission, link, recorder, expected=len(endpoints),
-                              on_event=on_event)
+                              on_event=on_event, watchdog=fakes.failure if fakes else None)
             t0 = time.monotonic()
             try:
                 summary = station.run()

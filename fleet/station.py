@@ -11,13 +11,13 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from fleet.controller import ControllerConfig, SwarmController
-from fleet.errors import LinkError
+from fleet.errors import CommandRejected, LinkError
 from fleet.fields import Sensor
 from fleet.frames import Event, LinkFrame
 from fleet.geo import GRAVITY
@@ -97,14 +97,17 @@ class Station:
         link: an open Link to the vehicles.
         recorder: receives frames, link states and events.
         expected: how many vehicles to wait for (the rest may join later).
-        on_event: called with every Event (times relative to the start of seeking), e.g. to
-            print them.
+        on_event: called with every Event (times relative to the first control tick, NaN
+            before it), e.g. to print them.
+        watchdog: returns None while the vehicles' simulator runs, else why it stopped (the
+            fakes' process); checked while waiting and at every tick.
     """
 
     def __init__(self, mission: Mission, link: Link, recorder=None, expected: int | None = None,
-                 on_event=None):
+                 on_event=None, watchdog=None):
         self.mission = mission
         self.on_event = on_event
+        self.watchdog = watchdog
         self.link = link
         self.recorder = recorder
         self.expected = expected or mission.swarm.count
@@ -128,7 +131,11 @@ class Station:
         self._retry_at: dict[int, float] = {}
         self._lost: dict[int, int] = {}
         self._rejected = 0
-        self._t0 = 0.0
+        self._t0: float | None = None  # link-clock time of the first tick (t = 0)
+        self._early: list[Event] = []  # events before t = 0, for the recorder
+        self._released: set[int] = set()  # left GUIDED on their own: not taken back
+        self._outside: set[int] = set()  # outside a grid field's extent
+        self._guided: set[int] = set()  # seen in GUIDED since the station engaged them
         self._wall0 = time.monotonic()
         self._next_link_log = 0.0
         self.ticks = 0
@@ -139,16 +146,40 @@ class Station:
     # ---- events ----------------------------------------------------------------------------
 
     def _emit(self, events: list[Event]) -> None:
+        """Count, print and record events stamped with the link's clock. t = 0 is the first
+        control tick: before it events are printed without a time and recorded, once t = 0 is
+        known, at negative times (as a replay of the tlog does)."""
         for e in events:
-            e = Event(e.t_vehicle - self._t0, e.level, e.text, e.vehicle)
-            if e.vehicle is not None and e.text.startswith(f"vehicle {e.vehicle} lost"):
-                self._lost[e.vehicle] = self._lost.get(e.vehicle, 0) + 1
+            if e.vehicle is not None:
+                if e.text.startswith(f"vehicle {e.vehicle} lost"):
+                    self._lost[e.vehicle] = self._lost.get(e.vehicle, 0) + 1
+                elif e.text.startswith((f"vehicle {e.vehicle} back",
+                                        f"vehicle {e.vehicle} joined")):
+                    self._released.discard(e.vehicle)  # its link is back: fly it again
             if e.level == "error":
                 self._rejected += 1
+            seeking = self._t0 is not None
             if self.on_event is not None:
-                self.on_event(e)
+                t = e.t_vehicle - self._t0 if seeking else math.nan
+                self.on_event(Event(t, e.level, e.text, e.vehicle))
             if self.recorder is not None:
-                self.recorder.log_event(e)
+                if seeking:
+                    self.recorder.log_event(replace(e, t_vehicle=e.t_vehicle - self._t0))
+                else:
+                    self._early.append(e)
+
+    def _check_watchdog(self) -> None:
+        failure = self.watchdog() if self.watchdog is not None else None
+        if failure:
+            raise LinkError(failure)
+
+    def _start_clock(self, now: float) -> None:
+        """Make link-clock time `now` t = 0 and record the events that waited for it."""
+        self._t0 = now
+        if self.recorder is not None:
+            for e in self._early:
+                self.recorder.log_event(replace(e, t_vehicle=e.t_vehicle - now))
+        self._early = []
 
     def _poll(self, timeout: float) -> None:
         self._emit(self.link.poll(timeout))
@@ -161,6 +192,7 @@ class Station:
         v = self.mission.vehicles
         ids = self.link.wait_for_vehicles(self.expected, timeout=v.wait)
         self._emit(self.link.poll(0.0))
+        self._check_watchdog()
         if len(ids) < 3:
             raise LinkError(
                 f"only {len(ids)} of {self.expected} vehicles answered within {v.wait:g} s "
@@ -172,17 +204,24 @@ class Station:
                               f"going on with {len(ids)} of {self.expected} vehicles {ids}")])
         for i, sysid in enumerate(sorted(set(ids) | set(range(1, self.expected + 1)))):
             self.layers[sysid] = v.altitude + i * v.altitude_step
-        self._request_streams(ids)
-        self._take_off(ids)
-        for sysid in ids:
-            self._engage(sysid)
-        self._settle_commands()
-        self._t0 = self.link.clock.now()
         try:
+            self._request_streams(ids)
+            self._take_off(ids)
+            for sysid in ids:
+                self._engage(sysid)
+            self._settle_commands()
+            guided = [i for i in self.link.ids() if self.link.states[i].mode == "GUIDED"]
+            if len(guided) < 3:
+                raise CommandRejected(
+                    f"only {len(guided)} vehicles {guided} accepted GUIDED; at least 3 are "
+                    "needed (see the events above for what the others answered)")
             reason = self._seek()
-        except KeyboardInterrupt:
+        except BaseException as exc:
             # Leave the aircraft flying something safe before the station lets go of them.
-            self._emit([Event(self.link.clock.now(), "warn", "interrupted")])
+            what = "interrupted" if isinstance(exc, KeyboardInterrupt) else f"stopped: {exc}"
+            if self._t0 is None:
+                self._start_clock(self.link.clock.now())
+            self._emit([Event(self.link.clock.now(), "warn", what)])
             self._end()
             raise
         self._end()
@@ -291,15 +330,44 @@ class Station:
         modes = np.array([self.link.states[i].mode == "GUIDED" for i in snap.ids], dtype=bool)
         fresh = (snap.age < STALE_AFTER) & np.all(np.isfinite(snap.positions), axis=1)
         fresh &= np.isfinite(snap.headings)
-        for sysid, ok in zip(snap.ids, modes, strict=True):
-            if not ok:
-                self._engage(int(sysid))
+        for sysid, ok in zip(snap.ids.tolist(), modes.tolist(), strict=True):
+            if ok:
+                self._guided.add(sysid)
+                self._released.discard(sysid)
+            elif sysid in self._guided and sysid not in self._pending:
+                # A pilot or a failsafe took it out of GUIDED: respect that. It rejoins if it
+                # is put back in GUIDED, or after its link was lost and came back.
+                self._guided.discard(sysid)
+                self._released.add(sysid)
+                self._emit([Event(now, "warn", f"vehicle {sysid} left GUIDED (now "
+                                  f"{self.link.states[sysid].mode}): out of the swarm", sysid)])
+            elif sysid not in self._released:
+                self._engage(sysid)  # joined late, came back, or a rejected GUIDED to retry
         return snap, modes & fresh & snap.alive
 
-    def _readings(self, snap, keep: np.ndarray) -> np.ndarray:
+    def _readings(self, snap, keep: np.ndarray, now: float) -> np.ndarray:
+        """Field readings of the kept vehicles; NaN (so the vehicle leaves the sums) for a
+        vehicle reading older than STALE_AFTER, or a position outside a grid field's extent."""
         if self.mission.sensor.source == "vehicle":
-            return snap.values[keep]
-        return self.sensor.read(snap.positions[keep])
+            seen = np.array([self.link.states[int(i)].seen_field for i in snap.ids[keep]])
+            values = snap.values[keep].copy()
+            values[~(now - seen < STALE_AFTER)] = np.nan
+            return values
+        positions = snap.positions[keep]
+        extent = self.field.extent
+        if extent is None or getattr(self.field, "fill", None) is not None:
+            return self.sensor.read(positions)
+        x, y = positions[:, 0], positions[:, 1]
+        inside = (x >= extent[0]) & (x <= extent[1]) & (y >= extent[2]) & (y <= extent[3])
+        values = np.full(len(positions), np.nan)
+        values[inside] = self.sensor.read(positions[inside])
+        for sysid in snap.ids[keep][~inside].tolist():
+            if sysid not in self._outside:
+                self._outside.add(sysid)
+                self._emit([Event(now, "warn", f"vehicle {sysid} is outside the field's extent "
+                                  f"{list(extent)}: out of the sums until it is back", sysid)])
+        self._outside &= set(snap.ids[keep][~inside].tolist())
+        return values
 
     def _seek(self) -> str:
         c, run = self.mission.control, self.mission.run
@@ -315,13 +383,14 @@ class Station:
                 next_tick = now + period
             # Drain what arrived while we were busy, so the snapshot is the freshest there is.
             self._poll(0.0)
+            self._check_watchdog()
             wall_tick = time.monotonic()
             self._progress_commands(now)
-            if self.ticks == 0:
-                self._t0 = now  # t = 0 is the first tick, whose burst a replay also calls 0
+            if self._t0 is None:
+                self._start_clock(now)  # t = 0 is the first tick, as a replay's first burst
             t = now - self._t0
             snap, keep = self._controlled(now)
-            values = self._readings(snap, keep)
+            values = self._readings(snap, keep, now)
             usable = np.isfinite(values)
             ids = snap.ids[keep][usable]
             frame, events = self.controller.tick(
@@ -329,7 +398,11 @@ class Station:
                 snap.headings[keep][usable], snap.altitudes[keep][usable], values[usable],
             )
             if len(ids):
-                self.link.send_turn_rates(ids, frame.omega, c.profile, t=now)
+                # Bank for the turn rate needs the airspeed: VFR_HUD's, else the ground speed,
+                # else the mission's cruise speed (before the first VFR_HUD arrives).
+                speeds = snap.speeds[keep][usable]
+                speeds = np.where(speeds > 0, speeds, c.speed)
+                self.link.send_turn_rates(ids, frame.omega, c.profile, speeds=speeds, t=now)
             newest = max((self.link.states[int(i)].wall_position for i in ids), default=math.nan)
             self.tick_stats.append(TickStat(t, wall_tick, newest, time.monotonic(), len(ids)))
             self.ticks += 1
@@ -374,7 +447,8 @@ class Station:
         first = self._first_distance
         if first is not None:
             bound = max(first - self.mission.run.epsilon, 0.0) / self.mission.control.speed
-        converged = bool(math.isfinite(distance) and distance < self.mission.run.epsilon)
+        # Arrived: within epsilon for `hold` seconds, or (hold = 0) within epsilon at all.
+        converged = ctl.holding_done if self.mission.run.hold > 0 else arrived is not None
         return Summary(
             mission=self.mission.name, converged=converged, time_to_source=arrived,
             final_distance=distance,

@@ -135,6 +135,9 @@ class TlogReader:
         while pos < n:
             found = self._frame(data, pos, n, last, resync=False)
             if found is None:
+                if last is None and self.packets == 0 and n - pos < 16:
+                    raise TlogError(f"{self.path}: not a telemetry log ({n} bytes, too short "
+                                    "for one timestamped MAVLink packet)")
                 if n - pos < 16 or self._cut(data, pos, n):
                     self._skip(pos, n - pos, "truncated record at the end of the file")
                     return

@@ -128,7 +128,7 @@ def test_endpoints_that_never_answer_end_with_one_line(tmp_path):
     ("args", "message"),
     [
         (["run", "missions/absent.toml"], "no such mission file"),
-        (["run", "missions/gaussian-5.toml", "--base-port", "80"], "--base-port 80"),
+        (["run", "missions/gaussian-5.toml", "--base-port", "80"], "--base-port: expected"),
         (["run"], "the following arguments are required"),
     ],
 )

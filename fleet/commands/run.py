@@ -8,6 +8,7 @@ seeds, endpoints, start and end times, the summary).
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -28,19 +29,20 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def main(args: argparse.Namespace) -> int:
     from fleet.errors import FleetError
-    from fleet.mission import load_mission
+    from fleet.mission import check_base_port, load_mission
     from fleet.session import fly
 
     mission = load_mission(args.mission)
-    if args.base_port is not None and not 1024 <= args.base_port <= 65000:
-        raise FleetError(f"--base-port {args.base_port}: expected a port in 1024..65000")
+    if args.base_port is not None:
+        check_base_port(args.base_port, mission.swarm.count,
+                        lambda key, msg: FleetError(f"--base-port: {msg}"))
     out = args.out if args.out is not None else Path(mission.run.out)
 
     def show(event) -> None:
         if args.quiet or event.text.endswith(" accepted"):
             return
-        print(f"[{event.t_vehicle:7.1f} s] {event.level:5s} {event.text}", file=sys.stderr,
-              flush=True)
+        when = "  setup  " if math.isnan(event.t_vehicle) else f"{event.t_vehicle:7.1f} s"
+        print(f"[{when}] {event.level:5s} {event.text}", file=sys.stderr, flush=True)
 
     run_dir, summary = fly(mission, out, viewer=args.viewer, base_port=args.base_port,
                            on_event=show)
