@@ -17,7 +17,8 @@ import sys
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from fakes.server import Config, Fault, Reject, Server
+from fakes import aircraft as A
+from fakes.server import Config, Fault, ModeSwitch, Reject, Server
 
 CMAC = "-35.363261,149.165230,584"
 MAX_VEHICLES = 254
@@ -57,6 +58,18 @@ def _reject(text: str) -> Reject:
             f"DO_SET_MODE), got {text!r}"
         ) from None
     return Reject(sysid, command, count)
+
+
+def _switch(text: str) -> ModeSwitch:
+    parts = text.split(":")
+    names = {name: number for number, name in A.MODE_NAMES.items()}
+    try:
+        sysid, at, mode = int(parts[0]), float(parts[1]), names[parts[2].upper()]
+    except (IndexError, ValueError, KeyError):
+        raise argparse.ArgumentTypeError(
+            f"--mode-at wants SYSID:SIM_SECONDS:MODE (MODE one of {', '.join(names)}), "
+            f"got {text!r}") from None
+    return ModeSwitch(sysid, at, mode)
 
 
 def _gcs(text: str) -> tuple[str, int]:
@@ -105,6 +118,9 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--reject", type=_reject, action="append", default=[],
                     help="SYSID:COMMAND[:COUNT]: answer FAILED to the first COUNT (default 1) "
                     "such commands, e.g. 3:DO_SET_MODE:2 (repeatable)")
+    ap.add_argument("--mode-at", type=_switch, action="append", default=[],
+                    help="SYSID:SIM_SECONDS:MODE: the vehicle switches itself to MODE then, as "
+                    "a pilot or a failsafe would (repeatable)")
     ap.add_argument("--no-guided-slew", action="store_true",
                     help="answer UNSUPPORTED to MAV_CMD_GUIDED_CHANGE_SPEED/ALTITUDE/HEADING, as "
                     "ArduPlane built without AP_PLANE_OFFBOARD_GUIDED_SLEW_ENABLED does")
@@ -149,7 +165,8 @@ def config(args: argparse.Namespace) -> Config:
                   home=tuple(args.home), speedup=args.speedup, seed=args.seed,
                   airspeed=args.airspeed, roll_limit_deg=args.roll_limit, roll_tau=args.roll_tau,
                   wind=tuple(args.wind), field_spec=args.field, field_noise=args.field_noise,
-                  faults=tuple(args.fault), rejects=tuple(args.reject), profile=args.profile,
+                  faults=tuple(args.fault), rejects=tuple(args.reject),
+                  switches=tuple(args.mode_at), profile=args.profile,
                   on_ground=args.on_ground, guided_slew=not args.no_guided_slew)
 
 

@@ -40,6 +40,16 @@ class Fault:
 
 
 @dataclass(frozen=True)
+class ModeSwitch:
+    """At sim time `at` vehicle sysid switches itself to Plane mode `mode`, as a pilot with an
+    RC transmitter or a failsafe would."""
+
+    sysid: int
+    at: float
+    mode: int
+
+
+@dataclass(frozen=True)
 class Reject:
     """Vehicle sysid answers FAILED to its first `count` commands numbered `command`."""
 
@@ -70,6 +80,7 @@ class Config:
     field_noise: float = 0.0
     faults: tuple[Fault, ...] = field(default_factory=tuple)
     rejects: tuple[Reject, ...] = field(default_factory=tuple)
+    switches: tuple[ModeSwitch, ...] = field(default_factory=tuple)
     profile: str = "ardupilot"
     on_ground: bool = False
     guided_slew: bool = True
@@ -101,6 +112,7 @@ class Server:
 
             self.field = field_from_spec(cfg.field_spec, None)
         self.vehicles = [Vehicle(self, i, cfg.gcs) for i in range(self.fleet.n)]
+        self._switches = sorted(cfg.switches, key=lambda sw: sw.at)
         self.sockets: list[socket.socket] = []
         self.selector = selectors.DefaultSelector()
         self.parser = mavlink.MAVLink(None)
@@ -255,6 +267,13 @@ class Server:
             value += float(self.rng.normal(0.0, self.cfg.field_noise))
         return value
 
+    def apply_switches(self) -> None:
+        while self._switches and self.t >= self._switches[0].at:
+            sw = self._switches.pop(0)
+            if 1 <= sw.sysid <= len(self.vehicles):
+                log.info("sysid %d switched to mode %d at t=%.2f s", sw.sysid, sw.mode, self.t)
+                self.vehicles[sw.sysid - 1].set_mode(sw.mode)
+
     def apply_faults(self) -> None:
         for f in self.cfg.faults:
             i = f.sysid - 1
@@ -272,6 +291,8 @@ class Server:
         self.snap = None
         if self.cfg.faults:
             self.apply_faults()
+        if self._switches and self.t >= self._switches[0].at:
+            self.apply_switches()
         self.emit_due()
 
     def run(self) -> None:

@@ -61,6 +61,18 @@ def test_valid_mission_loads(tmp_path):
          r"\[field\]"),
         (("[run]", "[runn]"), r"runn: unknown key"),
         (("duration = 200", "duration = [1]"), r"duration: expected a number"),
+        (("count = 5", "count = 300"), r"\[swarm\] count: at most 254 vehicles"),
+        (("speedup = 20", "speedup = 20\nroll_limit_deg = 120"),
+         r"roll_limit_deg: expected a bank limit in degrees in \[1, 89\]"),
+        (("speedup = 20", "speedup = 20\nhome = [200.0, 500.0, 0.0]"),
+         r"\[vehicles\] home: expected \[lat, lon, alt\]"),
+        (("speedup = 20", "speedup = 20\naltitude = -50"), r"altitude: expected metres"),
+        (("k_gamma = 0.5", "k_gamma = 0.5\nrate_hz = 1e-9"), r"rate_hz: expected control ticks"),
+        (("[swarm]", "[swarm]\nseed = -1"), r"\[swarm\] seed: must be >= 0"),
+        (("std = 500.0", "std = 500.0\npeak = nan"), r"peak must be a positive number"),
+        (("{vehicle = 3, silent_at = 40}", "{vehicle = 3, silent_at = 40}]\n"
+          "rejects = [{vehicle = 7, command = \"DO_SET_MODE\"}"),
+         r"\[vehicles\] rejects: vehicle 7 does not exist"),
     ],
 )
 def test_bad_missions_give_one_line_naming_file_and_key(tmp_path, edit, message):

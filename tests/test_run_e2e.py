@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+import os
 import re
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -208,4 +213,79 @@ def test_endpoints_mission_flies_separately_started_aircraft_without_guided_slew
     layers = load_mission(mission).vehicles
     for sysid, alts in tracks.items():
         assert abs(alts[-1] - (layers.altitude + (sysid - 1) * layers.altitude_step)) < 1.0
+    assert run.manifest["summary"]["converged"]
+
+
+def test_a_pilot_taking_a_vehicle_out_of_guided_is_respected(tmp_path):
+    """Vehicle 2 switches itself to RTL mid-flight (a pilot's switch, or a failsafe): the
+    station names it, takes it out of the swarm and never switches it back."""
+    from fakes_util import fakes
+
+    starts = [f"--start={e},{n},100,45" for e, n in ((0, 0), (60, 10), (-30, 50), (20, -60),
+                                                     (-50, -20))]
+    with fakes(*starts, "--mode-at", "2:30:RTL", vehicles=5, speedup=10) as (_, base):
+        endpoints = [f"udpout:127.0.0.1:{base + 10 * i}" for i in range(5)]
+        mission = mission_copy(MISSIONS / "gaussian-5.toml", tmp_path / "pilot.toml",
+                               vehicles={"kind": "endpoints", "endpoints": endpoints,
+                                         "speedup": 10.0, "wait": 10.0})
+        run = fleet_run(mission, tmp_path / "runs")
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "vehicle 2 left GUIDED (now RTL): out of the swarm" in run.stderr
+    conn = mavutil.mavlink_connection(str(run.folder / "session.tlog"))
+    guided_requests = 0
+    while (msg := conn.recv_match(type="COMMAND_LONG")) is not None:
+        if msg.get_srcSystem() == 255 and msg.target_system == 2 and msg.command == 176:
+            guided_requests += msg.param2 == 15
+    assert guided_requests == 1  # the first GUIDED only: no fight with the pilot
+    rec = RrdRecording(run.folder / "session.rrd")
+    t_ev, texts, _ = rec.text_log()
+    t_left = next(t for t, x in zip(t_ev, texts, strict=True) if "vehicle 2 left GUIDED" in x)
+    t_pos, ids = rec.class_ids(bp.VEHICLES)
+    assert all(2 not in i for t, i in zip(t_pos, ids, strict=True) if t > t_left)
+    assert any(2 in i for t, i in zip(t_pos, ids, strict=True) if t < t_left)
+
+
+def test_fakes_dying_mid_flight_end_the_run_with_one_line(tmp_path):
+    port = free_base_port(5)
+    out = tmp_path / "runs"
+    out.mkdir()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "fleet.cli", "run", str(MISSIONS / "gaussian-5.toml"), "--out",
+         str(out), "--base-port", str(port)], cwd=tmp_path, stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE, text=True, env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    deadline = time.monotonic() + 30
+    pid = None
+    while pid is None and time.monotonic() < deadline:
+        found = subprocess.run(["pgrep", "-f", f"fakes .*--base-port {port}"],
+                               capture_output=True, text=True).stdout.split()
+        pid = int(found[0]) if found else None
+        time.sleep(0.2)
+    assert pid is not None
+    time.sleep(3.0)  # well into the flight
+    os.kill(pid, signal.SIGKILL)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 3, stdout + stderr
+    last = stderr.strip().splitlines()[-1]
+    assert last.startswith("fleet run: error: the fake autopilots stopped (exit -9)")
+    assert "Traceback" not in stderr
+
+
+def test_a_grid_field_whose_edge_the_swarm_crosses(tmp_path):
+    """Vehicles outside a gridded field's extent (no fill value) leave the sums with a warning
+    instead of ending the run; the swarm still finds the grid's peak."""
+    from fleet.fields import GaussianField
+
+    extent = (-40.0, 1300.0, -60.0, 1100.0)
+    xs, ys = np.linspace(extent[0], extent[1], 135), np.linspace(extent[2], extent[3], 117)
+    grid = GaussianField.isotropic(1.0, (800.0, 600.0), 400.0).value(
+        np.stack(np.meshgrid(xs, ys), axis=-1))
+    np.save(tmp_path / "plume.npy", grid)
+    text = (MISSIONS / "gaussian-5.toml").read_text()
+    field = text[text.index("[field]"):text.index("[swarm]")]
+    mission = tmp_path / "grid.toml"
+    mission.write_text(text.replace(field, '[field]\nkind = "grid"\npath = "plume.npy"\n'
+                                           f"extent = {list(extent)}\n\n"))
+    run = fleet_run(mission, tmp_path / "runs", "--base-port", str(free_base_port(5)))
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "is outside the field's extent" in run.stderr
     assert run.manifest["summary"]["converged"]
