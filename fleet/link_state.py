@@ -177,6 +177,8 @@ class StateUpdater:
         s.altitude = relative_alt * 1e-3
         s.v_east, s.v_north = vy * 1e-2, vx * 1e-2
         t = t_ms * 1e-3
+        if t < s.t_position - 1.0:  # the vehicle rebooted: its clock restarted
+            s.t_heading = NAN
         s.t_position, s.seen_position, s.wall_position = t, seen, wall
         if hdg != 65535 and not t < s.t_heading:
             s.yaw = math.radians(hdg * 1e-2)

@@ -344,3 +344,15 @@ def test_tcp_endpoint_finds_the_vehicle_and_gets_acks_over_the_stream():
         done.set()
         thread.join()
         server.close()
+
+
+def test_heading_follows_a_vehicle_that_rebooted():
+    """After a reboot time_boot_ms restarts near 0: newer headings must not be taken as old."""
+    from fleet.link_state import StateUpdater, VehicleState
+
+    updater, s = StateUpdater(geo.LocalFrame(*ORIGIN)), VehicleState(sysid=1)
+    lat, lon = int(ORIGIN[0] * 1e7), int(ORIGIN[1] * 1e7)
+    updater.position_fields(s, (500_000, lat, lon, 0, 100_000, 0, 0, 0, 9000), 1.0, 1.0)
+    assert s.heading == pytest.approx(0.0)  # heading East
+    updater.position_fields(s, (2_000, lat, lon, 0, 100_000, 0, 0, 0, 0), 2.0, 2.0)
+    assert s.heading == pytest.approx(math.pi / 2)  # North, after the reboot
