@@ -157,8 +157,11 @@ class Link(CommandHelpers):
             for _ in range(DRAIN_ROUNDS):
                 if not ready:
                     break
+                # One set of clock readings per round, not per datagram: they differ by
+                # microseconds and cost as much as decoding a packet.
+                seen, stamp = self.clock.now(), time.time()
                 for key, _ in ready:
-                    got |= self._receive(key.data, now)
+                    got |= self._receive(key.data, now, seen, stamp)
                 ready = self._selector.select(0.0)
                 now = time.monotonic()
             if now >= self._next_housekeeping:
@@ -166,16 +169,16 @@ class Link(CommandHelpers):
             if got or now >= deadline:
                 return
 
-    def _receive(self, ep: Endpoint, wall: float) -> bool:
+    def _receive(self, ep: Endpoint, wall: float, seen: float, stamp: float) -> bool:
+        """Read what `ep` has; `wall` (monotonic), `seen` (mission clock) and `stamp` (epoch,
+        for the tlog) are the round's times, in seconds."""
         msgs = ep.receive()
         if ep.closed and ep.stream:
             self._selector.unregister(ep.sock)
             self._event("error", f"endpoint {ep.spec} closed by the vehicle")
         if not msgs:
             return False
-        seen = self.clock.now()
         tlog = self.tlog
-        stamp = time.time()
         for msg, addr in msgs:
             if type(msg) is Packet:
                 if tlog is not None:
