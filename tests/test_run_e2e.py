@@ -256,9 +256,7 @@ def test_fakes_dying_mid_flight_end_the_run_with_one_line(tmp_path):
     deadline = time.monotonic() + 30
     pid = None
     while pid is None and time.monotonic() < deadline:
-        found = subprocess.run(["pgrep", "-f", f"fakes .*--base-port {port}"],
-                               capture_output=True, text=True).stdout.split()
-        pid = int(found[0]) if found else None
+        pid = _process_with_args("fakes", "--base-port", str(port))
         time.sleep(0.2)
     assert pid is not None
     time.sleep(3.0)  # well into the flight
@@ -289,3 +287,18 @@ def test_a_grid_field_whose_edge_the_swarm_crosses(tmp_path):
     assert run.returncode == 0, run.stdout + run.stderr
     assert "is outside the field's extent" in run.stderr
     assert run.manifest["summary"]["converged"]
+
+
+def _process_with_args(*words: str) -> int | None:
+    """The pid of a process whose command line holds `words` in order, read from /proc."""
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            args = (entry / "cmdline").read_bytes().decode(errors="replace").split("\0")
+        except OSError:
+            continue
+        joined = " ".join(args)
+        if " ".join(words[1:]) in joined and words[0] in args:
+            return int(entry.name)
+    return None
