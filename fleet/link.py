@@ -58,7 +58,7 @@ HOUSEKEEPING_WALL = 0.02
 DRAIN_ROUNDS = 2  # selects per poll step after the first ready one (see _step)
 MASK_ARDUPILOT = 198  # ArduPlane: roll from q only (see send_turn_rates)
 MASK_RATE = 195  # body_yaw_rate only, attitude ignored
-_SEVERITY_LEVEL = {0: "error", 1: "error", 2: "error", 3: "error", 4: "warn"}
+SEVERITY_LEVEL = {0: "error", 1: "error", 2: "error", 3: "error", 4: "warn"}  # STATUSTEXT
 _GPI = mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
 _SAT = mavlink.MAVLink_set_attitude_target_message
 
@@ -230,7 +230,7 @@ class Link(CommandHelpers):
                 if handle is not None:
                     self._report(handle)
         elif kind == "STATUSTEXT":
-            level = _SEVERITY_LEVEL.get(msg.severity, "info")
+            level = SEVERITY_LEVEL.get(msg.severity, "info")
             self._event(level, f"vehicle {sysid}: {msg.text}", sysid)
 
     def _heartbeat(self, ep: Endpoint, addr: Address, msg, seen: float) -> None:

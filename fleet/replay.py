@@ -23,17 +23,13 @@ from fleet.clock import VehicleClock
 from fleet.controller import ControllerConfig, SwarmController
 from fleet.fields import Sensor
 from fleet.frames import ControlFrame, Event, LinkFrame
+from fleet.link import HOUSEKEEPING_VEHICLE as HOUSEKEEPING
+from fleet.link import LOST_AFTER, MASK_ARDUPILOT, SEVERITY_LEVEL
+from fleet.link_endpoint import GCS_SYSID
 from fleet.link_state import MAV_MODE_FLAG_SAFETY_ARMED, StateUpdater, VehicleState, mode_name
+from fleet.station import LINK_LOG_PERIOD, STALE_AFTER
 
-GCS_SYSID = 255
-MASK_ARDUPILOT = 198  # the link's turn profiles (fleet.link)
-MASK_RATE = 195
-LOST_AFTER = 3.0  # s of vehicle time without a heartbeat, as the link
-HOUSEKEEPING = 0.05  # s of vehicle time between loss checks, as the link
-LINK_LOG_PERIOD = 0.5  # s of vehicle time between link-state records, as the station
 SAMPLE_PERIOD = 0.1  # s of vehicle time between frames of a log without command bursts
-STALE_AFTER = 1.0  # s: older positions leave a sampled frame, as the station's sums
-_SEVERITY_LEVEL = {0: "error", 1: "error", 2: "error", 3: "error", 4: "warn"}
 
 
 def decode_turn_rates(msgs, speeds: np.ndarray) -> np.ndarray:
@@ -228,7 +224,7 @@ class Replayer:
 
     def _statustext(self, s: VehicleState, msg) -> None:
         text = msg.text if isinstance(msg.text, str) else msg.text.decode(errors="replace")
-        self._event(self._now, _SEVERITY_LEVEL.get(msg.severity, "info"),
+        self._event(self._now, SEVERITY_LEVEL.get(msg.severity, "info"),
                     f"vehicle {s.sysid}: {text}", s.sysid)
 
     def _housekeeping(self, now: float) -> None:

@@ -14,8 +14,7 @@ import time
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from fleet.errors import FleetError
-
-GCS_SYSID = 255
+from fleet.link_endpoint import GCS_SYSID
 
 
 class Pacer:
