@@ -251,11 +251,16 @@ class GridField:
         bounds.append(np.abs(np.diff(np.diff(v, axis=0), axis=1)).max() / (hx * hy))
         return float(np.sqrt(2.0) * max(bounds))
 
-    def _locate(self, points):
+    def contains(self, points) -> np.ndarray:
+        """Whether `points` (..., 2) metres lie inside the extent; returns (...) bool."""
         p = _points(points)
         xmin, xmax, ymin, ymax = self.extent
         x, y = p[..., 0], p[..., 1]
-        inside = (x >= xmin) & (x <= xmax) & (y >= ymin) & (y <= ymax)
+        return (x >= xmin) & (x <= xmax) & (y >= ymin) & (y <= ymax)
+
+    def _locate(self, points):
+        p = _points(points)
+        inside = self.contains(p)
         if self.fill is None and not np.all(inside):
             bad = p[~inside][0]
             raise FieldError(
@@ -264,6 +269,7 @@ class GridField:
             )
         hx, hy = self.spacing
         rows, cols = self.values.shape
+        xmin, _, ymin, _ = self.extent
         fx = np.clip((p[..., 0] - xmin) / hx, 0.0, cols - 1)
         fy = np.clip((p[..., 1] - ymin) / hy, 0.0, rows - 1)
         i = np.minimum(fx.astype(int), cols - 2)

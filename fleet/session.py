@@ -83,8 +83,6 @@ def _write_manifest(path: Path, manifest: dict) -> None:
 def _json_default(value):
     if isinstance(value, np.ndarray | np.generic):
         return value.tolist()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
     if isinstance(value, Path):
         return str(value)
     raise TypeError(f"not JSON serialisable: {type(value).__name__}")

@@ -357,8 +357,7 @@ class Station:
         extent = self.field.extent
         if extent is None or getattr(self.field, "fill", None) is not None:
             return self.sensor.read(positions)
-        x, y = positions[:, 0], positions[:, 1]
-        inside = (x >= extent[0]) & (x <= extent[1]) & (y >= extent[2]) & (y <= extent[3])
+        inside = self.field.contains(positions)
         values = np.full(len(positions), np.nan)
         values[inside] = self.sensor.read(positions[inside])
         for sysid in snap.ids[keep][~inside].tolist():
