@@ -52,8 +52,17 @@ def start_positions(mission: Mission) -> tuple[np.ndarray, np.ndarray]:
                   s.positions if s.layout == "explicit" else None, headings)
 
 
-def map_extent(mission: Mission, positions: np.ndarray) -> tuple[float, float, float, float]:
+def known_start(mission: Mission) -> np.ndarray:
+    """Where the swarm is known to start, (K, 2) metres ENU: the fakes' start positions, or
+    for aircraft that start wherever they are, the swarm's nominal centre."""
+    if mission.vehicles.kind == "fake":
+        return start_positions(mission)[0]
+    return np.array([mission.swarm.centre])
+
+
+def map_extent(mission: Mission) -> tuple[float, float, float, float]:
     """A map extent (xmin, xmax, ymin, ymax) metres around the swarm's start and the source."""
+    positions = known_start(mission)
     field = mission.build_field()
     if field.extent is not None:
         return tuple(field.extent)
@@ -126,10 +135,6 @@ def fly(
     from fleet.tlog import TlogWriter
 
     field = mission.build_field()
-    if mission.vehicles.kind == "fake":
-        positions, headings = start_positions(mission)
-    else:  # aircraft start where they are; the map opens around the swarm's nominal centre
-        positions, headings = np.array([mission.swarm.centre]), None
     run_dir = run_folder(out, mission.name)
     manifest: dict = {
         "mission": mission.name,
@@ -149,6 +154,7 @@ def fly(
         with contextlib.ExitStack() as stack:
             v = mission.vehicles
             if v.kind == "fake":
+                positions, headings = start_positions(mission)
                 launch = fake_launch(mission, positions, headings, run_dir / "fakes.log",
                                      base_port)
                 manifest["fakes"] = {"argv": list(launch.argv[1:]), "log": "fakes.log"}
@@ -163,7 +169,7 @@ def fly(
             recorder = stack.enter_context(Recorder(
                 run_dir / "session.rrd",
                 recording_name=f"{mission.name} {manifest['started'][:19]}",
-                field=field, extent=map_extent(mission, positions),
+                field=field, extent=map_extent(mission),
                 source=None if source is None else (float(source[0]), float(source[1])),
                 epsilon=mission.run.epsilon, viewer=viewer,
                 trail_seconds=mission.run.duration,  # the whole flight path stays on the map

@@ -61,7 +61,7 @@ def replay(tlog: Path, out: Path, mission=None, k_gamma=None, profile=None, spee
     from fleet.recording import Recorder
     from fleet.replay import Replayer
     from fleet.replay_stream import Pacer, UdpStreamer
-    from fleet.session import map_extent, start_positions
+    from fleet.session import map_extent
     from fleet.tlog_reader import TlogReader
 
     reader = TlogReader(tlog)
@@ -70,7 +70,7 @@ def replay(tlog: Path, out: Path, mission=None, k_gamma=None, profile=None, spee
     if mission is not None:
         field = mission.build_field()
         source = field.source
-        kwargs = dict(field=field, extent=map_extent(mission, start_positions(mission)[0]),
+        kwargs = dict(field=field, extent=map_extent(mission),
                       source=None if source is None else (float(source[0]), float(source[1])),
                       epsilon=mission.run.epsilon)
     pacer = Pacer(speed)
