@@ -1,9 +1,10 @@
 """The fake autopilot process: N vehicles, their UDP sockets, and one loop on simulation time.
 
 The loop steps the vectorised physics at a fixed 100 Hz of simulation time, emits every message
-that has fallen due after each step (a heap ordered by due time), and waits on all sockets with
-one selector until the next step is due in wall time (simulation time runs `speedup` times faster
-than the wall clock). Datagrams are parsed one at a time; garbage is counted and dropped.
+that has fallen due after each step (a heap ordered by due time), sleeps until the next step is
+due in wall time (simulation time runs `speedup` times faster than the wall clock) and then
+reads every socket that has data, through one selector. Datagrams are parsed one at a time;
+garbage is counted and dropped.
 """
 
 from __future__ import annotations
@@ -311,7 +312,12 @@ class Server:
                 n += 1
             wait = max(0.0, ((steps + 1) * STEP_S - target) / speedup) if n < MAX_STEPS_PER_WAKE \
                 else 0.0
-            for key, _ in self.selector.select(wait):
+            # Sleep to the next step, then read what came: the sockets are polled once per
+            # step, as ArduPilot SITL's HAL reads its UARTs in its timer tick and waits on the
+            # clock, not on select. A sender then never pays for waking this process.
+            if wait > 0.0:
+                time.sleep(wait)
+            for key, _ in self.selector.select(0.0):
                 self.receive(key.data)
 
     def stop(self) -> None:

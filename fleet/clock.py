@@ -96,13 +96,11 @@ class VehicleClock:
         self._min_span = min_span
         self._spacing = min_span / window * 2.0
         self._refit_interval = refit_interval
-        self._samples: dict[int, deque[tuple[float, float]]] = {}
-        self._offsets: dict[int, float] = {}
-        self._last_vehicle: dict[int, float] = {}
+        self._sources: dict[int, _Source] = {}
         self._anchor_wall = wall()
         self._anchor_time = 0.0
         self._returned = 0.0
-        self._freshest = (-np.inf, self._anchor_wall)  # newest report: (mission time, wall)
+        self._freshest = -np.inf  # mission time of the newest report
         self._next_fit = self._anchor_wall + refit_interval
 
     def _extrapolate(self, wall: float) -> float:
@@ -119,44 +117,84 @@ class VehicleClock:
 
     def observe(self, source: int, vehicle_time: float, wall_time: float) -> None:
         """Record that `source` reported `vehicle_time` (s) at monotonic `wall_time` (s)."""
-        last = self._last_vehicle.get(source)
-        if last is None or vehicle_time < last - 1.0:  # new source, or a reboot
-            self._offsets[source] = self._extrapolate(wall_time) - vehicle_time
-            self._samples[source] = deque(maxlen=self._window)
-        self._last_vehicle[source] = vehicle_time
-        mission = vehicle_time + self._offsets[source]
-        ahead = mission - self._extrapolate(wall_time)
-        if mission > self._freshest[0]:
-            self._freshest = (mission, wall_time)
+        # Runs for every position report (N = 200 vehicles at 40 Hz): one lookup per call.
+        src = self._sources.get(source)
+        if src is None or vehicle_time < src.last - 1.0:  # new source, or a reboot
+            src = self._sources[source] = _Source(
+                self._extrapolate(wall_time) - vehicle_time, self._window)
+        src.last = vehicle_time
+        mission = vehicle_time + src.offset
+        ahead = mission - (self._anchor_time + self.rate * (wall_time - self._anchor_wall))
+        if mission > self._freshest:
+            self._freshest = mission
             # Behind by more than network jitter: the clock ran ahead (a stalled simulator or
             # an overestimated rate). Re-anchor lower; now() holds until the vehicles catch up.
             if ahead < -LATE_TOLERANCE * self.rate:
                 self._anchor_time, self._anchor_wall = mission, wall_time
         if ahead > 0:
             self._anchor_time, self._anchor_wall = mission, wall_time
-        samples = self._samples[source]
         # At a high speed-up telemetry arrives hundreds of times a wall second; thinning it
         # lets the window span enough wall time for a fit.
-        if not samples or wall_time - samples[-1][0] >= self._spacing:
-            samples.append((wall_time, vehicle_time))
+        if wall_time - src.sampled >= self._spacing:
+            src.samples.append((wall_time, vehicle_time))
+            src.sampled = wall_time
         if wall_time >= self._next_fit:
             self._next_fit = wall_time + self._refit_interval
             self._refit(wall_time)
 
     def _refit(self, wall: float) -> None:
-        slopes = []
-        sources = list(self._samples.values())
+        sources = list(self._sources.values())
         # A few dozen sources pin the rate down; more only cost time with N = 200 vehicles.
-        for samples in sources[:: max(1, len(sources) // 24)]:
-            if len(samples) < 3 or samples[-1][0] - samples[0][0] < self._min_span:
-                continue
-            s = np.asarray(samples)
-            dw = s[:, None, 0] - s[None, :, 0]
-            dv = s[:, None, 1] - s[None, :, 1]
-            usable = dw > 0.05 * (s[-1, 0] - s[0, 0])
-            if usable.any():
-                slopes.append(float(np.median(dv[usable] / dw[usable])))
+        chosen = [src.samples for src in sources[:: max(1, len(sources) // 24)]
+                  if len(src.samples) >= 3
+                  and src.samples[-1][0] - src.samples[0][0] >= self._min_span]
+        if not chosen:
+            return
+        slopes = []
+        full = [s for s in chosen if len(s) == self._window]
+        if full:  # the usual case, all at once: (S, W, 2) samples
+            s = np.asarray(full)
+            slopes.extend(_theil_sen(s[:, :, 0], s[:, :, 1]))
+        for samples in chosen:
+            if len(samples) != self._window:
+                s = np.asarray(samples)
+                slopes.extend(_theil_sen(s[None, :, 0], s[None, :, 1]))
+        slopes = [m for m in slopes if np.isfinite(m)]
         if slopes:
             rate = float(np.clip(np.median(slopes), 1e-3, 1e4))
             self._anchor_time, self._anchor_wall = self._extrapolate(wall), wall
             self.rate = rate
+
+
+class _Source:
+    """What the clock keeps of one vehicle: its offset onto mission time, its last report
+    and the thinned (wall, vehicle time) samples of the rate fit."""
+
+    __slots__ = ("offset", "last", "samples", "sampled")
+
+    def __init__(self, offset: float, window: int) -> None:
+        self.offset = offset
+        self.last = -np.inf
+        self.samples: deque[tuple[float, float]] = deque(maxlen=window)
+        self.sampled = -np.inf  # wall time of the newest sample
+
+
+def _theil_sen(wall: np.ndarray, vehicle: np.ndarray) -> list[float]:
+    """Per row of (S, W) sample arrays (in arrival order), the median slope d vehicle / d wall
+    over the sample pairs at least 5 % of the row's wall span apart (NaN when there is none)."""
+    rows, width = wall.shape
+    earlier, later = np.triu_indices(width, 1)
+    dw = wall[:, later] - wall[:, earlier]
+    dv = vehicle[:, later] - vehicle[:, earlier]
+    # Each pair once; the slope is the same either way round (arrival order need not be
+    # wall order).
+    usable = np.abs(dw) > 0.05 * (wall[:, -1] - wall[:, 0])[:, None]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = np.where(usable, dv / dw, np.nan)
+    ratio.sort(axis=1)  # NaNs last: the usable slopes of each row come first, in order
+    k = usable.sum(axis=1)
+    r = np.arange(rows)
+    lo, hi = np.maximum(k - 1, 0) // 2, k // 2
+    with np.errstate(invalid="ignore"):
+        out = np.where(k > 0, 0.5 * (ratio[r, lo] + ratio[r, hi]), np.nan)
+    return out.tolist()

@@ -56,10 +56,18 @@ LOST_AFTER = 3.0  # s of vehicle time without a heartbeat
 HOUSEKEEPING_VEHICLE = 0.05
 HOUSEKEEPING_WALL = 0.02
 DRAIN_ROUNDS = 2  # selects per poll step after the first ready one (see _step)
+# After waking for traffic, wait this long (wall s) before reading: telemetry comes in bursts
+# (a simulator step, a radio frame), and one pass over a whole burst costs far less than a
+# wake-up per datagram. Arrival times are then stamped up to this late.
+COALESCE_WALL = 0.002
 MASK_ARDUPILOT = 198  # ArduPlane: roll from q only (see send_turn_rates)
 MASK_RATE = 195  # body_yaw_rate only, attitude ignored
 SEVERITY_LEVEL = {0: "error", 1: "error", 2: "error", 3: "error", 4: "warn"}  # STATUSTEXT
 _GPI = mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
+_ATTITUDE = mavlink.MAVLINK_MSG_ID_ATTITUDE
+_HEARTBEAT = mavlink.MAVLINK_MSG_ID_HEARTBEAT
+_VFR_HUD = mavlink.MAVLINK_MSG_ID_VFR_HUD
+_SYSTEM_TIME = mavlink.MAVLINK_MSG_ID_SYSTEM_TIME
 _SAT = mavlink.MAVLink_set_attitude_target_message
 
 
@@ -150,6 +158,11 @@ class Link(CommandHelpers):
             wait = max(0.0, min(deadline, self._next_housekeeping) - now)
             ready = self._selector.select(wait)
             now = time.monotonic()
+            if ready and wait > 0.0 and COALESCE_WALL > 0.0:
+                # Woken by traffic: let the rest of its burst arrive, then read it in one pass.
+                time.sleep(max(0.0, min(COALESCE_WALL, deadline - now)))
+                ready = self._selector.select(0.0)
+                now = time.monotonic()
             got = False
             # A udpout endpoint gives one datagram per receive(); select again (without
             # waiting) for what is left or has arrived since, so a poll reads everything
@@ -183,31 +196,44 @@ class Link(CommandHelpers):
             if type(msg) is Packet:
                 if tlog is not None:
                     tlog.write(msg.raw, stamp)
-                self._fast(msg, seen, wall)
+                self._fast(ep, addr, msg, seen, wall)
                 continue
             if tlog is not None:
                 tlog.write(bytes(msg.get_msgbuf()), stamp)
             self._handle(ep, addr, msg, seen, wall)
         return True
 
-    def _fast(self, p: Packet, seen: float, wall: float) -> None:
-        """A GLOBAL_POSITION_INT or ATTITUDE from the endpoint's fast path (as in _handle)."""
+    def _fast(self, ep: Endpoint, addr: Address, p: Packet, seen: float, wall: float) -> None:
+        """A packet from the endpoint's fast path: one of FAST_MESSAGES decoded, or a message
+        the link does not read (values None), only counted. The same as _handle does."""
+        msgid = p.msgid
+        if msgid == _HEARTBEAT:
+            custom_mode, kind, autopilot, base_mode = p.values[:4]
+            self._heartbeat(ep, addr, p.sysid, p.compid, kind, autopilot, base_mode,
+                            custom_mode, seen)
+            return
         s = self.states.get(p.sysid)
         if s is None or p.compid != s.component:
             return
         s.packets += 1
-        if p.msgid == _GPI:
+        if msgid == _GPI:
             self._updater.position_fields(s, p.values, seen, wall)
             # Positions stream fastest and feed the clock; ATTITUDE would only add cost.
             self.clock.observe(p.sysid, p.values[0] * 1e-3, wall)
-        else:
+        elif msgid == _ATTITUDE:
             self._updater.attitude_fields(s, p.values)
+        elif msgid == _VFR_HUD:
+            self._updater.vfr_hud_fields(s, p.values)
+        elif msgid == _SYSTEM_TIME:
+            self.clock.observe(p.sysid, p.values[1] * 1e-3, wall)
 
     def _handle(self, ep: Endpoint, addr: Address, msg, seen: float, wall: float) -> None:
+        """A pymavlink message: what the fast path does not take (see link_endpoint)."""
         sysid = msg.get_srcSystem()
         kind = msg.get_type()
         if kind == "HEARTBEAT":
-            self._heartbeat(ep, addr, msg, seen)
+            self._heartbeat(ep, addr, sysid, msg.get_srcComponent(), msg.type, msg.autopilot,
+                            msg.base_mode, msg.custom_mode, seen)
             return
         s = self.states.get(sysid)
         if s is None or msg.get_srcComponent() != s.component:
@@ -233,21 +259,21 @@ class Link(CommandHelpers):
             level = SEVERITY_LEVEL.get(msg.severity, "info")
             self._event(level, f"vehicle {sysid}: {msg.text}", sysid)
 
-    def _heartbeat(self, ep: Endpoint, addr: Address, msg, seen: float) -> None:
-        if msg.type == mavlink.MAV_TYPE_GCS or msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID:
+    def _heartbeat(self, ep: Endpoint, addr: Address, sysid: int, compid: int, kind: int,
+                   autopilot: int, base_mode: int, custom_mode: int, seen: float) -> None:
+        if kind == mavlink.MAV_TYPE_GCS or autopilot == mavlink.MAV_AUTOPILOT_INVALID:
             return
-        sysid = msg.get_srcSystem()
         s = self.states.get(sysid)
         new = s is None
         if new:
-            s = self.states[sysid] = VehicleState(sysid, component=msg.get_srcComponent())
-        elif msg.get_srcComponent() != s.component:
+            s = self.states[sysid] = VehicleState(sysid, component=compid)
+        elif compid != s.component:
             return
         self._routes[sysid] = (ep, addr)
         s.packets += 1
         s.seen_heartbeat = seen
-        mode = mode_name(msg.custom_mode)
-        armed = bool(msg.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
+        mode = mode_name(custom_mode)
+        armed = bool(base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
         if new:
             self._event("info", f"vehicle {sysid} joined ({mode}, "
                         f"{'armed' if armed else 'disarmed'}) on {ep.spec}", sysid)
@@ -259,7 +285,7 @@ class Link(CommandHelpers):
             if armed != s.armed:
                 self._event("info", f"vehicle {sysid} {'armed' if armed else 'disarmed'}", sysid)
         s.alive = True
-        s.mode, s.custom_mode, s.armed = mode, msg.custom_mode, armed
+        s.mode, s.custom_mode, s.armed = mode, custom_mode, armed
 
     def _housekeeping(self, wall: float) -> None:
         self._next_housekeeping = wall + min(

@@ -13,10 +13,12 @@ another. Bad packets (CRC errors, junk) are counted per source and dropped.
 
 Fast path: with N = 200 vehicles each streaming GLOBAL_POSITION_INT and ATTITUDE at 40 Hz, the
 link spends most of its time in pymavlink's general parser. A UDP datagram that is exactly one
-unsigned MAVLink 2 packet of one of those two messages, with a good CRC, is decoded here with
-one struct unpack (`decode_fast`) into a `Packet`; anything else (other messages, signed or
-MAVLink 1 packets, TCP streams, junk) goes through pymavlink as before. `Endpoint.encode` frames
-a payload the same way for the turn commands the station streams every tick, byte for byte what
+unsigned MAVLink 2 packet with a good CRC is judged here (`decode_fast`) into a `Packet`: the
+messages the link reads (`FAST_MESSAGES`) are decoded with one struct unpack, those it only logs
+and counts keep their raw bytes undecoded. The few the link reads that carry strings or that
+commands wait on (`PYMAVLINK_MESSAGES`), signed or MAVLink 1 packets, message ids this dialect
+does not know, TCP streams and junk go through pymavlink as before. `Endpoint.encode` frames a
+payload the same way for the turn commands the station streams every tick, byte for byte what
 pymavlink's `pack` gives.
 """
 
@@ -45,8 +47,19 @@ _STX_V2 = 0xFD
 _HEADER = struct.Struct("<BBBBBBBHB")  # stx, len, incompat, compat, seq, sys, comp, msgid
 _CRC = struct.Struct("<H")
 _MCRF4XX = getattr(mavlink, "mcrf4xx", None)  # pymavlink's C CRC (fastcrc), if installed
-FAST_MESSAGES = (mavlink.MAVLink_global_position_int_message, mavlink.MAVLink_attitude_message)
+FAST_MESSAGES = (
+    mavlink.MAVLink_global_position_int_message, mavlink.MAVLink_attitude_message,
+    mavlink.MAVLink_heartbeat_message, mavlink.MAVLink_vfr_hud_message,
+    mavlink.MAVLink_system_time_message,
+)
+PYMAVLINK_MESSAGES = (
+    mavlink.MAVLink_command_ack_message, mavlink.MAVLink_statustext_message,
+    mavlink.MAVLink_named_value_float_message,
+)
+# msgid -> (unpacker, or None for a message only logged and counted; its CRC extra)
 _FAST = {cls.id: (cls.unpacker, cls.crc_extra) for cls in FAST_MESSAGES}
+_UNREAD = {cls.id: (cls.unpacker, cls.crc_extra) for cls in mavlink.mavlink_map.values()
+           if cls.id not in _FAST and cls not in PYMAVLINK_MESSAGES}
 
 
 _EXTRA = [bytes((k,)) for k in range(256)]
@@ -63,35 +76,42 @@ def crc16(data: bytes, crc_extra: int) -> int:
 
 
 class Packet(NamedTuple):
-    """A GLOBAL_POSITION_INT or ATTITUDE decoded by `decode_fast`.
+    """A packet judged by `decode_fast`.
 
     msgid: MAVLink message id. sysid, compid: its source. values: the fields in wire order
-    (the pymavlink class's ordered_fieldnames). raw: the packet as received.
+    (the pymavlink class's ordered_fieldnames) for FAST_MESSAGES, None for a message the link
+    does not read. raw: the packet as received.
     """
 
     msgid: int
     sysid: int
     compid: int
-    values: tuple
+    values: tuple | None
     raw: bytes
 
 
 def decode_fast(data: bytes) -> Packet | None:
-    """`data` as a Packet if it is exactly one unsigned MAVLink 2 GLOBAL_POSITION_INT or
-    ATTITUDE packet with a good CRC, else None (pymavlink then judges it)."""
+    """`data` as a Packet if it is exactly one unsigned MAVLink 2 packet with a good CRC of a
+    message the link decodes itself (FAST_MESSAGES) or does not read; else None (pymavlink then
+    judges it)."""
     size = len(data)
     if size < 13 or data[0] != _STX_V2 or data[2] != 0 or size != data[1] + 12:
         return None
     msgid = data[7] | data[8] << 8 | data[9] << 16
     fast = _FAST.get(msgid)
-    if fast is None:
-        return None
+    decode = fast is not None
+    if not decode:
+        fast = _UNREAD.get(msgid)
+        if fast is None:
+            return None
     unpacker, crc_extra = fast
     end = size - 2
     if end - 10 > unpacker.size or crc16(data[1:end], crc_extra) != (
         data[end] | data[end + 1] << 8
     ):
         return None
+    if not decode:
+        return Packet(msgid, data[5], data[6], None, data)
     payload = data[10:end]
     if len(payload) < unpacker.size:  # MAVLink 2 trims trailing zero bytes
         payload += bytes(unpacker.size - len(payload))

@@ -198,9 +198,12 @@ class StateUpdater:
             s.t_heading = t
 
     def vfr_hud(self, s: VehicleState, m) -> None:
-        """VFR_HUD: airspeed and ground speed."""
-        s.airspeed = m.airspeed
-        s.groundspeed = m.groundspeed
+        """VFR_HUD (a pymavlink message): see vfr_hud_fields."""
+        self.vfr_hud_fields(s, (m.airspeed, m.groundspeed))
+
+    def vfr_hud_fields(self, s: VehicleState, values: tuple) -> None:
+        """VFR_HUD fields in wire order (airspeed, groundspeed, ...): the speeds, m/s."""
+        s.airspeed, s.groundspeed = values[0], values[1]
 
     def named_value(self, s: VehicleState, m, seen: float) -> None:
         """NAMED_VALUE_FLOAT "FIELD": the vehicle's own field reading."""

@@ -70,10 +70,45 @@ def test_fast_decode_leaves_everything_else_to_pymavlink():
     assert decode_fast(bytes(bad_crc)) is None
     assert decode_fast(good + good) is None  # two packets in one datagram
     assert decode_fast(good[:-1]) is None
-    assert decode_fast(mavlink.MAVLink_heartbeat_message(1, 3, 0, 0, 4, 3).pack(mav)) is None
+    ack = mavlink.MAVLink_command_ack_message(400, 0, 0, 0, 255, 190).pack(mav)
+    assert decode_fast(ack) is None  # commands wait on it: pymavlink decodes it
+    assert decode_fast(mavlink.MAVLink_statustext_message(6, b"hello").pack(mav)) is None
     signed = mavlink.MAVLink(None, srcSystem=2, srcComponent=1)
     signed.signing.secret_key = bytes(32)
     signed.signing.sign_outgoing = True
     assert decode_fast(mavlink.MAVLink_attitude_message(1, 0.1, 0, 0, 0, 0, 0).pack(signed)) is None
     v1 = mavlink.MAVLink_attitude_message(1, 0.1, 0, 0, 0, 0, 0).pack(mav, force_mavlink1=True)
     assert decode_fast(v1) is None
+
+
+@settings(max_examples=200, deadline=None)
+@given(custom_mode=u32, kind=st.integers(0, 255), autopilot=st.integers(0, 255),
+       base_mode=st.integers(0, 255), status=st.integers(0, 255),
+       airspeed=f32, groundspeed=f32, unix=st.integers(0, 2**64 - 1), boot=u32)
+def test_fast_decode_of_heartbeat_vfr_hud_and_system_time_matches_pymavlink(
+        custom_mode, kind, autopilot, base_mode, status, airspeed, groundspeed, unix, boot):
+    mav = mavlink.MAVLink(None, srcSystem=9, srcComponent=1)
+    for msg in (
+        mavlink.MAVLink_heartbeat_message(kind, autopilot, base_mode, custom_mode, status, 3),
+        mavlink.MAVLink_vfr_hud_message(airspeed, groundspeed, 90, 40, 100.0, -1.5),
+        mavlink.MAVLink_system_time_message(unix, boot),
+    ):
+        packet = msg.pack(mav)
+        fast = decode_fast(packet)
+        assert fast is not None and (fast.msgid, fast.sysid) == (msg.id, 9)
+        assert fast.values == _fields(new_parser().parse_buffer(packet)[0])
+
+
+def test_messages_the_link_does_not_read_are_checked_but_not_decoded():
+    mav = mavlink.MAVLink(None, srcSystem=4, srcComponent=1)
+    packet = mavlink.MAVLink_sys_status_message(0, 0, 0, 500, 12000, -1, -1, 0, 0, 0, 0, 0, 0
+                                                ).pack(mav)
+    fast = decode_fast(packet)
+    assert fast is not None and fast.values is None
+    assert (fast.msgid, fast.sysid, fast.raw) == (mavlink.MAVLINK_MSG_ID_SYS_STATUS, 4, packet)
+    bad = bytearray(packet)
+    bad[-2] ^= 0x01
+    assert decode_fast(bytes(bad)) is None  # a bad CRC is still pymavlink's to count
+    unknown = bytearray(packet)
+    unknown[7:10] = (60000).to_bytes(3, "little")  # no such message in the dialect
+    assert decode_fast(bytes(unknown)) is None
