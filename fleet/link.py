@@ -1,10 +1,11 @@
-"""The station's MAVLink link to every vehicle: one selectors loop over all endpoints.
+"""The station's MAVLink link to every vehicle: one poll loop over all endpoints.
 
-Single-threaded and non-blocking, so N = 200 vehicles cost one `select` and one parse per
-packet: `poll()` reads what is available, updates the per-vehicle states, resolves pending
-commands, sends the GCS heartbeat (1 Hz of vehicle time) and marks vehicles lost after 3 s of
-vehicle time without a heartbeat. Time is the vehicles' time, from a `fleet.clock` clock fed
-by their time_boot_ms. Every packet received or sent is written to an optional TlogWriter.
+Single-threaded and non-blocking, so N = 200 vehicles cost one readiness poll per burst of
+traffic and one parse per packet: `poll()` reads what is available, updates the per-vehicle
+states, resolves pending commands, sends the GCS heartbeat (1 Hz of vehicle time) and marks
+vehicles lost after 3 s of vehicle time without a heartbeat. Time is the vehicles' time, from a
+`fleet.clock` clock fed by their time_boot_ms. Every packet received or sent is written to an
+optional TlogWriter.
 
 Typical use::
 
@@ -23,7 +24,6 @@ from __future__ import annotations
 
 import logging
 import math
-import selectors
 import time
 from collections.abc import Iterable, Sequence
 
@@ -35,7 +35,14 @@ from fleet.clock import Clock, VehicleClock
 from fleet.errors import LinkError
 from fleet.frames import Event
 from fleet.link_commands import CommandHandle, CommandTracker
-from fleet.link_endpoint import GCS_SYSID, Address, Endpoint, Packet, open_endpoint
+from fleet.link_endpoint import (
+    GCS_SYSID,
+    Address,
+    Endpoint,
+    Packet,
+    Readiness,
+    open_endpoint,
+)
 from fleet.link_helpers import CommandHelpers
 from fleet.link_state import (
     MAV_MODE_FLAG_SAFETY_ARMED,
@@ -111,7 +118,7 @@ class Link(CommandHelpers):
         self._routes: dict[int, tuple[Endpoint, Address]] = {}
         self._updater = StateUpdater(self.frame)
         self._events: list[Event] = []
-        self._selector = selectors.DefaultSelector()
+        self._readiness = Readiness()
         self._command_timeout = command_timeout
         self._min_wall = min_wall_timeout
         self.commands = CommandTracker(self._send_command, self._wall_timeout, command_tries)
@@ -119,7 +126,7 @@ class Link(CommandHelpers):
             for spec in endpoints:
                 ep = open_endpoint(spec)
                 self.endpoints.append(ep)
-                self._selector.register(ep.sock, selectors.EVENT_READ, ep)
+                self._readiness.register(ep)
         except LinkError:
             self.close()
             raise
@@ -132,7 +139,7 @@ class Link(CommandHelpers):
         """Close every socket (the tlog is the caller's to close)."""
         for ep in self.endpoints:
             ep.close()
-        self._selector.close()
+        self._readiness.close()
 
     def __enter__(self) -> Link:
         return self
@@ -156,12 +163,12 @@ class Link(CommandHelpers):
         while True:
             now = time.monotonic()
             wait = max(0.0, min(deadline, self._next_housekeeping) - now)
-            ready = self._selector.select(wait)
+            ready = self._readiness.ready(wait)
             now = time.monotonic()
             if ready and wait > 0.0 and COALESCE_WALL > 0.0:
                 # Woken by traffic: let the rest of its burst arrive, then read it in one pass.
                 time.sleep(max(0.0, min(COALESCE_WALL, deadline - now)))
-                ready = self._selector.select(0.0)
+                ready = self._readiness.ready(0.0)
                 now = time.monotonic()
             got = False
             # A udpout endpoint gives one datagram per receive(); select again (without
@@ -173,9 +180,9 @@ class Link(CommandHelpers):
                 # One set of clock readings per round, not per datagram: they differ by
                 # microseconds and cost as much as decoding a packet.
                 seen, stamp = self.clock.now(), time.time()
-                for key, _ in ready:
-                    got |= self._receive(key.data, now, seen, stamp)
-                ready = self._selector.select(0.0)
+                for ep in ready:
+                    got |= self._receive(ep, now, seen, stamp)
+                ready = self._readiness.ready(0.0)
                 now = time.monotonic()
             if now >= self._next_housekeeping:
                 self._housekeeping(now)
@@ -187,7 +194,7 @@ class Link(CommandHelpers):
         for the tlog) are the round's times, in seconds."""
         msgs = ep.receive()
         if ep.closed and ep.stream:
-            self._selector.unregister(ep.sock)
+            self._readiness.unregister(ep)
             self._event("error", f"endpoint {ep.spec} closed by the vehicle")
         if not msgs:
             return False

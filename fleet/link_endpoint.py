@@ -25,6 +25,8 @@ pymavlink's `pack` gives.
 from __future__ import annotations
 
 import contextlib
+import select
+import selectors
 import socket
 import struct
 from typing import NamedTuple
@@ -197,15 +199,17 @@ class Endpoint:
         return good
 
     def _parse(self, data: bytes, addr: Address, good: list) -> None:
-        parser = self._parsers.get(addr)
-        if parser is None:
-            parser = self._parsers[addr] = new_parser()
         if not self.stream:  # a TCP chunk need not start at a packet
             packet = decode_fast(data)
             if packet is not None:
+                if addr not in self._parsers:  # a new source (see known_sources)
+                    self._parsers[addr] = new_parser()
                 good.append((packet, addr))
                 self.packets_in += 1
                 return
+        parser = self._parsers.get(addr)
+        if parser is None:
+            parser = self._parsers[addr] = new_parser()
         bad = 0
         try:
             msgs = parser.parse_buffer(data) or ()
@@ -293,6 +297,48 @@ class Endpoint:
         self.closed = True
         with contextlib.suppress(OSError):
             self.sock.close()
+
+
+class Readiness:
+    """Which endpoints have data to read: epoll where there is one (Linux), the cheapest per
+    ready socket with N = 200 of them, else the platform's `selectors` default."""
+
+    def __init__(self) -> None:
+        self._epoll = select.epoll() if hasattr(select, "epoll") else None
+        self._selector = None if self._epoll is not None else selectors.DefaultSelector()
+        self._by_fd: dict[int, Endpoint] = {}
+
+    def register(self, ep: Endpoint) -> None:
+        """Watch `ep`'s socket."""
+        fd = ep.sock.fileno()
+        self._by_fd[fd] = ep
+        if self._epoll is not None:
+            self._epoll.register(fd, select.EPOLLIN)
+        else:
+            self._selector.register(fd, selectors.EVENT_READ, ep)
+
+    def unregister(self, ep: Endpoint) -> None:
+        """Stop watching `ep` (it is closed, or its peer closed it)."""
+        fd = next((k for k, v in self._by_fd.items() if v is ep), None)
+        if fd is None:
+            return
+        del self._by_fd[fd]
+        with contextlib.suppress(OSError, KeyError, ValueError):
+            if self._epoll is not None:
+                self._epoll.unregister(fd)
+            else:
+                self._selector.unregister(fd)
+
+    def ready(self, timeout: float) -> list[Endpoint]:
+        """The endpoints with data, waiting up to `timeout` seconds (0: do not wait)."""
+        if self._epoll is not None:
+            by_fd = self._by_fd
+            return [by_fd[fd] for fd, _ in self._epoll.poll(timeout) if fd in by_fd]
+        return [key.data for key, _ in self._selector.select(timeout)]
+
+    def close(self) -> None:
+        """Release the poller."""
+        (self._epoll or self._selector).close()
 
 
 def open_endpoint(spec: str, connect_timeout: float = 3.0) -> Endpoint:

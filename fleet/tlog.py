@@ -9,12 +9,14 @@ most the last second of traffic.
 
 from __future__ import annotations
 
+import math
 import struct
 import time
 from pathlib import Path
 from types import TracebackType
 
 _STAMP = struct.Struct(">Q")
+_MAX_CHUNKS = 8192  # records (two chunks each) held before a write regardless of time
 
 
 class TlogWriter:
@@ -36,30 +38,42 @@ class TlogWriter:
         self._flush_interval = flush_interval
         self._file = open(self.path, "wb")  # noqa: SIM115 - closed by close()/__exit__
         self._next_flush = time.monotonic() + flush_interval
+        # Records wait in a list and go to the file in one write per flush: the link writes
+        # every packet it receives or sends, N = 200 vehicles x 80 Hz.
+        self._chunks: list[bytes] = []
+        self._stamp_of = math.nan  # the last timestamp packed, and its bytes
+        self._stamp = b""
 
     def write(self, packet: bytes, timestamp: float | None = None) -> None:
         """Log one raw packet; `timestamp` is seconds since the epoch (default: now)."""
         if timestamp is None:
             timestamp = time.time()
-        self._file.write(_STAMP.pack(int(timestamp * 1e6)) + packet)
+        if timestamp != self._stamp_of:  # packets read together share their stamp
+            self._stamp_of, self._stamp = timestamp, _STAMP.pack(int(timestamp * 1e6))
+        chunks = self._chunks
+        chunks.append(self._stamp)
+        chunks.append(packet)
         self.packets += 1
-        self.maybe_flush()
+        if len(chunks) >= _MAX_CHUNKS or time.monotonic() >= self._next_flush:
+            self.flush()
 
     def maybe_flush(self) -> None:
         """Flush if `flush_interval` has passed since the last flush."""
-        now = time.monotonic()
-        if now >= self._next_flush:
-            self._file.flush()
-            self._next_flush = now + self._flush_interval
+        if time.monotonic() >= self._next_flush:
+            self.flush()
 
     def flush(self) -> None:
-        """Flush buffered packets to the operating system now."""
+        """Write buffered packets to the file and flush it to the operating system now."""
+        if self._chunks:
+            self._file.write(b"".join(self._chunks))
+            self._chunks = []
         self._file.flush()
         self._next_flush = time.monotonic() + self._flush_interval
 
     def close(self) -> None:
         """Flush and close the file (idempotent)."""
         if not self._file.closed:
+            self.flush()
             self._file.close()
 
     @property
