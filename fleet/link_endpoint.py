@@ -92,6 +92,9 @@ class Packet(NamedTuple):
     raw: bytes
 
 
+_new = tuple.__new__
+
+
 def decode_fast(data: bytes) -> Packet | None:
     """`data` as a Packet if it is exactly one unsigned MAVLink 2 packet with a good CRC of a
     message the link decodes itself (FAST_MESSAGES) or does not read; else None (pymavlink then
@@ -112,12 +115,13 @@ def decode_fast(data: bytes) -> Packet | None:
         data[end] | data[end + 1] << 8
     ):
         return None
+    # tuple.__new__ builds the Packet at half the cost of its keyword-checking constructor.
     if not decode:
-        return Packet(msgid, data[5], data[6], None, data)
+        return _new(Packet, (msgid, data[5], data[6], None, data))
     payload = data[10:end]
     if len(payload) < unpacker.size:  # MAVLink 2 trims trailing zero bytes
         payload += bytes(unpacker.size - len(payload))
-    return Packet(msgid, data[5], data[6], unpacker.unpack(payload), data)
+    return _new(Packet, (msgid, data[5], data[6], unpacker.unpack(payload), data))
 
 
 def new_parser() -> mavlink.MAVLink:
