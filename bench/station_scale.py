@@ -9,7 +9,9 @@ seeking phase only (after take-off, streams and GUIDED are set up) it reports:
 - processing latency, wall_sent - wall_tick: the station's own cost from its telemetry
   snapshot to the last turn command on the wire (p50 and p99 over the ticks);
 - telemetry-to-command latency, wall_sent - wall_newest: from the arrival of the newest position
-  used to the last command sent; it also holds the wait for the tick (up to one period, 50 ms);
+  used to the last command sent; it also holds the wait for the tick (up to one period, 50 ms).
+  Arrival is when the link read the packet: it reads a burst up to 2 ms (COALESCE_WALL) after
+  the first datagram of it woke it, so a packet may have arrived up to 2 ms earlier;
 - station CPU seconds per second of flight (time.process_time, user + system);
 - the baseline, measured in the same run on the same traffic while the fakes still fly: bare
   pymavlink parsing every packet the station received during the flight (read back from the
