@@ -152,7 +152,8 @@ class Link(CommandHelpers):
         """Wait up to `timeout` wall seconds for traffic, read what is available, update
         states, resolve commands, send due heartbeats; return the events since the last poll.
 
-        Returns as soon as anything was read (or at `timeout`), so call it in a loop.
+        Returns as soon as anything was read (or at `timeout`), so call it in a loop. After a
+        wait that traffic ended it reads the burst COALESCE_WALL later, in one pass.
         """
         self._step(timeout)
         events, self._events = self._events, []
@@ -162,14 +163,17 @@ class Link(CommandHelpers):
         deadline = time.monotonic() + timeout
         while True:
             now = time.monotonic()
-            wait = max(0.0, min(deadline, self._next_housekeeping) - now)
-            ready = self._readiness.ready(wait)
-            now = time.monotonic()
-            if ready and wait > 0.0 and COALESCE_WALL > 0.0:
-                # Woken by traffic: let the rest of its burst arrive, then read it in one pass.
-                time.sleep(max(0.0, min(COALESCE_WALL, deadline - now)))
-                ready = self._readiness.ready(0.0)
+            until = min(deadline, self._next_housekeeping)
+            ready = self._readiness.ready(0.0)
+            if not ready and until > now:
+                ready = self._readiness.ready(until - now)
                 now = time.monotonic()
+                if ready and COALESCE_WALL > 0.0:
+                    # Woken by traffic: let the rest of its burst arrive, then read it in one
+                    # pass. (Traffic already waiting is read at once, without this pause.)
+                    time.sleep(max(0.0, min(COALESCE_WALL, until - now)))
+                    ready = self._readiness.ready(0.0)
+                    now = time.monotonic()
             got = False
             # A udpout endpoint gives one datagram per receive(); select again (without
             # waiting) for what is left or has arrived since, so a poll reads everything

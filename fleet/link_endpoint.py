@@ -58,7 +58,8 @@ PYMAVLINK_MESSAGES = (
     mavlink.MAVLink_command_ack_message, mavlink.MAVLink_statustext_message,
     mavlink.MAVLink_named_value_float_message,
 )
-# msgid -> (unpacker, or None for a message only logged and counted; its CRC extra)
+# msgid -> (unpacker, CRC extra): the messages decoded here, and those only logged and counted
+# (their unpacker's size bounds the payload)
 _FAST = {cls.id: (cls.unpacker, cls.crc_extra) for cls in FAST_MESSAGES}
 _UNREAD = {cls.id: (cls.unpacker, cls.crc_extra) for cls in mavlink.mavlink_map.values()
            if cls.id not in _FAST and cls not in PYMAVLINK_MESSAGES}
@@ -174,7 +175,7 @@ class Endpoint:
         self._reads = 1 if peer is not None and not stream else self.max_reads
 
     def fileno(self) -> int:
-        """The socket's file descriptor (for selectors)."""
+        """The socket's file descriptor."""
         return self.sock.fileno()
 
     def receive(self) -> list[tuple[mavlink.MAVLink_message | Packet, Address]]:

@@ -16,7 +16,7 @@ from pathlib import Path
 from types import TracebackType
 
 _STAMP = struct.Struct(">Q")
-_MAX_CHUNKS = 8192  # records (two chunks each) held before a write regardless of time
+_MAX_RECORDS = 4096  # records held before a write, whatever the time
 
 
 class TlogWriter:
@@ -40,7 +40,7 @@ class TlogWriter:
         self._next_flush = time.monotonic() + flush_interval
         # Records wait in a list and go to the file in one write per flush: the link writes
         # every packet it receives or sends, N = 200 vehicles x 80 Hz.
-        self._chunks: list[bytes] = []
+        self._chunks: list[bytes] = []  # whole records (stamp + packet)
         self._stamp_of = math.nan  # the last timestamp packed, and its bytes
         self._stamp = b""
 
@@ -51,10 +51,9 @@ class TlogWriter:
         if timestamp != self._stamp_of:  # packets read together share their stamp
             self._stamp_of, self._stamp = timestamp, _STAMP.pack(int(timestamp * 1e6))
         chunks = self._chunks
-        chunks.append(self._stamp)
-        chunks.append(packet)
+        chunks.append(self._stamp + packet)  # one append: an interrupt never splits a record
         self.packets += 1
-        if len(chunks) >= _MAX_CHUNKS or time.monotonic() >= self._next_flush:
+        if len(chunks) >= _MAX_RECORDS or time.monotonic() >= self._next_flush:
             self.flush()
 
     def maybe_flush(self) -> None:
@@ -64,17 +63,19 @@ class TlogWriter:
 
     def flush(self) -> None:
         """Write buffered packets to the file and flush it to the operating system now."""
-        if self._chunks:
-            self._file.write(b"".join(self._chunks))
-            self._chunks = []
+        chunks, self._chunks = self._chunks, []  # taken first: an interrupt never repeats them
+        if chunks:
+            self._file.write(b"".join(chunks))
         self._file.flush()
         self._next_flush = time.monotonic() + self._flush_interval
 
     def close(self) -> None:
         """Flush and close the file (idempotent)."""
         if not self._file.closed:
-            self.flush()
-            self._file.close()
+            try:
+                self.flush()
+            finally:
+                self._file.close()
 
     @property
     def closed(self) -> bool:

@@ -55,3 +55,14 @@ def test_packets_reach_the_file_within_the_flush_interval_without_close(tmp_path
     assert path.stat().st_size == 2 * (8 + len(pkt))
     w.close()
     w.close()
+
+
+def test_a_busy_writer_reaches_the_file_before_the_interval_and_close_writes_the_rest(tmp_path):
+    path = tmp_path / "busy.tlog"
+    w = TlogWriter(path, flush_interval=3600.0)
+    pkt = next(_packets(1))
+    for _ in range(5000):  # more records than the writer holds back
+        w.write(pkt, timestamp=1.0)
+    assert path.stat().st_size >= 4096 * (8 + len(pkt))
+    w.close()
+    assert path.stat().st_size == 5000 * (8 + len(pkt))
