@@ -477,34 +477,41 @@ class Link(CommandHelpers):
         ids = [int(i) for i in ids]
         r = geo.omega_to_yaw_rate(np.broadcast_to(np.asarray(omega, dtype=float), (len(ids),)))
         t_ms = int((self.clock.now() if t is None else t) * 1000) & 0xFFFFFFFF
+        n = len(ids)
         if profile == "ardupilot":
             if speeds is None:
                 speeds = [self.states[i].speed if i in self.states else 0.0 for i in ids]
             out = geo.bank_for_yaw_rate(r, np.asarray(speeds, dtype=float), self.roll_limit)
-            quats = geo.euler_to_quaternion(out, 0.0, 0.0).tolist()
-            mask, yaw_rates = MASK_ARDUPILOT, [0.0] * len(ids)
+            # q of (roll, 0, 0) is (cos roll/2, sin roll/2, 0, 0): geo.euler_to_quaternion's
+            # value, bit for bit, without its general product.
+            qw, qx = np.cos(0.5 * out).tolist(), np.sin(0.5 * out).tolist()
+            mask, yaw_rates = MASK_ARDUPILOT, [0.0] * n
         elif profile == "rate":
             out = r
-            quats = [[1.0, 0.0, 0.0, 0.0]] * len(ids)
+            qw, qx = [1.0] * n, [0.0] * n
             mask, yaw_rates = MASK_RATE, r.tolist()
         else:
             raise LinkError(f"unknown turn profile {profile!r} (use 'ardupilot' or 'rate')")
         # Packed by hand (Endpoint.encode), the same bytes as pymavlink's pack at a third of
-        # its cost: this loop runs over every vehicle at every control tick.
-        tlog = self.tlog
-        for sysid, q, yr in zip(ids, quats, yaw_rates, strict=True):
-            route = self._routes.get(sysid)
+        # its cost: this loop runs over every vehicle at every control tick. The burst shares
+        # one tlog stamp.
+        tlog, routes, states = self.tlog, self._routes, self.states
+        stamp = time.time()
+        pack = _SAT.unpacker.pack
+        for sysid, w, x, yr in zip(ids, qw, qx, yaw_rates, strict=True):
+            route = routes.get(sysid)
             if route is None:
                 continue
             ep, addr = route
-            s = self.states.get(sysid)
+            s = states.get(sysid)
             comp = s.component if s is not None else 1
-            if ep.signs:
-                data = _SAT(t_ms, sysid, comp, mask, q, 0.0, 0.0, yr, 0.0).pack(ep.packer)
+            if ep.packer.signing.sign_outgoing:  # signed: pymavlink packs it (see Endpoint.signs)
+                data = _SAT(t_ms, sysid, comp, mask, [w, x, 0.0, 0.0], 0.0, 0.0, yr, 0.0
+                            ).pack(ep.packer)
             else:
-                payload = _SAT.unpacker.pack(t_ms, *q, 0.0, 0.0, yr, 0.0, sysid, comp, mask)
-                data = ep.encode(_SAT, payload)
+                data = ep.encode(_SAT, pack(t_ms, w, x, 0.0, 0.0, 0.0, 0.0, yr, 0.0, sysid, comp,
+                                            mask))
             if ep.send(data, addr) and tlog is not None:
-                tlog.write(data)
+                tlog.write(data, stamp)
         return np.asarray(out, dtype=float)
 

@@ -137,17 +137,25 @@ class Telemetry:
 
 def telemetry(states: list[VehicleState], t: float) -> Telemetry:
     """Gather `states` into a `Telemetry` snapshot at mission time `t` (seconds)."""
+    # One pass over the states into one array, then columns: this runs every control tick
+    # over every vehicle. Speeds as VehicleState.speed picks them (NaN > 0 is False).
     n = len(states)
+    a = np.array([(s.sysid, s.east, s.north, s.altitude, s.yaw, s.airspeed, s.groundspeed,
+                   s.v_east, s.v_north, s.field_value, s.seen_position, s.alive)
+                  for s in states], dtype=float).reshape(n, 12)
+    ground = np.hypot(a[:, 7], a[:, 8])
+    speeds = np.where(a[:, 5] > 0, a[:, 5],
+                      np.where(a[:, 6] > 0, a[:, 6], np.where(ground > 0, ground, 0.0)))
     return Telemetry(
         t=t,
-        ids=np.array([s.sysid for s in states], dtype=int),
-        positions=np.array([(s.east, s.north) for s in states], dtype=float).reshape(n, 2),
-        altitudes=np.array([s.altitude for s in states], dtype=float),
-        headings=geo.yaw_to_alpha(np.array([s.yaw for s in states], dtype=float)),
-        speeds=np.array([s.speed for s in states], dtype=float),
-        values=np.array([s.field_value for s in states], dtype=float),
-        age=t - np.array([s.seen_position for s in states], dtype=float),
-        alive=np.array([s.alive for s in states], dtype=bool),
+        ids=a[:, 0].astype(int),
+        positions=a[:, 1:3].copy(),
+        altitudes=a[:, 3].copy(),
+        headings=geo.yaw_to_alpha(a[:, 4]),
+        speeds=speeds,
+        values=a[:, 9].copy(),
+        age=t - a[:, 10],
+        alive=a[:, 11].astype(bool),
     )
 
 

@@ -272,6 +272,30 @@ def test_turn_rates_become_left_bank_for_ccw_omega_or_yaw_rate_in_the_rate_profi
     assert all((b - a) % 256 == 1 for a, b in zip(from_gcs, from_gcs[1:], strict=False))
 
 
+def test_a_signing_endpoint_sends_signed_turn_commands_the_vehicle_can_verify(peers):
+    p = peers(1, free_port())
+    key = bytes(range(32))
+    with Link([f"udpout:127.0.0.1:{p.sock.getsockname()[1]}"], ORIGIN) as link:
+        link.wait_for_vehicles(1, timeout=5.0)
+        packer = link.endpoints[0].packer
+        packer.signing.secret_key, packer.signing.sign_outgoing = key, True
+        packer.signing.link_id, packer.signing.timestamp = 1, 1
+        phi = link.send_turn_rates([1], [-0.2], speeds=[18.0])
+        spin(link, 0.1)
+    time.sleep(0.05)
+    sent = [m for m in p.received if m.get_type() == "SET_ATTITUDE_TARGET"]
+    assert len(sent) == 1 and sent[0].get_msgbuf()[2] & mavlink.MAVLINK_IFLAG_SIGNED
+    checker = mavlink.MAVLink(None)
+    checker.signing.secret_key = key
+    checker.signing.sign_outgoing = False
+    checker.signing.allow_unsigned_callback = lambda *_: False
+    (verified,) = checker.parse_buffer(sent[0].get_msgbuf())
+    assert verified.get_type() == "SET_ATTITUDE_TARGET" and verified.get_signed()
+    assert verified.type_mask == 198
+    roll, _, _ = geo.quaternion_to_euler(np.array(verified.q))
+    assert phi[0] > 0 and roll == pytest.approx(phi[0], abs=1e-6)
+
+
 def test_tlog_holds_every_packet_in_and_out_and_pymavlink_reads_the_same_count(
         peers, tmp_path):
     p = peers(1, free_port())
