@@ -1,9 +1,9 @@
 """The Rerun recorder: one `.rrd` per session, logged from the station's frames.
 
-This is the thin edge where the swarm's state becomes Rerun data (only this module and
-`fleet.blueprint`/`fleet.rrd` import rerun). Every quantity is one entity, logged once per frame
-for all vehicles together: one `rr.log` costs tens of microseconds, so a per-vehicle call would not
-scale to 200 aircraft at 20 Hz.
+This is the thin edge where the swarm's state becomes Rerun data (only this module,
+`fleet.recording_rows`, `fleet.blueprint` and `fleet.rrd` import rerun). Every quantity is one
+entity, logged once per frame for all vehicles together: one `rr.log` costs tens of microseconds,
+so a per-vehicle call would not scale to 200 aircraft at 20 Hz.
 
 Map coordinates: a Rerun 2D view draws y downwards, so every map point is logged as
 (east, -north) to keep North up; `fleet.rrd` converts back to ENU.
@@ -15,7 +15,7 @@ a stable slot for the whole recording and absent vehicles are NaN in theirs.
 Two ways to send the same rows: live (default), one `rr.log` per entity as each frame comes, for
 a viewer that shows it at once; batched (`batch=True`, for replay as fast as possible), rows held
 per entity and sent with `rr.send_columns` every `batch_frames` frames, every second of wall time
-and on flush/close. Both build each row with the same code (`_Rows`), so the `.rrd` holds the
+and on flush/close. Both build each row with the same code (`Rows`), so the `.rrd` holds the
 same entities, rows, times and values either way; only the chunking differs.
 """
 
@@ -29,9 +29,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol
 
 import numpy as np
 import pyarrow as pa
@@ -40,12 +38,28 @@ import rerun as rr
 from fleet import blueprint as bp
 from fleet.errors import FleetError
 from fleet.frames import ControlFrame, Event, LinkFrame
+from fleet.heatmap import ScalarField, heatmap
+from fleet.recording_rows import (
+    ARROW_COLORS,
+    ARROW_IDS,
+    LEVEL,
+    ORIGINS,
+    POINT_IDS,
+    POSITIONS,
+    SCALARS,
+    TEXT,
+    VECTORS,
+    ArrowBatch,
+    Component,
+    Rows,
+    row,
+)
 
 log = logging.getLogger(__name__)
 
 FLUSH_INTERVAL = 1.0  # wall seconds between flushes: a crash loses at most this much
 BATCH_FRAMES = 256  # frames held per send in batched mode (about 26 s of a 10 Hz run)
-HEATMAP_PIXELS = 256
+
 MAX_SYSID = 256  # MAVLink system ids are one byte
 
 # Tableau-10: distinct on the dark viewer background; vehicle colour = PALETTE[(id - 1) % 10].
@@ -56,112 +70,12 @@ PALETTE = np.array(
     ],
     dtype=np.uint8,
 )  # fmt: skip
-# Viridis at five stops, interpolated linearly for the field heatmap.
-_VIRIDIS = np.array(
-    [(68, 1, 84), (59, 82, 139), (33, 145, 140), (94, 201, 98), (253, 231, 37)], dtype=float
-)
 _LEVELS = {"info": rr.TextLogLevel.INFO, "warn": rr.TextLogLevel.WARN,
            "error": rr.TextLogLevel.ERROR}  # fmt: skip
 _FLIP = np.array([1.0, -1.0])  # ENU (east, north) -> Rerun 2D (east, -north), and back
-_VEC2 = pa.list_(pa.field("item", pa.float32(), nullable=False), 2)
 
 
-class _Arrow:
-    """A ready Arrow array as a Rerun component batch (skips the archetypes' converters)."""
-
-    __slots__ = ("array",)
-
-    def __init__(self, array: pa.Array) -> None:
-        self.array = array
-
-    def as_arrow_array(self) -> pa.Array:
-        return self.array
-
-
-@dataclass(frozen=True, eq=False)  # identity hash: each is a module constant
-class _Component:
-    """One archetype field: its descriptor, the numpy dtype of its rows, and the Arrow form."""
-
-    descriptor: rr.ComponentDescriptor
-    dtype: type
-    to_arrow: Callable[[np.ndarray], pa.Array]
-
-    def column(self, rows: list[np.ndarray]) -> rr.ComponentColumn:
-        values = self.to_arrow(np.concatenate(rows))
-        return rr.ComponentColumn(self.descriptor, _Arrow(values), lengths=[len(r) for r in rows])
-
-
-def _vec2(values: np.ndarray) -> pa.Array:
-    return pa.FixedSizeListArray.from_arrays(pa.array(values.reshape(-1)), type=_VEC2)
-
-
-def _flat(values: np.ndarray) -> pa.Array:
-    return pa.array(values)
-
-
-def _text(values: np.ndarray) -> pa.Array:
-    return pa.array(values, type=pa.string())
-
-
-_POSITIONS = _Component(rr.Points2D.descriptor_positions(), np.float32, _vec2)
-_POINT_IDS = _Component(rr.Points2D.descriptor_class_ids(), np.uint16, _flat)
-_ORIGINS = _Component(rr.Arrows2D.descriptor_origins(), np.float32, _vec2)
-_VECTORS = _Component(rr.Arrows2D.descriptor_vectors(), np.float32, _vec2)
-_ARROW_IDS = _Component(rr.Arrows2D.descriptor_class_ids(), np.uint16, _flat)
-_ARROW_COLORS = _Component(rr.Arrows2D.descriptor_colors(), np.uint32, _flat)
-_SCALARS = _Component(rr.Scalars.descriptor_scalars(), np.float64, _flat)
-_TEXT = _Component(rr.TextLog.descriptor_text(), object, _text)
-_LEVEL = _Component(rr.TextLog.descriptor_level(), object, _text)
 _M_D_COLORS = {True: 0xFFFFFFFF, False: 0x969696FF}  # RGBA; grey: m_d is the held previous one
-
-
-def _row(component: _Component, values) -> np.ndarray:
-    return np.asarray(values, dtype=component.dtype)
-
-
-def _nanos(seconds: list[float]) -> np.ndarray:
-    """Seconds -> timedelta64[ns], rounded as `set_time(duration=...)` rounds a float."""
-    ns = np.round(np.asarray(seconds, dtype=float) * 1e9).astype(np.int64)
-    return ns.astype("timedelta64[ns]")
-
-
-class _Rows:
-    """Rows of one entity (one set of components) held for one `send_columns` call."""
-
-    __slots__ = ("entity", "components", "t_vehicle", "t_wall", "values")
-
-    def __init__(self, entity: str, components: tuple[_Component, ...]) -> None:
-        self.entity = entity
-        self.components = components
-        self.t_vehicle: list[float] = []
-        self.t_wall: list[float] = []
-        self.values: list[list[np.ndarray]] = [[] for _ in components]
-
-    def add(self, t_vehicle: float, t_wall: float, values: tuple[np.ndarray, ...]) -> None:
-        self.t_vehicle.append(t_vehicle)
-        self.t_wall.append(t_wall)
-        for column, v in zip(self.values, values, strict=True):
-            column.append(v)
-
-    def send(self, stream: rr.RecordingStream) -> None:
-        if not self.t_vehicle:
-            return
-        stream.send_columns(
-            self.entity,
-            indexes=[
-                rr.TimeColumn(bp.VEHICLE_TIME, duration=_nanos(self.t_vehicle)),
-                rr.TimeColumn(bp.WALL_TIME, duration=_nanos(self.t_wall)),
-            ],
-            columns=[c.column(rows) for c, rows in zip(self.components, self.values, strict=True)],
-        )
-        self.t_vehicle, self.t_wall = [], []
-        self.values = [[] for _ in self.components]
-
-
-class ScalarField(Protocol):
-    """What the recorder needs of a `fleet.fields.Field`."""
-
-    def value(self, points: np.ndarray) -> np.ndarray: ...
 
 
 def vehicle_colors(ids: np.ndarray) -> np.ndarray:
@@ -185,30 +99,6 @@ def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
-
-
-def heatmap(
-    field: ScalarField, extent: tuple[float, float, float, float], pixels: int = HEATMAP_PIXELS
-) -> np.ndarray:
-    """(H, W, 3) uint8 image of the field over `extent`, row 0 = northern edge (North up).
-
-    Args:
-        field: anything with `value(points (..., 2) metres ENU) -> (...)`.
-        extent: (xmin, xmax, ymin, ymax) metres ENU.
-        pixels: samples along the longer side; square pixels.
-    """
-    xmin, xmax, ymin, ymax = extent
-    step = max(xmax - xmin, ymax - ymin) / pixels
-    xs = xmin + step * (np.arange(max(1, round((xmax - xmin) / step))) + 0.5)
-    ys = ymax - step * (np.arange(max(1, round((ymax - ymin) / step))) + 0.5)
-    grid = np.stack(np.meshgrid(xs, ys), axis=-1)
-    values = np.asarray(field.value(grid), dtype=float)
-    finite = np.isfinite(values)
-    lo, hi = (values[finite].min(), values[finite].max()) if finite.any() else (0.0, 1.0)
-    t = np.where(finite, (values - lo) / (hi - lo if hi > lo else 1.0), 0.0)
-    stops = np.linspace(0.0, 1.0, len(_VIRIDIS))
-    rgb = np.stack([np.interp(t, stops, _VIRIDIS[:, c]) for c in range(3)], axis=-1)
-    return rgb.astype(np.uint8)
 
 
 class Recorder:
@@ -258,7 +148,7 @@ class Recorder:
         self.path = Path(path)
         self.batch = batch
         self._batch_frames = max(1, int(batch_frames))
-        self._pending: dict[tuple[str, tuple[_Component, ...]], _Rows] = {}
+        self._pending: dict[tuple[str, tuple[Component, ...]], Rows] = {}
         self._pending_frames = 0
         self._arrow_of: dict[tuple[int, Callable], tuple[np.ndarray, pa.Array]] = {}
         if extent is None and field is not None:
@@ -396,7 +286,7 @@ class Recorder:
         self,
         times: tuple[float, float],
         entity: str,
-        components: tuple[_Component, ...],
+        components: tuple[Component, ...],
         *values: np.ndarray,
     ) -> None:
         """One row of `entity`: logged now (live) or held for the next batch."""
@@ -406,17 +296,17 @@ class Recorder:
             return
         rows = self._pending.get((entity, components))
         if rows is None:
-            rows = self._pending[(entity, components)] = _Rows(entity, components)
+            rows = self._pending[(entity, components)] = Rows(entity, components)
         rows.add(*times, values)
 
-    def _described(self, component: _Component, values: np.ndarray) -> rr.DescribedComponentBatch:
+    def _described(self, component: Component, values: np.ndarray) -> rr.DescribedComponentBatch:
         """`values` as a component batch, converted once per record however many entities
         share it (positions and ids go to the vehicles, trails and headings)."""
         key = (id(values), component.to_arrow)
         cached = self._arrow_of.get(key)
         if cached is None:  # the cache holds `values` too, so its id is not reused meanwhile
             cached = self._arrow_of[key] = (values, component.to_arrow(values))
-        return rr.DescribedComponentBatch(_Arrow(cached[1]), component.descriptor)
+        return rr.DescribedComponentBatch(ArrowBatch(cached[1]), component.descriptor)
 
     def _estimate_wall(self, t_vehicle: float) -> float:
         """Wall time of a non-frame record: from the frames' clock rate, else the recorder's."""
@@ -484,15 +374,15 @@ class Recorder:
         c = (np.asarray(frame.centroid, dtype=float) * _FLIP).astype(np.float32).reshape(1, 2)
         m_d = (2.5 * self._arrow * np.asarray(frame.m_d, dtype=float) * _FLIP).reshape(1, 2)
         emit = self._emit
-        emit(at, bp.VEHICLES, (_POSITIONS, _POINT_IDS), p, class_ids)
-        emit(at, bp.TRAILS, (_POSITIONS, _POINT_IDS), p, class_ids)
-        emit(at, bp.HEADINGS, (_ORIGINS, _VECTORS, _ARROW_IDS), p, arrows.astype(np.float32),
+        emit(at, bp.VEHICLES, (POSITIONS, POINT_IDS), p, class_ids)
+        emit(at, bp.TRAILS, (POSITIONS, POINT_IDS), p, class_ids)
+        emit(at, bp.HEADINGS, (ORIGINS, VECTORS, ARROW_IDS), p, arrows.astype(np.float32),
              class_ids)
-        emit(at, bp.CENTROID, (_POSITIONS,), c)
-        emit(at, bp.M_D, (_ORIGINS, _VECTORS), c, m_d.astype(np.float32))
+        emit(at, bp.CENTROID, (POSITIONS,), c)
+        emit(at, bp.M_D, (ORIGINS, VECTORS), c, m_d.astype(np.float32))
         if frame.m_d_valid != self._m_d_valid:
             self._m_d_valid = bool(frame.m_d_valid)
-            emit(at, bp.M_D, (_ARROW_COLORS,), _row(_ARROW_COLORS, [_M_D_COLORS[self._m_d_valid]]))
+            emit(at, bp.M_D, (ARROW_COLORS,), row(ARROW_COLORS, [_M_D_COLORS[self._m_d_valid]]))
         l_hat_norm = float(np.hypot(*frame.l_hat))
         for entity, value in (
             (bp.DISTANCE, frame.distance_to_source),
@@ -500,9 +390,9 @@ class Recorder:
             (bp.L_HAT_NORM, l_hat_norm),
             (bp.DEGENERACY, frame.degeneracy),
         ):
-            emit(at, entity, (_SCALARS,), _row(_SCALARS, [value]))
-        emit(at, bp.DELTA, (_SCALARS,), self._per_slot(slots, frame.delta))
-        emit(at, bp.OMEGA, (_SCALARS,), self._per_slot(slots, frame.omega))
+            emit(at, entity, (SCALARS,), row(SCALARS, [value]))
+        emit(at, bp.DELTA, (SCALARS,), self._per_slot(slots, frame.delta))
+        emit(at, bp.OMEGA, (SCALARS,), self._per_slot(slots, frame.omega))
         self._pending_frames += 1
         self._maybe_flush()
 
@@ -511,7 +401,7 @@ class Recorder:
         at = self._times(frame.t_vehicle)
         slots = self._slots(frame.ids)
         alive = np.asarray(frame.alive, dtype=float)
-        self._emit(at, bp.ALIVE, (_SCALARS,), self._per_slot(slots, alive))
+        self._emit(at, bp.ALIVE, (SCALARS,), self._per_slot(slots, alive))
         self._maybe_flush()
 
     def log_event(self, event: Event) -> None:
@@ -519,7 +409,7 @@ class Recorder:
         at = self._times(event.t_vehicle)
         text = event.text if event.vehicle is None else f"[v{event.vehicle}] {event.text}"
         level = _LEVELS.get(event.level, rr.TextLogLevel.INFO)
-        self._emit(at, bp.EVENTS, (_TEXT, _LEVEL), _row(_TEXT, [text]), _row(_LEVEL, [str(level)]))
+        self._emit(at, bp.EVENTS, (TEXT, LEVEL), row(TEXT, [text]), row(LEVEL, [str(level)]))
         self._maybe_flush()
 
     def log_commanded(
@@ -545,7 +435,7 @@ class Recorder:
             self._commanded_labels.add(label)
             self._log_commanded_names(label)
         values = self._per_slot(slots, np.asarray(omega, dtype=float))
-        self._emit(at, f"{bp.COMMANDED}/{label}", (_SCALARS,), values)
+        self._emit(at, f"{bp.COMMANDED}/{label}", (SCALARS,), values)
         self._maybe_flush()
 
     def _log_commanded_names(self, label: str) -> None:

@@ -17,7 +17,8 @@ from fleet.commands import view
 from fleet.errors import FleetError
 from fleet.fields import GaussianField
 from fleet.frames import ControlFrame, Event, LinkFrame
-from fleet.recording import Recorder, heatmap
+from fleet.heatmap import heatmap
+from fleet.recording import Recorder
 from fleet.rrd import RrdRecording, read_points, read_scalars
 
 REPO = Path(__file__).resolve().parents[1]

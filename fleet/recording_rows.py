@@ -1,0 +1,112 @@
+"""Rows of the Rerun recording: archetype components, their Arrow form, per-entity columns.
+
+`fleet.recording` builds every row it logs with `row` (one numpy array per component) and logs
+it live with one `rr.log`, or holds it in a `Rows` and sends many at once with
+`rr.RecordingStream.send_columns`. The Arrow arrays are built here directly: the archetypes'
+converters would cost more than the data at 200 vehicles and 20 Hz.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import pyarrow as pa
+import rerun as rr
+
+from fleet import blueprint as bp
+
+_VEC2 = pa.list_(pa.field("item", pa.float32(), nullable=False), 2)
+
+
+class ArrowBatch:
+    """A ready Arrow array as a Rerun component batch (skips the archetypes' converters)."""
+
+    __slots__ = ("array",)
+
+    def __init__(self, array: pa.Array) -> None:
+        self.array = array
+
+    def as_arrow_array(self) -> pa.Array:
+        return self.array
+
+
+@dataclass(frozen=True, eq=False)  # identity hash: each is a module constant
+class Component:
+    """One archetype field: its descriptor, the numpy dtype of its rows, and the Arrow form."""
+
+    descriptor: rr.ComponentDescriptor
+    dtype: type
+    to_arrow: Callable[[np.ndarray], pa.Array]
+
+    def column(self, rows: list[np.ndarray]) -> rr.ComponentColumn:
+        values = self.to_arrow(np.concatenate(rows))
+        lengths = [len(r) for r in rows]
+        return rr.ComponentColumn(self.descriptor, ArrowBatch(values), lengths=lengths)
+
+
+def _vec2(values: np.ndarray) -> pa.Array:
+    return pa.FixedSizeListArray.from_arrays(pa.array(values.reshape(-1)), type=_VEC2)
+
+
+def _flat(values: np.ndarray) -> pa.Array:
+    return pa.array(values)
+
+
+def _text(values: np.ndarray) -> pa.Array:
+    return pa.array(values, type=pa.string())
+
+
+POSITIONS = Component(rr.Points2D.descriptor_positions(), np.float32, _vec2)
+POINT_IDS = Component(rr.Points2D.descriptor_class_ids(), np.uint16, _flat)
+ORIGINS = Component(rr.Arrows2D.descriptor_origins(), np.float32, _vec2)
+VECTORS = Component(rr.Arrows2D.descriptor_vectors(), np.float32, _vec2)
+ARROW_IDS = Component(rr.Arrows2D.descriptor_class_ids(), np.uint16, _flat)
+ARROW_COLORS = Component(rr.Arrows2D.descriptor_colors(), np.uint32, _flat)
+SCALARS = Component(rr.Scalars.descriptor_scalars(), np.float64, _flat)
+TEXT = Component(rr.TextLog.descriptor_text(), object, _text)
+LEVEL = Component(rr.TextLog.descriptor_level(), object, _text)
+
+
+def row(component: Component, values) -> np.ndarray:
+    return np.asarray(values, dtype=component.dtype)
+
+
+def nanos(seconds: list[float]) -> np.ndarray:
+    """Seconds -> timedelta64[ns], rounded as `set_time(duration=...)` rounds a float."""
+    ns = np.round(np.asarray(seconds, dtype=float) * 1e9).astype(np.int64)
+    return ns.astype("timedelta64[ns]")
+
+
+class Rows:
+    """Rows of one entity (one set of components) held for one `send_columns` call."""
+
+    __slots__ = ("entity", "components", "t_vehicle", "t_wall", "values")
+
+    def __init__(self, entity: str, components: tuple[Component, ...]) -> None:
+        self.entity = entity
+        self.components = components
+        self.t_vehicle: list[float] = []
+        self.t_wall: list[float] = []
+        self.values: list[list[np.ndarray]] = [[] for _ in components]
+
+    def add(self, t_vehicle: float, t_wall: float, values: tuple[np.ndarray, ...]) -> None:
+        self.t_vehicle.append(t_vehicle)
+        self.t_wall.append(t_wall)
+        for column, v in zip(self.values, values, strict=True):
+            column.append(v)
+
+    def send(self, stream: rr.RecordingStream) -> None:
+        if not self.t_vehicle:
+            return
+        stream.send_columns(
+            self.entity,
+            indexes=[
+                rr.TimeColumn(bp.VEHICLE_TIME, duration=nanos(self.t_vehicle)),
+                rr.TimeColumn(bp.WALL_TIME, duration=nanos(self.t_wall)),
+            ],
+            columns=[c.column(rows) for c, rows in zip(self.components, self.values, strict=True)],
+        )
+        self.t_vehicle, self.t_wall = [], []
+        self.values = [[] for _ in self.components]
