@@ -24,9 +24,10 @@ from fleet.controller import ControllerConfig, SwarmController
 from fleet.fields import Sensor
 from fleet.frames import ControlFrame, Event, LinkFrame
 from fleet.link import HOUSEKEEPING_VEHICLE as HOUSEKEEPING
-from fleet.link import LOST_AFTER, MASK_ARDUPILOT, SEVERITY_LEVEL
+from fleet.link import LOST_AFTER, SEVERITY_LEVEL
 from fleet.link_endpoint import GCS_SYSID
 from fleet.link_state import MAV_MODE_FLAG_SAFETY_ARMED, StateUpdater, VehicleState, mode_name
+from fleet.link_turns import MASK_ARDUPILOT
 from fleet.station import LINK_LOG_PERIOD, STALE_AFTER
 
 SAMPLE_PERIOD = 0.1  # s of vehicle time between frames of a log without command bursts
