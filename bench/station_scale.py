@@ -205,7 +205,7 @@ def fly(n: int, seconds: float, recorder: bool, pinned: bool = False) -> Flight:
 
                 field = mission.build_field()
                 rec = Recorder(tmp / "session.rrd", recording_name=mission.name, field=field,
-                               extent=map_extent(mission, positions),
+                               extent=map_extent(mission),
                                source=tuple(float(x) for x in field.source),
                                epsilon=mission.run.epsilon)
             station = TimedStation(mission, link, rec, expected=n)
