@@ -258,15 +258,17 @@ def median(flights: list[Flight]) -> Flight:
     return Flight(**values)
 
 
-def table(rows: list[Flight], seconds: float, runs: int, recorder: bool, pinned: bool) -> str:
+def table(rows: list[Flight], spreads: list[tuple[float, float]], seconds: float, runs: int,
+          recorder: bool, pinned: bool) -> str:
     head = ("| N | control Hz | processing p50 / p99 ms | telemetry-to-command p50 / p99 ms "
-            "| packets in /s | station CPU s/s | bare pymavlink CPU s/s | ratio | load (1 min) |")
-    lines = [head, "|" + "---|" * 9]
-    for r in rows:
+            "| packets in /s | station CPU s/s | bare pymavlink CPU s/s | ratio | ratio min-max "
+            "| load (1 min) |")
+    lines = [head, "|" + "---|" * 10]
+    for r, (lo, hi) in zip(rows, spreads, strict=True):
         lines.append(
             f"| {r.n} | {r.hz:.1f} | {r.proc_p50:.2f} / {r.proc_p99:.2f} | "
             f"{r.t2c_p50:.1f} / {r.t2c_p99:.1f} | {r.packets_in:.0f} | {r.cpu:.3f} | "
-            f"{r.bare:.3f} | {r.cpu / r.bare:.2f} | {r.load:.2f} |"
+            f"{r.bare:.3f} | {r.cpu / r.bare:.2f} | {lo:.2f}-{hi:.2f} | {r.load:.2f} |"
         )
     note = (f"\nMedians of {runs} flight(s) of {seconds:g} s vehicle time per size, fakes at "
             f"speed-up 1 in one other process, control at {RATE_HZ:g} Hz, tlog on, Rerun "
@@ -288,7 +290,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="fakes on the last CPU, the station on the others (no wake-ups of "
                          "the fakes preempting a tick)")
     args = ap.parse_args(argv)
-    rows = []
+    rows, spreads = [], []
     for n in args.sizes:
         flights = []
         for k in range(args.runs):
@@ -301,8 +303,10 @@ def main(argv: list[str] | None = None) -> int:
                   f"{f.cpu / f.bare:.2f}x, fakes {f.fakes_cpu:.2f} CPU s/s, load {f.load:.2f}",
                   flush=True)
         rows.append(median(flights))
+        ratios = [f.cpu / f.bare for f in flights]
+        spreads.append((min(ratios), max(ratios)))
     print()
-    print(table(rows, args.seconds, args.runs, args.recorder, args.pin))
+    print(table(rows, spreads, args.seconds, args.runs, args.recorder, args.pin))
     return 0
 
 
