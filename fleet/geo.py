@@ -90,6 +90,14 @@ def yaw_rate_for_bank(phi, speed):
     return GRAVITY * np.tan(np.asarray(phi, dtype=float)) / np.asarray(speed, dtype=float)
 
 
+def roll_quaternion(roll):
+    """(w, x) of the quaternion of a pure roll (rad), each (...): euler_to_quaternion(roll, 0, 0)
+    is (w, x, 0, 0), bit for bit, and this skips its general product (every vehicle, every
+    control tick)."""
+    roll = np.asarray(roll, float)
+    return np.cos(roll / 2), np.sin(roll / 2)
+
+
 def euler_to_quaternion(roll, pitch, yaw):
     """ZYX Euler angles (rad) to quaternions (..., 4) ordered (w, x, y, z) as MAVLink."""
     roll, pitch, yaw = np.broadcast_arrays(

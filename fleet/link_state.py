@@ -101,15 +101,6 @@ class VehicleState:
         """Radians, the paper's alpha (CCW from East) in (-pi, pi]."""
         return geo.yaw_to_alpha(self.yaw)
 
-    @property
-    def speed(self) -> float:
-        """Best airspeed estimate for turn planning, m/s: VFR_HUD's airspeed, else its ground
-        speed, else the ground speed of GLOBAL_POSITION_INT, else 0."""
-        for v in (self.airspeed, self.groundspeed, math.hypot(self.v_east, self.v_north)):
-            if v > 0.0:
-                return v
-        return 0.0
-
 
 @dataclass(frozen=True)
 class Telemetry:
@@ -135,24 +126,37 @@ class Telemetry:
     alive: np.ndarray
 
 
+def speed_estimate(airspeed, groundspeed, v_east, v_north) -> np.ndarray:
+    """Best airspeed estimate for turn planning, m/s, elementwise: VFR_HUD's airspeed, else its
+    ground speed, else the ground speed of GLOBAL_POSITION_INT (v_east, v_north), else 0. NaN
+    (not received yet) counts as missing."""
+    ground = np.hypot(v_east, v_north)
+    return np.where(airspeed > 0, airspeed,
+                    np.where(groundspeed > 0, groundspeed, np.where(ground > 0, ground, 0.0)))
+
+
+def best_speeds(states: list[VehicleState]) -> np.ndarray:
+    """(N,) speed_estimate of each state, m/s."""
+    a = np.array([(s.airspeed, s.groundspeed, s.v_east, s.v_north) for s in states],
+                 dtype=float).reshape(len(states), 4)
+    return speed_estimate(a[:, 0], a[:, 1], a[:, 2], a[:, 3])
+
+
 def telemetry(states: list[VehicleState], t: float) -> Telemetry:
     """Gather `states` into a `Telemetry` snapshot at mission time `t` (seconds)."""
     # One pass over the states into one array, then columns: this runs every control tick
-    # over every vehicle. Speeds as VehicleState.speed picks them (NaN > 0 is False).
+    # over every vehicle.
     n = len(states)
     a = np.array([(s.sysid, s.east, s.north, s.altitude, s.yaw, s.airspeed, s.groundspeed,
                    s.v_east, s.v_north, s.field_value, s.seen_position, s.alive)
                   for s in states], dtype=float).reshape(n, 12)
-    ground = np.hypot(a[:, 7], a[:, 8])
-    speeds = np.where(a[:, 5] > 0, a[:, 5],
-                      np.where(a[:, 6] > 0, a[:, 6], np.where(ground > 0, ground, 0.0)))
     return Telemetry(
         t=t,
         ids=a[:, 0].astype(int),
         positions=a[:, 1:3].copy(),
         altitudes=a[:, 3].copy(),
         headings=geo.yaw_to_alpha(a[:, 4]),
-        speeds=speeds,
+        speeds=speed_estimate(a[:, 5], a[:, 6], a[:, 7], a[:, 8]),
         values=a[:, 9].copy(),
         age=t - a[:, 10],
         alive=a[:, 11].astype(bool),

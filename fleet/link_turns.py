@@ -15,6 +15,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from fleet import geo
 from fleet.errors import LinkError
+from fleet.link_state import VehicleState, best_speeds
 
 MASK_ARDUPILOT = 198  # ArduPlane: roll from q only (see send_turn_rates)
 MASK_RATE = 195  # body_yaw_rate only, attitude ignored
@@ -55,11 +56,9 @@ class TurnCommands:
         n = len(ids)
         if profile == "ardupilot":
             if speeds is None:
-                speeds = [self.states[i].speed if i in self.states else 0.0 for i in ids]
+                speeds = best_speeds([self.states.get(i) or VehicleState(i) for i in ids])
             out = geo.bank_for_yaw_rate(r, np.asarray(speeds, dtype=float), self.roll_limit)
-            # q of (roll, 0, 0) is (cos roll/2, sin roll/2, 0, 0): geo.euler_to_quaternion's
-            # value, bit for bit, without its general product.
-            qw, qx = np.cos(0.5 * out).tolist(), np.sin(0.5 * out).tolist()
+            qw, qx = (c.tolist() for c in geo.roll_quaternion(out))
             mask, yaw_rates = MASK_ARDUPILOT, [0.0] * n
         elif profile == "rate":
             out = r
@@ -80,7 +79,7 @@ class TurnCommands:
             ep, addr = route
             s = states.get(sysid)
             comp = s.component if s is not None else 1
-            if ep.packer.signing.sign_outgoing:  # signed: pymavlink packs it (see Endpoint.signs)
+            if ep.signs:  # a signed packet is pymavlink's to pack
                 data = _SAT(t_ms, sysid, comp, mask, [w, x, 0.0, 0.0], 0.0, 0.0, yr, 0.0
                             ).pack(ep.packer)
             else:

@@ -26,7 +26,13 @@ from fleet.frames import ControlFrame, Event, LinkFrame
 from fleet.link import HOUSEKEEPING_VEHICLE as HOUSEKEEPING
 from fleet.link import LOST_AFTER, SEVERITY_LEVEL
 from fleet.link_endpoint import GCS_SYSID
-from fleet.link_state import MAV_MODE_FLAG_SAFETY_ARMED, StateUpdater, VehicleState, mode_name
+from fleet.link_state import (
+    MAV_MODE_FLAG_SAFETY_ARMED,
+    StateUpdater,
+    VehicleState,
+    best_speeds,
+    mode_name,
+)
 from fleet.link_turns import MASK_ARDUPILOT
 from fleet.station import LINK_LOG_PERIOD, STALE_AFTER
 
@@ -332,7 +338,7 @@ class Replayer:
             return
         self.summary.ticks += 1
         states = [s for _, s in sent]
-        omega = decode_turn_rates([m for m, _ in sent], np.array([s.speed for s in states]))
+        omega = decode_turn_rates([m for m, _ in sent], best_speeds(states))
         frame = self._frame(t, wall - self._wall_t0, states, omega)
         if self._controller is not None:
             frame = self._recompute(frame, states)

@@ -53,8 +53,10 @@ class TlogWriter:
         chunks = self._chunks
         chunks.append(self._stamp + packet)  # one append: an interrupt never splits a record
         self.packets += 1
-        if len(chunks) >= _MAX_RECORDS or time.monotonic() >= self._next_flush:
+        if len(chunks) >= _MAX_RECORDS:
             self.flush()
+        else:
+            self.maybe_flush()
 
     def maybe_flush(self) -> None:
         """Flush if `flush_interval` has passed since the last flush."""

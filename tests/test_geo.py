@@ -86,3 +86,11 @@ def test_roll_only_quaternion_matches_mavlink_order_w_x_y_z():
 
 def test_ned_velocity_becomes_east_north():
     np.testing.assert_allclose(geo.ned_to_enu(3.0, 4.0), [4.0, 3.0])
+
+
+def test_roll_quaternion_is_the_euler_quaternion_of_a_pure_roll_bit_for_bit():
+    roll = np.random.default_rng(3).uniform(-1.2, 1.2, 1000)
+    w, x = geo.roll_quaternion(roll)
+    q = geo.euler_to_quaternion(roll, 0.0, 0.0)
+    assert np.array_equal(w, q[:, 0]) and np.array_equal(x, q[:, 1])
+    assert not q[:, 2:].any()

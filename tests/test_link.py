@@ -380,3 +380,14 @@ def test_heading_follows_a_vehicle_that_rebooted():
     assert s.heading == pytest.approx(0.0)  # heading East
     updater.position_fields(s, (2_000, lat, lon, 0, 100_000, 0, 0, 0, 0), 2.0, 2.0)
     assert s.heading == pytest.approx(math.pi / 2)  # North, after the reboot
+
+
+def test_speed_for_turn_planning_falls_back_from_airspeed_to_ground_speeds_then_zero():
+    from fleet.link_state import VehicleState, best_speeds, telemetry
+
+    states = [VehicleState(1, airspeed=15.0, groundspeed=12.0),
+              VehicleState(2, airspeed=0.0, groundspeed=12.0),
+              VehicleState(3, v_east=3.0, v_north=4.0),
+              VehicleState(4)]
+    assert best_speeds(states).tolist() == [15.0, 12.0, 5.0, 0.0]
+    assert telemetry(states, 0.0).speeds.tolist() == [15.0, 12.0, 5.0, 0.0]
