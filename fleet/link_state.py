@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fleet import geo
+from fleet.frames import LinkFrame
 
 PLANE_MODES = {
     0: "MANUAL", 1: "CIRCLE", 2: "STABILIZE", 3: "TRAINING", 4: "ACRO", 5: "FBWA", 6: "FBWB",
@@ -160,6 +161,18 @@ def telemetry(states: list[VehicleState], t: float) -> Telemetry:
         values=a[:, 9].copy(),
         age=t - a[:, 10],
         alive=a[:, 11].astype(bool),
+    )
+
+
+def link_frame(states: list[VehicleState], t: float) -> LinkFrame:
+    """Every vehicle's link state (alive, mode, armed) at mission time `t` (seconds), for the
+    recording; the station and replay both log it."""
+    return LinkFrame(
+        t_vehicle=t,
+        ids=np.array([s.sysid for s in states], dtype=int),
+        alive=np.array([s.alive for s in states], dtype=bool),
+        modes=tuple(s.mode for s in states),
+        armed=np.array([s.armed for s in states], dtype=bool),
     )
 
 

@@ -22,7 +22,7 @@ from fleet import geo
 from fleet.clock import VehicleClock
 from fleet.controller import ControllerConfig, SwarmController
 from fleet.fields import Sensor
-from fleet.frames import ControlFrame, Event, LinkFrame
+from fleet.frames import ControlFrame, Event
 from fleet.link import HOUSEKEEPING_VEHICLE as HOUSEKEEPING
 from fleet.link import LOST_AFTER, SEVERITY_LEVEL
 from fleet.link_endpoint import GCS_SYSID
@@ -31,7 +31,9 @@ from fleet.link_state import (
     StateUpdater,
     VehicleState,
     best_speeds,
+    link_frame,
     mode_name,
+    telemetry,
 )
 from fleet.link_turns import MASK_ARDUPILOT
 from fleet.station import LINK_LOG_PERIOD, STALE_AFTER
@@ -261,13 +263,7 @@ class Replayer:
         """Log every vehicle's link state: on a change (`force`), else every 0.5 s."""
         if not force and (self._t0 is None or self._since(t) < self._next_link_log):
             return
-        states = [self.states[i] for i in sorted(self.states)]
-        frame = LinkFrame(
-            t_vehicle=t, ids=np.array([s.sysid for s in states], dtype=int),
-            alive=np.array([s.alive for s in states], dtype=bool),
-            modes=tuple(s.mode for s in states),
-            armed=np.array([s.armed for s in states], dtype=bool),
-        )
+        frame = link_frame([self.states[i] for i in sorted(self.states)], t)
         if self._t0 is None:
             self._pending.append(("links", frame))
             return
@@ -284,13 +280,11 @@ class Replayer:
 
     def _frame(self, t: float, wall: float, states: list[VehicleState], omega) -> ControlFrame:
         n = len(states)
-        positions = np.array([s.position for s in states], dtype=float).reshape(n, 2)
+        snap = telemetry(states, t)  # the arrays the station's tick took from its link
         return ControlFrame(
-            t_vehicle=t, t_wall=wall, ids=np.array([s.sysid for s in states], dtype=int),
-            positions=positions, headings=np.array([s.heading for s in states], dtype=float),
-            altitudes=np.array([s.altitude for s in states], dtype=float),
-            values=np.array([s.field_value for s in states], dtype=float),
-            centroid=positions.mean(axis=0) if n else np.full(2, np.nan),
+            t_vehicle=t, t_wall=wall, ids=snap.ids, positions=snap.positions,
+            headings=snap.headings, altitudes=snap.altitudes, values=snap.values,
+            centroid=snap.positions.mean(axis=0) if n else np.full(2, np.nan),
             l_hat=np.full(2, np.nan), m_d=np.full(2, np.nan), m_d_valid=False,
             delta=np.full(n, np.nan), omega=np.full(n, np.nan) if omega is None else omega,
         )

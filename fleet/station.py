@@ -22,6 +22,7 @@ from fleet.fields import Sensor
 from fleet.frames import Event, LinkFrame
 from fleet.geo import GRAVITY
 from fleet.link import Link
+from fleet.link_state import link_frame
 from fleet.mission import Mission
 
 log = logging.getLogger(__name__)
@@ -421,14 +422,7 @@ class Station:
                 return f"duration {run.duration:g} s reached"
 
     def _link_frame(self, t: float) -> LinkFrame:
-        states = [self.link.states[i] for i in self.link.ids(alive_only=False)]
-        return LinkFrame(
-            t_vehicle=t,
-            ids=np.array([s.sysid for s in states], dtype=int),
-            alive=np.array([s.alive for s in states], dtype=bool),
-            modes=tuple(s.mode for s in states),
-            armed=np.array([s.armed for s in states], dtype=bool),
-        )
+        return link_frame([self.link.states[i] for i in self.link.ids(alive_only=False)], t)
 
     def _end(self) -> None:
         mode = "RTL" if self.mission.run.end == "rtl" else "LOITER"
