@@ -25,8 +25,8 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from fleet.commands.replay import replay
-from fleet.geo import LocalFrame
-from fleet.mission import load_mission
+from fleet.link.geo import LocalFrame
+from fleet.mission.spec import load_mission
 
 ROOT = Path(__file__).resolve().parents[1]
 MISSION = ROOT / "missions" / "gaussian-5.toml"

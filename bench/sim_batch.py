@@ -19,8 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from fleet import sim, swarms
-from fleet.mission import load_mission
+from fleet.mission.spec import load_mission
+from fleet.sim import dynamics as sim
+from fleet.sim import swarms
 
 MISSION = Path(__file__).resolve().parent.parent / "missions" / "paper-sim.toml"
 

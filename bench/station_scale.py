@@ -50,13 +50,13 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 from fakes_util import free_base_port  # noqa: E402
 
-from fleet.clock import VehicleClock  # noqa: E402
-from fleet.fakes_process import FakeFleet, fake_launch  # noqa: E402
-from fleet.link import Link  # noqa: E402
-from fleet.mission import parse_mission  # noqa: E402
-from fleet.session import map_extent, start_positions  # noqa: E402
-from fleet.station import Station  # noqa: E402
-from fleet.tlog import TlogWriter  # noqa: E402
+from fleet.link.clock import VehicleClock  # noqa: E402
+from fleet.link.link import Link  # noqa: E402
+from fleet.link.tlog import TlogWriter  # noqa: E402
+from fleet.mission.spec import parse_mission  # noqa: E402
+from fleet.station.fakes import FakeFleet, fake_launch  # noqa: E402
+from fleet.station.session import map_extent, start_positions  # noqa: E402
+from fleet.station.station import Station  # noqa: E402
 
 RATE_HZ = 20.0
 TICK = os.sysconf("SC_CLK_TCK")
@@ -201,7 +201,7 @@ def fly(n: int, seconds: float, recorder: bool, pinned: bool = False) -> Flight:
                      roll_limit=math.radians(v.roll_limit_deg)) as link:
             rec = None
             if recorder:
-                from fleet.recording import Recorder
+                from fleet.record.recorder import Recorder
 
                 field = mission.build_field()
                 rec = Recorder(tmp / "session.rrd", recording_name=mission.name, field=field,

@@ -109,7 +109,7 @@ class Server:
         self.field = None
         self.rng = np.random.default_rng(cfg.seed)
         if cfg.field_spec is not None:
-            from fleet.fields import field_from_spec
+            from fleet.core.fields import field_from_spec
 
             self.field = field_from_spec(cfg.field_spec, None)
         self.vehicles = [Vehicle(self, i, cfg.gcs) for i in range(self.fleet.n)]

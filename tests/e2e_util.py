@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 from pymavlink import mavutil
 
-from fleet.geo import LocalFrame
+from fleet.link.geo import LocalFrame
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -2,9 +2,9 @@
 
 import numpy as np
 
-from fleet import seeking
-from fleet.controller import ControllerConfig, SwarmController
-from fleet.fields import GaussianField
+from fleet.core import seeking
+from fleet.core.controller import ControllerConfig, SwarmController
+from fleet.core.fields import GaussianField
 
 FIELD = GaussianField.isotropic(1.0, (500.0, 0.0), 300.0)
 

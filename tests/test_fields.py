@@ -3,8 +3,7 @@
 import numpy as np
 import pytest
 
-from fleet.errors import FleetError
-from fleet.fields import (
+from fleet.core.fields import (
     FieldError,
     GaussianField,
     GaussianSumField,
@@ -13,6 +12,7 @@ from fleet.fields import (
     Sensor,
     field_from_spec,
 )
+from fleet.errors import FleetError
 
 FIELDS = [
     GaussianField.isotropic(2.0, (3.0, -1.0), 7.0),

@@ -6,7 +6,7 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from fleet import geo
+from fleet.link import geo
 
 ORIGIN = (47.397742, 8.545594)
 metres = st.floats(-5000, 5000)

@@ -14,10 +14,10 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from fleet import geo
 from fleet.errors import CommandRejected, LinkError
-from fleet.link import Link
-from fleet.tlog import TlogWriter
+from fleet.link import geo
+from fleet.link.link import Link
+from fleet.link.tlog import TlogWriter
 
 ORIGIN = (47.397742, 8.545594)
 SPEEDUP = 5.0
@@ -372,7 +372,7 @@ def test_tcp_endpoint_finds_the_vehicle_and_gets_acks_over_the_stream():
 
 def test_heading_follows_a_vehicle_that_rebooted():
     """After a reboot time_boot_ms restarts near 0: newer headings must not be taken as old."""
-    from fleet.link_state import StateUpdater, VehicleState
+    from fleet.link.state import StateUpdater, VehicleState
 
     updater, s = StateUpdater(geo.LocalFrame(*ORIGIN)), VehicleState(sysid=1)
     lat, lon = int(ORIGIN[0] * 1e7), int(ORIGIN[1] * 1e7)
@@ -383,7 +383,7 @@ def test_heading_follows_a_vehicle_that_rebooted():
 
 
 def test_speed_for_turn_planning_falls_back_from_airspeed_to_ground_speeds_then_zero():
-    from fleet.link_state import VehicleState, best_speeds, telemetry
+    from fleet.link.state import VehicleState, best_speeds, telemetry
 
     states = [VehicleState(1, airspeed=15.0, groundspeed=12.0),
               VehicleState(2, airspeed=0.0, groundspeed=12.0),

@@ -5,7 +5,7 @@ import time
 import numpy as np
 import pytest
 
-from fleet.clock import VehicleClock, WallClock
+from fleet.link.clock import VehicleClock, WallClock
 
 
 class FakeWall:

@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from fleet.link_endpoint import Endpoint, decode_fast, new_parser
+from fleet.link.endpoint import Endpoint, decode_fast, new_parser
 
 SAT = mavlink.MAVLink_set_attitude_target_message
 u32 = st.integers(0, 2**32 - 1)

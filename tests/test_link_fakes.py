@@ -15,8 +15,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from fakes.ports import free_base_port
 from fleet.errors import CommandRejected
-from fleet.link import Link
-from fleet.tlog import TlogWriter
+from fleet.link.link import Link
+from fleet.link.tlog import TlogWriter
 
 ROOT = Path(__file__).resolve().parents[1]
 HOME = (-35.363261, 149.165230)  # the fakes' default home (SITL CMAC)

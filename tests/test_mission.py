@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 
 from fleet.errors import MissionError
-from fleet.mission import load_mission, parse_mission
+from fleet.mission.spec import load_mission, parse_mission
 
 GOOD = """
 name = "demo"

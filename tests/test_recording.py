@@ -12,14 +12,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fleet import blueprint as bp
 from fleet.commands import view
+from fleet.core.fields import GaussianField
 from fleet.errors import FleetError
-from fleet.fields import GaussianField
-from fleet.frames import ControlFrame, Event, LinkFrame
-from fleet.heatmap import heatmap
-from fleet.recording import Recorder
-from fleet.rrd import RrdRecording, read_points, read_scalars
+from fleet.record import blueprint as bp
+from fleet.record.heatmap import heatmap
+from fleet.record.recorder import Recorder
+from fleet.record.rrd import RrdRecording, read_points, read_scalars
+from fleet.records import ControlFrame, Event, LinkFrame
 
 REPO = Path(__file__).resolve().parents[1]
 SOURCE = (80.0, 60.0)
@@ -269,7 +269,7 @@ KILLED_WRITER = textwrap.dedent(
     from pathlib import Path
     sys.path[:0] = [{repo!r}, {tests!r}]
     from test_recording import swarm_frame
-    from fleet.recording import Recorder
+    from fleet.record.recorder import Recorder
     rec = Recorder(Path(sys.argv[1]), recording_name="killed", batch=sys.argv[2] == "batch")
     for k in range(100_000):
         rec.log_frame(swarm_frame(k))
@@ -307,7 +307,7 @@ UNFLUSHED_BATCH_WRITER = textwrap.dedent(
     from pathlib import Path
     sys.path[:0] = [{repo!r}, {tests!r}]
     from test_recording import swarm_frame
-    from fleet.recording import FLUSH_INTERVAL, Recorder
+    from fleet.record.recorder import FLUSH_INTERVAL, Recorder
     rec = Recorder(Path(sys.argv[1]), recording_name="killed", batch=True, batch_frames=10**9)
     start = time.monotonic()
     for k in range(100_000):

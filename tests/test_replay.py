@@ -16,10 +16,10 @@ from fakes_util import free_base_port
 from pymavlink import mavutil
 from replay_util import replay, ticks
 
-from fleet import blueprint as bp
-from fleet.mission import load_mission
-from fleet.rrd import RrdRecording
-from fleet.tlog_reader import TlogReader
+from fleet.mission.spec import load_mission
+from fleet.record import blueprint as bp
+from fleet.record.rrd import RrdRecording
+from fleet.replay.reader import TlogReader
 
 MISSION = ROOT / "missions" / "gaussian-5.toml"
 

@@ -8,12 +8,12 @@ import struct
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from fleet import blueprint as bp
-from fleet import geo
-from fleet.recording import Recorder
-from fleet.replay import Replayer, decode_turn_rates
-from fleet.rrd import RrdRecording
-from fleet.tlog_reader import TlogReader
+from fleet.link import geo
+from fleet.record import blueprint as bp
+from fleet.record.recorder import Recorder
+from fleet.record.rrd import RrdRecording
+from fleet.replay.reader import TlogReader
+from fleet.replay.replayer import Replayer, decode_turn_rates
 
 HOME = (-35.363261, 149.165230)
 T0 = 1_700_000_000.0

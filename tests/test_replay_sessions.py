@@ -21,10 +21,10 @@ from replay_util import (
     wait_for_commands,
 )
 
-from fleet import blueprint as bp
-from fleet.mission import load_mission
-from fleet.rrd import RrdRecording
-from fleet.tlog_reader import TlogReader
+from fleet.mission.spec import load_mission
+from fleet.record import blueprint as bp
+from fleet.record.rrd import RrdRecording
+from fleet.replay.reader import TlogReader
 
 MISSION = ROOT / "missions" / "gaussian-5.toml"
 

@@ -16,9 +16,9 @@ from e2e_util import fleet, fleet_run, mission_copy, tlog_tracks
 from fakes_util import free_base_port
 from pymavlink import mavutil
 
-from fleet import blueprint as bp
-from fleet.mission import load_mission
-from fleet.rrd import RrdRecording
+from fleet.mission.spec import load_mission
+from fleet.record import blueprint as bp
+from fleet.record.rrd import RrdRecording
 
 ROOT = Path(__file__).resolve().parents[1]
 MISSIONS = ROOT / "missions"
@@ -271,7 +271,7 @@ def test_fakes_dying_mid_flight_end_the_run_with_one_line(tmp_path):
 def test_a_grid_field_whose_edge_the_swarm_crosses(tmp_path):
     """Vehicles outside a gridded field's extent (no fill value) leave the sums with a warning
     instead of ending the run; the swarm still finds the grid's peak."""
-    from fleet.fields import GaussianField
+    from fleet.core.fields import GaussianField
 
     extent = (-40.0, 1300.0, -60.0, 1100.0)
     xs, ys = np.linspace(extent[0], extent[1], 135), np.linspace(extent[2], extent[3], 117)

@@ -5,8 +5,8 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from fleet import seeking
-from fleet.fields import GaussianField, QuadraticField
+from fleet.core import seeking
+from fleet.core.fields import GaussianField, QuadraticField
 
 coords = st.floats(-30, 30, allow_nan=False)
 swarm = arrays(np.float64, st.tuples(st.integers(3, 9), st.just(2)), elements=coords)

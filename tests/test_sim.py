@@ -7,10 +7,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fleet import seeking, sim, swarms
+from fleet.core import seeking
+from fleet.core.fields import GaussianField
 from fleet.errors import MissionError
-from fleet.fields import GaussianField
-from fleet.sim_stats import crossing_fraction
+from fleet.sim import dynamics as sim
+from fleet.sim import swarms
+from fleet.sim.stats import crossing_fraction
 
 PAPER_FIELD = GaussianField.isotropic(peak=1.0, std=10.0)
 # Free dynamics move at |L_hat| <= peak/std * e^-1/2: with peak 1 that is centimetres per second.

@@ -6,7 +6,7 @@ import time
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from fleet.tlog import TlogWriter
+from fleet.link.tlog import TlogWriter
 
 
 def _packets(n):

@@ -19,7 +19,7 @@ from pathlib import Path
 
 from rerun.experimental import ViewerClient
 
-from fleet.rrd import RrdRecording
+from fleet.record.rrd import RrdRecording
 
 NOTIFICATION_SECONDS = 6.0  # the viewer's start-up toasts fade after a few seconds
 

@@ -38,7 +38,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def recorded_mission(tlog: Path, mission_file: Path | None):
     """The mission to recompute with: --mission, else run.json's mission_text, else None."""
     from fleet.errors import MissionError
-    from fleet.mission import load_mission, parse_mission
+    from fleet.mission.spec import load_mission, parse_mission
 
     if mission_file is not None:
         return load_mission(mission_file)
@@ -58,11 +58,11 @@ def recorded_mission(tlog: Path, mission_file: Path | None):
 def replay(tlog: Path, out: Path, mission=None, k_gamma=None, profile=None, speed: float = 0.0,
            viewer: bool = False, to: tuple[str, int] | None = None):
     """Replay `tlog` into the recording `out`; returns (ReplaySummary, TlogReader, streamer)."""
-    from fleet.recording import Recorder
-    from fleet.replay import Replayer
-    from fleet.replay_stream import Pacer, UdpStreamer
-    from fleet.session import map_extent
-    from fleet.tlog_reader import TlogReader
+    from fleet.record.recorder import Recorder
+    from fleet.replay.reader import TlogReader
+    from fleet.replay.replayer import Replayer
+    from fleet.replay.stream import Pacer, UdpStreamer
+    from fleet.station.session import map_extent
 
     reader = TlogReader(tlog)
     reader.check()
@@ -95,7 +95,7 @@ def replay(tlog: Path, out: Path, mission=None, k_gamma=None, profile=None, spee
 
 def main(args: argparse.Namespace) -> int:
     from fleet.errors import FleetError
-    from fleet.replay_stream import parse_address
+    from fleet.replay.stream import parse_address
 
     if args.speed is not None and args.speed < 0:
         raise FleetError(f"--speed {args.speed:g}: expected 0 (as fast as possible) or more")

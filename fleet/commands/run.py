@@ -29,8 +29,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def main(args: argparse.Namespace) -> int:
     from fleet.errors import FleetError
-    from fleet.mission import check_base_port, load_mission
-    from fleet.session import fly
+    from fleet.mission.spec import check_base_port, load_mission
+    from fleet.station.session import fly
 
     mission = load_mission(args.mission)
     if args.base_port is not None:

@@ -69,7 +69,7 @@ def _positive(name: str, value: float) -> float:
 
 def experiment(args: argparse.Namespace) -> Experiment:
     """Merge the mission file (if any) and the flags; FleetError on a bad value."""
-    from fleet.mission import Mission, load_mission
+    from fleet.mission.spec import Mission, load_mission
 
     if args.mission is not None:
         mission = load_mission(args.mission)
@@ -147,8 +147,9 @@ def handler(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from fleet import sim, swarms
-    from fleet.sim_stats import summarize
+    from fleet.sim import dynamics as sim
+    from fleet.sim import swarms
+    from fleet.sim.stats import summarize
 
     exp = experiment(args)
     try:
@@ -196,7 +197,8 @@ def handler(args: argparse.Namespace) -> int:
 def _figures(exp: Experiment, results: dict, pos, headings) -> list[Path]:
     import numpy as np
 
-    from fleet import plots, sim, swarms
+    from fleet.sim import dynamics as sim
+    from fleet.sim import plots, swarms
 
     source = np.asarray(exp.field.source, dtype=float)
     out = []

@@ -13,8 +13,8 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+from fleet.core.fields import FieldError, field_from_spec
 from fleet.errors import MissionError
-from fleet.fields import FieldError, field_from_spec
 
 _NUMBER = (int, float)
 

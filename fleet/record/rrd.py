@@ -15,8 +15,8 @@ import numpy as np
 import pyarrow as pa
 from rerun.chunk import RrdReader
 
-from fleet import blueprint as bp
 from fleet.errors import FleetError
+from fleet.record import blueprint as bp
 
 _FLIP = np.array([1.0, -1.0])
 

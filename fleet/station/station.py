@@ -16,14 +16,14 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from fleet.controller import ControllerConfig, SwarmController
+from fleet.core.controller import ControllerConfig, SwarmController
+from fleet.core.fields import Sensor
 from fleet.errors import CommandRejected, LinkError
-from fleet.fields import Sensor
-from fleet.frames import Event, LinkFrame
-from fleet.geo import GRAVITY
-from fleet.link import Link
-from fleet.link_state import link_frame
-from fleet.mission import Mission
+from fleet.link.geo import GRAVITY
+from fleet.link.link import Link
+from fleet.link.state import link_frame
+from fleet.mission.spec import Mission
+from fleet.records import Event, LinkFrame
 
 log = logging.getLogger(__name__)
 

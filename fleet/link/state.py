@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fleet import geo
-from fleet.frames import LinkFrame
+from fleet.link import geo
+from fleet.records import LinkFrame
 
 PLANE_MODES = {
     0: "MANUAL", 1: "CIRCLE", 2: "STABILIZE", 3: "TRAINING", 4: "ACRO", 5: "FBWA", 6: "FBWB",

@@ -31,8 +31,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fleet import seeking
-from fleet.sim_stats import SwarmStats, Tracker, stats_from_events
+from fleet.core import seeking
+from fleet.sim.stats import SwarmStats, Tracker, stats_from_events
 
 HEADINGS = ("tracked", "wrapped")
 

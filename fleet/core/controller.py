@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fleet import seeking
-from fleet.frames import ControlFrame, Event
+from fleet.core import seeking
+from fleet.records import ControlFrame, Event
 
 
 @dataclass(frozen=True)

@@ -21,9 +21,9 @@ import numpy as np
 
 from fleet import __version__
 from fleet.errors import FleetError
-from fleet.mission import Mission
-from fleet.station import Station, Summary
-from fleet.swarms import layout
+from fleet.mission.spec import Mission
+from fleet.sim.swarms import layout
+from fleet.station.station import Station, Summary
 
 MANIFEST = "run.json"
 
@@ -128,11 +128,11 @@ def fly(
     Raises FleetError (LinkError, MissionError) for what a user can fix; KeyboardInterrupt on
     Ctrl-C or SIGTERM after closing every file.
     """
-    from fleet.clock import VehicleClock
-    from fleet.fakes_process import FakeFleet, fake_launch
-    from fleet.link import Link
-    from fleet.recording import Recorder
-    from fleet.tlog import TlogWriter
+    from fleet.link.clock import VehicleClock
+    from fleet.link.link import Link
+    from fleet.link.tlog import TlogWriter
+    from fleet.record.recorder import Recorder
+    from fleet.station.fakes import FakeFleet, fake_launch
 
     field = mission.build_field()
     run_dir = run_folder(out, mission.name)

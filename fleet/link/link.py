@@ -29,12 +29,12 @@ from collections.abc import Iterable, Sequence
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from fleet import geo
-from fleet.clock import Clock, VehicleClock
 from fleet.errors import LinkError
-from fleet.frames import Event
-from fleet.link_commands import CommandHandle, CommandTracker
-from fleet.link_endpoint import (
+from fleet.link import geo
+from fleet.link.actions import CommandHelpers
+from fleet.link.clock import Clock, VehicleClock
+from fleet.link.commands import CommandHandle, CommandTracker
+from fleet.link.endpoint import (
     GCS_SYSID,
     Address,
     Endpoint,
@@ -42,8 +42,7 @@ from fleet.link_endpoint import (
     Readiness,
     open_endpoint,
 )
-from fleet.link_helpers import CommandHelpers
-from fleet.link_state import (
+from fleet.link.state import (
     MAV_MODE_FLAG_SAFETY_ARMED,
     StateUpdater,
     Telemetry,
@@ -51,8 +50,9 @@ from fleet.link_state import (
     mode_name,
     telemetry,
 )
-from fleet.link_turns import TurnCommands
-from fleet.tlog import TlogWriter
+from fleet.link.tlog import TlogWriter
+from fleet.link.turns import TurnCommands
+from fleet.records import Event
 
 log = logging.getLogger(__name__)
 

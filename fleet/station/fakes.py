@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from fleet.errors import LinkError
-from fleet.mission import Mission
+from fleet.mission.spec import Mission
 
 
 @dataclass(frozen=True)
@@ -98,7 +98,7 @@ class FakeFleet:
     def __enter__(self) -> FakeFleet:
         self._log = open(self.launch.log_path, "wb")  # noqa: SIM115 - closed in stop()
         env = dict(os.environ)
-        root = str(Path(__file__).resolve().parent.parent)
+        root = str(Path(__file__).resolve().parents[2])
         env["PYTHONPATH"] = root + os.pathsep + env.get("PYTHONPATH", "")
         self.process = subprocess.Popen(
             self.launch.argv, stdout=subprocess.PIPE, stderr=self._log, env=env,

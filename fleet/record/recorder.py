@@ -35,11 +35,10 @@ import numpy as np
 import pyarrow as pa
 import rerun as rr
 
-from fleet import blueprint as bp
 from fleet.errors import FleetError
-from fleet.frames import ControlFrame, Event, LinkFrame
-from fleet.heatmap import ScalarField, heatmap
-from fleet.recording_rows import (
+from fleet.record import blueprint as bp
+from fleet.record.heatmap import ScalarField, heatmap
+from fleet.record.rows import (
     ARROW_COLORS,
     ARROW_IDS,
     LEVEL,
@@ -54,6 +53,7 @@ from fleet.recording_rows import (
     Rows,
     row,
 )
+from fleet.records import ControlFrame, Event, LinkFrame
 
 log = logging.getLogger(__name__)
 

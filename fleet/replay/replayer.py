@@ -18,15 +18,14 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from fleet import geo
-from fleet.clock import VehicleClock
-from fleet.controller import ControllerConfig, SwarmController
-from fleet.fields import Sensor
-from fleet.frames import ControlFrame, Event
-from fleet.link import HOUSEKEEPING_VEHICLE as HOUSEKEEPING
-from fleet.link import LOST_AFTER, SEVERITY_LEVEL
-from fleet.link_endpoint import GCS_SYSID
-from fleet.link_state import (
+from fleet.core.controller import ControllerConfig, SwarmController
+from fleet.core.fields import Sensor
+from fleet.link import geo
+from fleet.link.clock import VehicleClock
+from fleet.link.endpoint import GCS_SYSID
+from fleet.link.link import HOUSEKEEPING_VEHICLE as HOUSEKEEPING
+from fleet.link.link import LOST_AFTER, SEVERITY_LEVEL
+from fleet.link.state import (
     MAV_MODE_FLAG_SAFETY_ARMED,
     StateUpdater,
     VehicleState,
@@ -35,8 +34,9 @@ from fleet.link_state import (
     mode_name,
     telemetry,
 )
-from fleet.link_turns import MASK_ARDUPILOT
-from fleet.station import LINK_LOG_PERIOD, STALE_AFTER
+from fleet.link.turns import MASK_ARDUPILOT
+from fleet.records import ControlFrame, Event
+from fleet.station.station import LINK_LOG_PERIOD, STALE_AFTER
 
 SAMPLE_PERIOD = 0.1  # s of vehicle time between frames of a log without command bursts
 

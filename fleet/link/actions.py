@@ -12,8 +12,8 @@ from collections.abc import Iterable
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from fleet.errors import CommandRejected, LinkError
-from fleet.link_commands import CommandHandle
-from fleet.link_state import MODE_NUMBERS
+from fleet.link.commands import CommandHandle
+from fleet.link.state import MODE_NUMBERS
 
 
 class CommandHelpers:

@@ -15,7 +15,7 @@ import numpy as np
 import pyarrow as pa
 import rerun as rr
 
-from fleet import blueprint as bp
+from fleet.record import blueprint as bp
 
 _VEC2 = pa.list_(pa.field("item", pa.float32(), nullable=False), 2)
 

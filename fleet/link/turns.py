@@ -13,9 +13,9 @@ from collections.abc import Sequence
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from fleet import geo
 from fleet.errors import LinkError
-from fleet.link_state import VehicleState, best_speeds
+from fleet.link import geo
+from fleet.link.state import VehicleState, best_speeds
 
 MASK_ARDUPILOT = 198  # ArduPlane: roll from q only (see send_turn_rates)
 MASK_RATE = 195  # body_yaw_rate only, attitude ignored

@@ -1,0 +1,1 @@
+"""The pure law and its state: seeking, the controller, field and sensor models. No I/O."""

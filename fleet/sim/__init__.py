@@ -1,0 +1,1 @@
+"""Offline experiments over many swarms: dynamics, statistics, initial swarms, figures."""
