@@ -24,9 +24,9 @@ from pathlib import Path
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from fleet.commands.replay import replay
 from fleet.link.geo import LocalFrame
-from fleet.mission.spec import load_mission
+from fleet.mission.check import load_mission
+from fleet.replay.session import replay
 
 ROOT = Path(__file__).resolve().parents[1]
 MISSION = ROOT / "missions" / "gaussian-5.toml"
@@ -113,8 +113,9 @@ def main() -> None:
             dt, n = timed(lambda: bare_read(tlog))
             assert n == total, (n, total)
             rows["pymavlink bare read"].append(dt)
-            dt, (summary, reader, _) = timed(lambda: replay(tlog, Path(tmp) / "a.rrd"))
-            assert reader.packets == total and summary.ticks > 0
+            dt, result = timed(lambda: replay(tlog, Path(tmp) / "a.rrd"))
+            summary = result.summary
+            assert result.reader.packets == total and summary.ticks > 0
             rows["fleet replay (no mission)"].append(dt)
             dt, _ = timed(lambda: replay(tlog, Path(tmp) / "b.rrd", mission))
             rows["fleet replay + recompute"].append(dt)

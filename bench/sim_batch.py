@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fleet.mission.spec import load_mission
+from fleet.mission.check import load_mission
 from fleet.sim import dynamics as sim
 from fleet.sim import swarms
 
@@ -36,7 +36,7 @@ def main() -> None:
     args = parser.parse_args()
 
     m = load_mission(MISSION)
-    field, s = m.build_field(), m.sim
+    field, s = m.field_model, m.sim
     duration, eps = m.run.duration, s.epsilons
     dyn = sim.UnicycleDynamics(m.control.speed, m.control.k_gamma)
     pos, head = swarms.random_swarms(args.swarms, s.robots, centroid_std=s.centroid_std,

@@ -50,13 +50,8 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 from fakes_util import free_base_port  # noqa: E402
 
-from fleet.link.clock import VehicleClock  # noqa: E402
-from fleet.link.link import Link  # noqa: E402
-from fleet.link.tlog import TlogWriter  # noqa: E402
-from fleet.mission.spec import parse_mission  # noqa: E402
-from fleet.station.fakes import FakeFleet, fake_launch  # noqa: E402
-from fleet.station.session import map_extent, start_positions  # noqa: E402
-from fleet.station.station import Station  # noqa: E402
+from fleet.mission.check import parse_mission  # noqa: E402
+from fleet.station.session import Flight  # noqa: E402
 
 RATE_HZ = 20.0
 TICK = os.sysconf("SC_CLK_TCK")
@@ -89,23 +84,21 @@ wait = 60.0
 """
 
 
-class TimedStation(Station):
-    """The real Station, with the CPU and wall clocks read around its seeking phase."""
+class SeekTimer:
+    """Reads the CPU and wall clocks of this process and the fakes' CPU when seeking starts and
+    ends (the Station's on_phase hook)."""
 
-    fakes_pid: int | None = None
+    def __init__(self) -> None:
+        self.fakes_pid: int | None = None
+        self.marks: dict[str, tuple[float, float, float]] = {}
 
-    def _seek(self) -> str:
-        self.fakes0 = cpu_seconds(self.fakes_pid) if self.fakes_pid else math.nan
-        self.cpu0, self.epoch0 = time.process_time(), time.time()
-        try:
-            return super()._seek()
-        finally:
-            self.cpu1, self.epoch1 = time.process_time(), time.time()
-            self.fakes1 = cpu_seconds(self.fakes_pid) if self.fakes_pid else math.nan
+    def __call__(self, phase: str) -> None:
+        fakes = cpu_seconds(self.fakes_pid) if self.fakes_pid else math.nan
+        self.marks[phase] = (time.process_time(), time.time(), fakes)
 
 
 @dataclass(frozen=True)
-class Flight:
+class Figures:
     """One flight's figures: rates in Hz, latencies in ms, CPU in seconds per flight second."""
 
     n: int
@@ -182,83 +175,68 @@ def pin(fakes_pid: int) -> set[int]:
     return mine
 
 
-def fly(n: int, seconds: float, recorder: bool, pinned: bool = False) -> Flight:
+def fly(n: int, seconds: float, recorder: bool, pinned: bool = False) -> Figures:
     """Fly one mission with n fakes for `seconds` of vehicle time; measure it. `pinned` keeps
     the fakes and the station on different CPUs (see --pin)."""
     base = free_base_port(n)
     mission = parse_mission(MISSION.format(
         n=n, seconds=seconds, rate=RATE_HZ, port=base, radius=max(50.0, 10.0 * math.sqrt(n)),
     ))
-    positions, headings = start_positions(mission)
-    v = mission.vehicles
-    with tempfile.TemporaryDirectory(prefix="station-scale-") as tmp:
-        tmp = Path(tmp)
-        launch = fake_launch(mission, positions, headings, tmp / "fakes.log", base)
-        with FakeFleet(launch, ready_timeout=60.0) as fleet, \
-                TlogWriter(tmp / "station.tlog") as tlog, \
-                Link(launch.endpoints, origin=v.home[:2], tlog=tlog,
-                     clock=VehicleClock(initial_rate=v.speedup),
-                     roll_limit=math.radians(v.roll_limit_deg)) as link:
-            rec = None
-            if recorder:
-                from fleet.record.recorder import Recorder
-
-                field = mission.build_field()
-                rec = Recorder(tmp / "session.rrd", recording_name=mission.name, field=field,
-                               extent=map_extent(mission),
-                               source=tuple(float(x) for x in field.source),
-                               epsilon=mission.run.epsilon)
-            station = TimedStation(mission, link, rec, expected=n)
-            station.fakes_pid = fleet.process.pid
-            cpus = pin(fleet.process.pid) if pinned else None
-            try:
-                station.run()
-            finally:
-                if cpus is not None:
-                    os.sched_setaffinity(0, cpus)
-            if rec is not None:
-                rec.close()
-            # The baseline runs while the fakes still fly and stream, so it shares the
-            # station's conditions (the other core busy with the fakes).
-            tlog.flush()
-            window = [p for p in tlog_packets(tmp / "station.tlog")
-                      if station.epoch0 <= p[0] <= station.epoch1]
-            received = [p[3] for p in window if p[1] != GCS]
-            sent_sat = sum(1 for p in window if p[1] == GCS and p[2] == SAT)
-            sent_hb = sum(1 for p in window if p[1] == GCS and p[2] == HB)
-            if cpus is not None:  # the baseline on the station's CPU, as the station ran
-                pin(fleet.process.pid)
-            try:
-                parse, encode = bare_pymavlink(received, sent_sat, sent_hb)
-            finally:
-                if cpus is not None:
-                    os.sched_setaffinity(0, cpus)
+    timer = SeekTimer()
+    with tempfile.TemporaryDirectory(prefix="station-scale-") as tmp, \
+            Flight(mission, Path(tmp), record=recorder, on_phase=timer) as flight:
+        timer.fakes_pid = flight.fakes.process.pid
+        cpus = pin(timer.fakes_pid) if pinned else None
+        try:
+            flight.fly()
+        finally:
+            if cpus is not None:
+                os.sched_setaffinity(0, cpus)
+        if flight.recorder is not None:
+            flight.recorder.close()
+        # The baseline runs while the fakes still fly and stream, so it shares the station's
+        # conditions (the other core busy with the fakes).
+        flight.tlog.flush()
+        (cpu0, epoch0, fakes0), (cpu1, epoch1, fakes1) = timer.marks["seeking"], \
+            timer.marks["ending"]
+        window = [p for p in tlog_packets(flight.tlog.path) if epoch0 <= p[0] <= epoch1]
+        received = [p[3] for p in window if p[1] != GCS]
+        sent_sat = sum(1 for p in window if p[1] == GCS and p[2] == SAT)
+        sent_hb = sum(1 for p in window if p[1] == GCS and p[2] == HB)
+        if cpus is not None:  # the baseline on the station's CPU, as the station ran
+            pin(timer.fakes_pid)
+        try:
+            parse, encode = bare_pymavlink(received, sent_sat, sent_hb)
+        finally:
+            if cpus is not None:
+                os.sched_setaffinity(0, cpus)
+        station = flight.station
     stats = station.tick_stats
-    flight = station.epoch1 - station.epoch0
+    span_wall = epoch1 - epoch0
     proc = np.array([s.wall_sent - s.wall_tick for s in stats]) * 1e3
     t2c = np.array([s.wall_sent - s.wall_newest for s in stats]) * 1e3
     span = stats[-1].t - stats[0].t
-    cpu = (station.cpu1 - station.cpu0) / flight
-    bare = (parse + encode) / flight
-    return Flight(
+    cpu = (cpu1 - cpu0) / span_wall
+    bare = (parse + encode) / span_wall
+    return Figures(
         n=n, hz=(len(stats) - 1) / span if span > 0 else math.nan,
         proc_p50=float(np.percentile(proc, 50)), proc_p99=float(np.percentile(proc, 99)),
         t2c_p50=float(np.nanpercentile(t2c, 50)), t2c_p99=float(np.nanpercentile(t2c, 99)),
-        cpu=cpu, bare=bare, bare_parse=parse / flight, bare_encode=encode / flight,
-        fakes_cpu=(station.fakes1 - station.fakes0) / flight,
-        packets_in=len(received) / flight, load=os.getloadavg()[0],
+        cpu=cpu, bare=bare, bare_parse=parse / span_wall, bare_encode=encode / span_wall,
+        fakes_cpu=(fakes1 - fakes0) / span_wall,
+        packets_in=len(received) / span_wall, load=os.getloadavg()[0],
     )
 
 
-def median(flights: list[Flight]) -> Flight:
+def median(flights: list[Figures]) -> Figures:
     """Field-wise median of repeated flights of one size."""
     values = {k: statistics.median(getattr(f, k) for f in flights)
-              for k in Flight.__dataclass_fields__}
+              for k in Figures.__dataclass_fields__}
     values["n"] = flights[0].n
-    return Flight(**values)
+    return Figures(**values)
 
 
-def table(rows: list[Flight], spreads: list[tuple[float, float]], seconds: float, runs: int,
+def table(rows: list[Figures], spreads: list[tuple[float, float]], seconds: float, runs: int,
           recorder: bool, pinned: bool) -> str:
     head = ("| N | control Hz | processing p50 / p99 ms | telemetry-to-command p50 / p99 ms "
             "| packets in /s | station CPU s/s | bare pymavlink CPU s/s | ratio | ratio min-max "

@@ -13,6 +13,7 @@ import logging
 import math
 import signal
 import sys
+from pathlib import Path
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -80,13 +81,19 @@ def _gcs(text: str) -> tuple[str, int]:
 
 
 def _field(text: str) -> dict:
+    if text.startswith("@"):
+        try:
+            text = Path(text[1:]).read_text()
+        except OSError as exc:
+            raise argparse.ArgumentTypeError(f"--field {text}: {exc.strerror}") from None
     try:
         spec = json.loads(text)
     except json.JSONDecodeError as exc:
         raise argparse.ArgumentTypeError(f"--field wants a JSON object: {exc}") from None
     if not isinstance(spec, dict):
-        raise argparse.ArgumentTypeError("--field wants a JSON object such as "
-                                         '{"kind": "gaussian", "peak": 1, "centre": [0, 0]}')
+        raise argparse.ArgumentTypeError(
+            "--field wants a JSON object such as {\"model\": \"gaussian\", \"peak\": 1, "
+            "\"centre\": [0, 0], \"covariance\": [[100, 0], [0, 100]]}")
     return spec
 
 
@@ -111,7 +118,9 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--roll-tau", type=float, default=0.3, help="bank time constant, s (0: ideal)")
     ap.add_argument("--wind", type=lambda s: _floats(s, 2, "--wind"), default=(0.0, 0.0),
                     help="E,N wind velocity, m/s")
-    ap.add_argument("--field", type=_field, help="field spec JSON for the vehicle-side sensor")
+    ap.add_argument("--field", type=_field,
+                    help="the field the vehicle-side sensor reads: a JSON description "
+                    "(fleet.core.fields.describe), or @FILE holding one")
     ap.add_argument("--field-noise", type=float, default=0.0, help="sensor noise std")
     ap.add_argument("--fault", type=_fault, action="append", default=[],
                     help="SYSID:SILENT_AT:BACK_AT sim seconds (BACK_AT may be 'never')")

@@ -109,9 +109,9 @@ class Server:
         self.field = None
         self.rng = np.random.default_rng(cfg.seed)
         if cfg.field_spec is not None:
-            from fleet.core.fields import field_from_spec
+            from fleet.core.fields import from_description
 
-            self.field = field_from_spec(cfg.field_spec, None)
+            self.field = from_description(cfg.field_spec)
         self.vehicles = [Vehicle(self, i, cfg.gcs) for i in range(self.fleet.n)]
         self._switches = sorted(cfg.switches, key=lambda sw: sw.at)
         self.sockets: list[socket.socket] = []

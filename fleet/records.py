@@ -1,14 +1,20 @@
-"""What the station hands the recorder each control tick: one frozen record per tick.
+"""The records every layer hands on: control frames, link frames and typed events.
 
-The same records come out of a replayed tlog, so a live run and its replay are logged by the
-same code and can be compared entity by entity.
+The station hands the recorder one ControlFrame per control tick, a LinkFrame every
+LINK_PERIOD, and Events as they happen. The same records come out of a replayed tlog, so a live
+run and its replay are logged by the same code and can be compared entity by entity. An event
+carries a kind (EventKind): code decides on kinds, people read the text.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import enum
 from dataclasses import dataclass, field
 
 import numpy as np
+
+LINK_PERIOD = 0.5  # s of vehicle time between link-state records (changes are logged at once)
 
 
 @dataclass(frozen=True)
@@ -71,18 +77,49 @@ class LinkFrame:
     armed: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
 
 
+class EventKind(enum.Enum):
+    """What an event is about, for code to decide on (the text is for people)."""
+
+    JOINED = "joined"  # a vehicle's first heartbeat
+    LOST = "lost"  # no heartbeat for the loss timeout
+    BACK = "back"  # heard again after a loss
+    MODE = "mode"  # its heartbeat reports another flight mode
+    ARMING = "arming"  # armed or disarmed
+    STATUSTEXT = "statustext"  # the vehicle's own message
+    ACCEPTED = "accepted"  # a command acknowledged with ACCEPTED
+    REJECTED = "rejected"  # a command refused (DENIED, FAILED, ...) or never acknowledged
+    FALLBACK = "fallback"  # a command the vehicle does not support, replaced by another
+    RETRY = "retry"  # a refused step will be tried again
+    RELEASED = "released"  # a pilot or failsafe took the vehicle out of the swarm
+    OUTSIDE = "outside"  # outside the field's extent: out of the sums
+    ENDPOINT = "endpoint"  # an endpoint closed by its peer
+    SWARM = "swarm"  # too few vehicles to seek, or enough again
+    HELD = "held"  # |L_hat| ~ 0: the last guiding direction is kept
+    DEGENERATE = "degenerate"  # the geometry became nearly degenerate, or not any more
+    ARRIVAL = "arrival"  # the centroid reached the source
+    SETUP = "setup"  # a step of the mission sequence (take-off, streams, going on with fewer)
+    END = "end"  # the mission is over
+    STOPPED = "stopped"  # the run was interrupted or failed
+
+
 @dataclass(frozen=True)
 class Event:
     """A notable happening for the text log: a vehicle lost or joined, a mode change, an error.
 
     Attributes:
         t_vehicle: seconds of vehicle time since the mission started.
+        kind: what it is about (EventKind).
         level: "info", "warn" or "error".
         text: one line naming the vehicle and what happened.
         vehicle: system id the event concerns, or None for the swarm.
     """
 
     t_vehicle: float
+    kind: EventKind
     level: str
     text: str
     vehicle: int | None = None
+
+    def at(self, t_vehicle: float) -> Event:
+        """The same event stamped `t_vehicle` seconds."""
+        return dataclasses.replace(self, t_vehicle=t_vehicle)

@@ -92,7 +92,8 @@ def test_faulted_vehicle_goes_silent_and_comes_back_while_others_keep_talking():
 
 
 def test_field_sensor_sends_named_value_float_field():
-    spec = {"kind": "gaussian", "peak": 2.0, "centre": [0, 0], "std": 500.0}
+    spec = {"model": "gaussian", "peak": 2.0, "centre": [0, 0],
+            "covariance": [[500.0**2, 0], [0, 500.0**2]]}
     with fakes("--field", json.dumps(spec), "--start", "300,400,100,0", vehicles=1,
                speedup=2) as (_, base):
         c = Client(base)

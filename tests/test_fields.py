@@ -7,12 +7,11 @@ from fleet.core.fields import (
     FieldError,
     GaussianField,
     GaussianSumField,
-    GridField,
     QuadraticField,
-    Sensor,
-    field_from_spec,
 )
+from fleet.core.sensor import Sensor
 from fleet.errors import FleetError
+from fleet.mission.field_spec import field_from_spec, read_grid
 
 FIELDS = [
     GaussianField.isotropic(2.0, (3.0, -1.0), 7.0),
@@ -65,7 +64,7 @@ def test_grid_reproduces_a_bilinear_function_and_its_gradient(tmp_path):
     gx, gy = np.meshgrid(xs, ys)
     values = 2.0 + 0.5 * gx - 0.25 * gy + 0.01 * gx * gy
     np.save(tmp_path / "g.npy", values)
-    f = GridField.from_file(tmp_path / "g.npy", (-10, 10, 0, 30))
+    f = read_grid(tmp_path / "g.npy", (-10, 10, 0, 30))
     p = np.array([[1.3, 4.7], [-9.9, 29.0], [10.0, 30.0]])
     x, y = p[:, 0], p[:, 1]
     np.testing.assert_allclose(f.value(p), 2.0 + 0.5 * x - 0.25 * y + 0.01 * x * y)
@@ -75,12 +74,12 @@ def test_grid_reproduces_a_bilinear_function_and_its_gradient(tmp_path):
 def test_grid_csv_and_outside_extent(tmp_path):
     path = tmp_path / "g.csv"
     path.write_text("0,1,2\n1,2,3\n2,3,9\n")
-    f = GridField.from_file(path, (0, 2, 0, 2))
+    f = read_grid(path, (0, 2, 0, 2))
     assert f.value(np.array([2.0, 2.0])) == pytest.approx(9.0)
     np.testing.assert_allclose(f.source, [2.0, 2.0])
     with pytest.raises(FieldError, match="outside the grid extent"):
         f.value(np.array([[1.0, 1.0], [5.0, 1.0]]))
-    filled = GridField.from_file(path, (0, 2, 0, 2), fill=-1.0)
+    filled = read_grid(path, (0, 2, 0, 2), fill=-1.0)
     np.testing.assert_allclose(filled.value(np.array([[5.0, 1.0], [1.0, 1.0]])), [-1.0, 2.0])
 
 

@@ -14,10 +14,13 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from fleet import angles
 from fleet.errors import CommandRejected, LinkError
 from fleet.link import geo
+from fleet.link.actions import Action
 from fleet.link.link import Link
 from fleet.link.tlog import TlogWriter
+from fleet.link.turns import TurnConfig, Turns
 
 ORIGIN = (47.397742, 8.545594)
 SPEEDUP = 5.0
@@ -150,7 +153,7 @@ def test_one_shared_udpin_port_demultiplexes_vehicles_by_system_id(peers):
         spin(link, 0.2)
         np.testing.assert_allclose(link.telemetry().positions[:, 0], [30.0, 40.0, 50.0],
                                    atol=0.02)
-        link.set_mode(4, "GUIDED")
+        Action(link).set_mode(4, "GUIDED")
         spin(link, 1.0 / SPEEDUP + 0.1)
         assert link.states[4].mode == "GUIDED"
 
@@ -172,11 +175,11 @@ def test_accepted_command_resolves_and_unsupported_raises_naming_the_result(peer
     p = peers(1, free_port())
     with Link([f"udpout:127.0.0.1:{p.sock.getsockname()[1]}"], ORIGIN) as link:
         link.wait_for_vehicles(1, timeout=5.0)
-        handle = link.set_mode(1, "GUIDED")
+        handle = Action(link).set_mode(1, "GUIDED")
         assert handle.ok and handle.result == mavlink.MAV_RESULT_ACCEPTED
         assert handle.attempts == 1
         with pytest.raises(CommandRejected, match=r"vehicle 1: .*ARM_DISARM.*UNSUPPORTED"):
-            link.arm(1)
+            Action(link).arm(1)
         events = link.poll(0.0)
     assert any("UNSUPPORTED" in e.text and e.level == "error" for e in events)
 
@@ -185,7 +188,8 @@ def test_stream_requests_to_one_vehicle_queue_one_at_a_time_and_all_get_acked(pe
     p = peers(1, free_port())
     with Link([f"udpout:127.0.0.1:{p.sock.getsockname()[1]}"], ORIGIN) as link:
         link.wait_for_vehicles(1, timeout=5.0)
-        handles = link.wait(link.request_streams({"GLOBAL_POSITION_INT": 20, "ATTITUDE": 10}))
+        rates = {"GLOBAL_POSITION_INT": 20, "ATTITUDE": 10}
+        handles = link.wait(Action(link).request_streams(rates))
     assert all(h.ok and h.attempts == 1 for h in handles)
     sent = p.commands(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL)
     assert [(m.param1, m.param2) for m in sent] == [
@@ -199,7 +203,7 @@ def test_unanswered_command_is_retried_with_confirmation_then_fails_clearly(peer
               command_timeout=0.2 * SPEEDUP) as link:
         link.wait_for_vehicles(1, timeout=5.0)
         with pytest.raises(CommandRejected, match="no COMMAND_ACK after 3 tries"):
-            link.set_mode(1, "GUIDED")
+            Action(link).set_mode(1, "GUIDED")
     time.sleep(0.05)
     confirmations = [m.confirmation for m in p.commands(mavlink.MAV_CMD_DO_SET_MODE)]
     assert confirmations == [0, 1, 2]
@@ -254,13 +258,13 @@ def test_turn_rates_become_left_bank_for_ccw_omega_or_yaw_rate_in_the_rate_profi
     p = peers(1, free_port())
     with Link([f"udpout:127.0.0.1:{p.sock.getsockname()[1]}"], ORIGIN) as link:
         link.wait_for_vehicles(1, timeout=5.0)
-        phi = link.send_turn_rates([1], [0.3], speeds=[20.0])
-        r = link.send_turn_rates([1], [0.3], profile="rate")
+        phi = Turns(link, TurnConfig()).send([1], [0.3], speeds=[20.0])
+        r = Turns(link, TurnConfig(profile="rate")).send([1], [0.3])
         spin(link, 0.1)
     time.sleep(0.05)
     sent = [m for m in p.received if m.get_type() == "SET_ATTITUDE_TARGET"]
     assert [m.type_mask for m in sent] == [198, 195]
-    expected = math.atan(-0.3 * 20.0 / geo.GRAVITY)
+    expected = math.atan(-0.3 * 20.0 / angles.GRAVITY)
     assert phi[0] == pytest.approx(expected) and phi[0] < 0
     roll, _, _ = geo.quaternion_to_euler(np.array(sent[0].q))
     assert roll == pytest.approx(expected, abs=1e-6)
@@ -280,7 +284,7 @@ def test_a_signing_endpoint_sends_signed_turn_commands_the_vehicle_can_verify(pe
         packer = link.endpoints[0].packer
         packer.signing.secret_key, packer.signing.sign_outgoing = key, True
         packer.signing.link_id, packer.signing.timestamp = 1, 1
-        phi = link.send_turn_rates([1], [-0.2], speeds=[18.0])
+        phi = Turns(link, TurnConfig()).send([1], [-0.2], speeds=[18.0])
         spin(link, 0.1)
     time.sleep(0.05)
     sent = [m for m in p.received if m.get_type() == "SET_ATTITUDE_TARGET"]
@@ -303,8 +307,8 @@ def test_tlog_holds_every_packet_in_and_out_and_pymavlink_reads_the_same_count(
     with TlogWriter(path) as tlog, Link(
             [f"udpout:127.0.0.1:{p.sock.getsockname()[1]}"], ORIGIN, tlog=tlog) as link:
         link.wait_for_vehicles(1, timeout=5.0)
-        link.set_mode(1, "GUIDED")
-        link.send_turn_rates([1], [0.1])
+        Action(link).set_mode(1, "GUIDED")
+        Turns(link, TurnConfig()).send([1], [0.1])
         spin(link, 0.3)
     conn = mavutil.mavlink_connection(str(path))
     msgs = []
@@ -361,7 +365,7 @@ def test_tcp_endpoint_finds_the_vehicle_and_gets_acks_over_the_stream():
     try:
         with Link([f"tcp:127.0.0.1:{port}"], ORIGIN) as link:
             assert link.wait_for_vehicles(1, timeout=5.0) == [7]
-            assert link.set_mode(7, "GUIDED").ok
+            assert Action(link).set_mode(7, "GUIDED").ok
             assert link.states[7].mode == "LOITER" and link.states[7].packets >= 3
             assert link.endpoints[0].bad_packets == 0
     finally:

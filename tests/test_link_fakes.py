@@ -15,8 +15,10 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from fakes.ports import free_base_port
 from fleet.errors import CommandRejected
+from fleet.link.actions import Action
 from fleet.link.link import Link
 from fleet.link.tlog import TlogWriter
+from fleet.link.turns import TurnConfig, Turns
 
 ROOT = Path(__file__).resolve().parents[1]
 HOME = (-35.363261, 149.165230)  # the fakes' default home (SITL CMAC)
@@ -59,7 +61,7 @@ def test_vehicles_are_discovered_with_their_ids_at_the_start_positions():
     with fakes(*_starts()) as endpoints, Link(endpoints, HOME) as link:
         assert link.wait_for_vehicles(3, timeout=10.0) == [1, 2, 3]
         for sysid in (1, 2, 3):
-            link.request_message(sysid, mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT)
+            Action(link).request_message(sysid, mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT)
         spin_until(link, lambda _: all(s.t_position >= 0 for s in link.states.values()), 5.0)
         for sysid, (east, north, alt, hdg) in enumerate(STARTS, start=1):
             s = link.states[sysid]
@@ -76,13 +78,13 @@ def test_vehicles_are_discovered_with_their_ids_at_the_start_positions():
 def test_heading_and_turn_sign_follow_the_paper_convention_in_guided():
     with fakes(*_starts(), "--roll-tau", "0") as endpoints, Link(endpoints, HOME) as link:
         link.wait_for_vehicles(3, timeout=10.0)
-        link.wait(link.request_streams(STREAMS))
-        link.set_mode(1, "GUIDED")
+        link.wait(Action(link).request_streams(STREAMS))
+        Action(link).set_mode(1, "GUIDED")
         spin_until(link, lambda _: False, 1.0)
         before = link.states[1].heading
         t0 = link.clock.now()
         while link.clock.now() - t0 < 2.0:  # omega = +0.2 rad/s: counter-clockwise
-            phi = link.send_turn_rates([1], [0.2])
+            phi = Turns(link, TurnConfig()).send([1], [0.2])
             link.poll(0.02)
         turned = math.remainder(link.states[1].heading - before, 2 * math.pi)
     assert phi[0] < 0  # a left bank
@@ -92,7 +94,7 @@ def test_heading_and_turn_sign_follow_the_paper_convention_in_guided():
 def test_silenced_vehicle_is_lost_within_3_s_of_vehicle_time_and_taken_back():
     with fakes(*_starts(), "--fault", "2:4:9") as endpoints, Link(endpoints, HOME) as link:
         link.wait_for_vehicles(3, timeout=10.0)
-        link.wait(link.request_streams(STREAMS))
+        link.wait(Action(link).request_streams(STREAMS))
         events = spin_until(link, lambda ev: any("vehicle 2 lost" in e.text for e in ev), 10.0)
         sim_at_lost = link.states[1].t_position  # the live vehicles carry the sim time
         assert any(e.vehicle == 2 and "lost" in e.text for e in events)
@@ -111,10 +113,10 @@ def test_commands_are_acked_by_vehicle_and_rejections_name_the_result():
     with fakes(*_starts()) as endpoints, Link(endpoints, HOME) as link:
         link.wait_for_vehicles(3, timeout=10.0)
         with pytest.raises(CommandRejected, match="vehicle 2: GUIDED_CHANGE_ALTITUDE .*FAILED"):
-            link.change_altitude(2, 150.0)  # not in GUIDED yet
-        handles = link.wait([link.set_mode(i, "GUIDED", wait=False) for i in (1, 2, 3)])
+            Action(link).change_altitude(2, 150.0)  # not in GUIDED yet
+        handles = link.wait([Action(link).set_mode(i, "GUIDED", wait=False) for i in (1, 2, 3)])
         assert all(h.ok for h in handles)
-        assert link.change_altitude(2, 150.0).ok
+        assert Action(link).change_altitude(2, 150.0).ok
         with pytest.raises(CommandRejected, match="vehicle 3: .*UNSUPPORTED"):
             link.command(3, mavlink.MAV_CMD_USER_1)
         spin_until(link, lambda _: all(s.mode == "GUIDED" for s in link.states.values()), 3.0)
@@ -126,7 +128,7 @@ def test_tlog_of_a_session_with_the_fakes_reads_back_with_the_same_count(tmp_pat
     with fakes(*_starts()) as endpoints, TlogWriter(path) as tlog, \
             Link(endpoints, HOME, tlog=tlog) as link:
         link.wait_for_vehicles(3, timeout=10.0)
-        link.wait(link.request_streams(STREAMS))
+        link.wait(Action(link).request_streams(STREAMS))
         spin_until(link, lambda _: False, 2.0)
     conn = mavutil.mavlink_connection(str(path))
     n = 0

@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 
 from fleet.errors import MissionError
-from fleet.mission.spec import load_mission, parse_mission
+from fleet.mission.check import load_mission, parse_mission
 
 GOOD = """
 name = "demo"
@@ -41,7 +41,7 @@ def test_valid_mission_loads(tmp_path):
     assert m.name == "demo" and m.swarm.layout == "circle" and m.control.speed == 15.0
     assert m.vehicles.faults[0].back_at == 60.0 and math.isinf(m.vehicles.faults[1].back_at)
     assert m.sensor.source == "vehicle"
-    assert m.build_field().source.tolist() == [1000.0, 200.0]
+    assert m.field_model.source.tolist() == [1000.0, 200.0]
     assert m.text == GOOD
 
 
@@ -102,7 +102,7 @@ def test_grid_path_is_relative_to_the_mission(tmp_path):
     np.save(tmp_path / "plume.npy", np.ones((3, 3)))
     path = tmp_path / "g.toml"
     path.write_text('[field]\nkind = "grid"\npath = "plume.npy"\nextent = [0, 10, 0, 10]\n')
-    assert load_mission(path).build_field().extent == (0.0, 10.0, 0.0, 10.0)
+    assert load_mission(path).field_model.extent == (0.0, 10.0, 0.0, 10.0)
 
 
 def test_rejects_name_a_known_command(tmp_path):
@@ -120,6 +120,6 @@ def test_rejects_name_a_known_command(tmp_path):
                          ids=lambda p: p.stem)
 def test_every_shipped_mission_is_valid(path):
     m = load_mission(path)
-    assert m.name == path.stem and m.build_field().source is not None
+    assert m.name == path.stem and m.field_model.source is not None
     if m.vehicles.kind == "endpoints":
         assert len(m.vehicles.endpoints) == m.swarm.count

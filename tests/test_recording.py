@@ -12,14 +12,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fleet.commands import view
 from fleet.core.fields import GaussianField
 from fleet.errors import FleetError
 from fleet.record import blueprint as bp
+from fleet.record import viewer as view
+from fleet.record.config import RecorderConfig
 from fleet.record.heatmap import heatmap
 from fleet.record.recorder import Recorder
 from fleet.record.rrd import RrdRecording, read_points, read_scalars
-from fleet.records import ControlFrame, Event, LinkFrame
+from fleet.records import ControlFrame, Event, EventKind, LinkFrame
 
 REPO = Path(__file__).resolve().parents[1]
 SOURCE = (80.0, 60.0)
@@ -67,10 +68,8 @@ def frames_with_dropout() -> list[ControlFrame]:
 def record_session(path: Path, frames: list[ControlFrame], **options) -> None:
     """The station's sequence of calls: frames, link states every 10th tick, two events."""
     field = GaussianField.isotropic(peak=1.0, centre=SOURCE, std=60.0)
-    with Recorder(
-        path, recording_name="test", field=field, extent=EXTENT, source=SOURCE, epsilon=10.0,
-        **options,
-    ) as rec:
+    config = RecorderConfig(field=field, extent=EXTENT, source=SOURCE, epsilon=10.0)
+    with Recorder(path, config, recording_name="test", **options) as rec:
         for k, frame in enumerate(frames):
             rec.log_frame(frame)
             if k % 10 == 0:
@@ -78,8 +77,8 @@ def record_session(path: Path, frames: list[ControlFrame], **options) -> None:
                 rec.log_links(
                     LinkFrame(t_vehicle=frame.t_vehicle, ids=np.arange(1, 6), alive=alive)
                 )
-        rec.log_event(Event(t_vehicle=1.0, level="warn", text="link lost", vehicle=3))
-        rec.log_event(Event(t_vehicle=3.0, level="info", text="joined", vehicle=6))
+        rec.log_event(Event(1.0, EventKind.LOST, "warn", "link lost", vehicle=3))
+        rec.log_event(Event(3.0, EventKind.JOINED, "info", "joined", vehicle=6))
 
 
 @pytest.fixture(params=[False, True], ids=["live", "batched"])
@@ -198,8 +197,9 @@ def replay_like_session(path: Path, **options) -> None:
             usable = slice(0, k % 3)
             rec.log_commanded(frame.t_vehicle, frame.ids[usable], frame.delta[usable], "recomputed")
             if k % 9 == 0:
-                rec.log_event(Event(t_vehicle=frame.t_vehicle, level="error", text=f"tick {k}"))
-                rec.log_event(Event(frame.t_vehicle, "info", "same instant", vehicle=k % 5 + 1))
+                rec.log_event(Event(frame.t_vehicle, EventKind.REJECTED, "error", f"tick {k}"))
+                rec.log_event(Event(frame.t_vehicle, EventKind.MODE, "info", "same instant",
+                                    vehicle=k % 5 + 1))
             if k % 4 == 0:
                 known = np.arange(1, 9)
                 rec.log_links(LinkFrame(frame.t_vehicle + 0.05, known, rng.random(8) > 0.3))

@@ -16,7 +16,7 @@ from fakes_util import free_base_port
 from pymavlink import mavutil
 from replay_util import replay, ticks
 
-from fleet.mission.spec import load_mission
+from fleet.mission.check import load_mission
 from fleet.record import blueprint as bp
 from fleet.record.rrd import RrdRecording
 from fleet.replay.reader import TlogReader

@@ -8,6 +8,7 @@ import struct
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from fleet import angles
 from fleet.link import geo
 from fleet.record import blueprint as bp
 from fleet.record.recorder import Recorder
@@ -84,10 +85,10 @@ def test_turn_commands_decode_back_to_the_rates_the_link_encoded():
     omega = np.array([0.3, -0.2, 0.0, 0.65])
     speeds = np.array([15.0, 18.0, 15.0, 14.0])
     gcs = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
-    bank = geo.bank_for_yaw_rate(geo.omega_to_yaw_rate(omega), speeds, math.radians(45.0))
-    q = geo.euler_to_quaternion(bank, 0.0, 0.0)
+    bank = angles.bank_for_yaw_rate(geo.omega_to_yaw_rate(omega), speeds, math.radians(45.0))
+    w, x = geo.roll_quaternion(bank)
     msgs = [gcs.decode(bytearray(mavlink.MAVLink_set_attitude_target_message(
-        0, i + 1, 1, 198, list(q[i]), 0, 0, 0, 0).pack(gcs))) for i in range(4)]
+        0, i + 1, 1, 198, [w[i], x[i], 0, 0], 0, 0, 0, 0).pack(gcs))) for i in range(4)]
     np.testing.assert_allclose(decode_turn_rates(msgs, speeds), omega, atol=1e-6)
     rate = [gcs.decode(bytearray(mavlink.MAVLink_set_attitude_target_message(
         0, 1, 1, 195, [1, 0, 0, 0], 0, 0, float(-w), 0).pack(gcs))) for w in omega]

@@ -21,7 +21,7 @@ from replay_util import (
     wait_for_commands,
 )
 
-from fleet.mission.spec import load_mission
+from fleet.mission.check import load_mission
 from fleet.record import blueprint as bp
 from fleet.record.rrd import RrdRecording
 from fleet.replay.reader import TlogReader

@@ -16,7 +16,7 @@ from e2e_util import fleet, fleet_run, mission_copy, tlog_tracks
 from fakes_util import free_base_port
 from pymavlink import mavutil
 
-from fleet.mission.spec import load_mission
+from fleet.mission.check import load_mission
 from fleet.record import blueprint as bp
 from fleet.record.rrd import RrdRecording
 

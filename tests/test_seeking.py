@@ -78,13 +78,6 @@ def test_heading_error_sign_turns_robot_toward_m_d():
     np.testing.assert_allclose(omega, [-0.5, 0.5, -0.5])
 
 
-@given(st.floats(-100, 100))
-def test_wrap_angle_range(a):
-    w = seeking.wrap_angle(a)
-    assert -np.pi < w <= np.pi
-    assert np.isclose(np.cos(w), np.cos(a)) and np.isclose(np.sin(w), np.sin(a))
-
-
 def test_degenerate_cases_are_defined_not_nan():
     one = np.array([[3.0, 4.0]])
     same = np.array([[1.0, 1.0]] * 4)

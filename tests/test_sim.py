@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 from fleet.core import seeking
 from fleet.core.fields import GaussianField
 from fleet.errors import MissionError
+from fleet.mission.layout import layout
 from fleet.sim import dynamics as sim
 from fleet.sim import swarms
 from fleet.sim.stats import crossing_fraction
@@ -161,15 +162,15 @@ def test_degenerate_swarms_are_nearly_collinear():
 
 
 def test_layouts_place_vehicles_as_named():
-    pos, head = swarms.layout(4, "circle", centre=(10.0, 5.0), radius=20.0, seed=1)
+    pos, head = layout(4, "circle", centre=(10.0, 5.0), radius=20.0, seed=1)
     np.testing.assert_allclose(np.linalg.norm(pos - [10.0, 5.0], axis=1), 20.0)
     assert seeking.degeneracy(pos) == pytest.approx(1 / np.sqrt(2))
-    pos, _ = swarms.layout(5, "line", radius=10.0, headings=0.5)
+    pos, _ = layout(5, "line", radius=10.0, headings=0.5)
     assert seeking.degeneracy(pos) == pytest.approx(0.0, abs=1e-12)
-    pos, _ = swarms.layout(6, "random", radius=30.0, seed=2)
+    pos, _ = layout(6, "random", radius=30.0, seed=2)
     d = np.linalg.norm(pos, axis=1)
     assert np.all((d >= 7.5) & (d <= 30.0))
-    pos, head = swarms.layout(3, "explicit", positions=[[0, 0], [1, 0], [0, 1]],
+    pos, head = layout(3, "explicit", positions=[[0, 0], [1, 0], [0, 1]],
                               headings=[0.0, 1.0, 2.0])
     np.testing.assert_array_equal(head, [0.0, 1.0, 2.0])
 
@@ -183,4 +184,4 @@ def test_layouts_place_vehicles_as_named():
 ])
 def test_bad_layouts_raise_mission_errors(kwargs):
     with pytest.raises(MissionError):
-        swarms.layout(3, **kwargs)
+        layout(3, **kwargs)

@@ -29,7 +29,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def main(args: argparse.Namespace) -> int:
     from fleet.errors import FleetError
-    from fleet.mission.spec import check_base_port, load_mission
+    from fleet.mission.check import check_base_port, load_mission
+    from fleet.records import EventKind
     from fleet.station.session import fly
 
     mission = load_mission(args.mission)
@@ -39,7 +40,7 @@ def main(args: argparse.Namespace) -> int:
     out = args.out if args.out is not None else Path(mission.run.out)
 
     def show(event) -> None:
-        if args.quiet or event.text.endswith(" accepted"):
+        if args.quiet or event.kind is EventKind.ACCEPTED:
             return
         when = "  setup  " if math.isnan(event.t_vehicle) else f"{event.t_vehicle:7.1f} s"
         print(f"[{when}] {event.level:5s} {event.text}", file=sys.stderr, flush=True)

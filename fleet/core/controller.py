@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fleet.core import seeking
-from fleet.records import ControlFrame, Event
+from fleet.records import ControlFrame, Event, EventKind
 
 
 @dataclass(frozen=True)
@@ -63,55 +63,14 @@ class SwarmController:
         events this tick caused (too few vehicles, degenerate geometry, L_hat ~ 0, arrival).
         """
         cfg = self.config
-        events: list[Event] = []
         ids = np.asarray(ids, dtype=int)
         n = len(ids)
         positions = np.asarray(positions, dtype=float).reshape(n, 2)
         headings = np.asarray(headings, dtype=float).reshape(n)
         values = np.asarray(values, dtype=float).reshape(n)
-
-        too_few = n < 3
-        if too_few != self._too_few:
-            self._too_few = too_few
-            events.append(Event(t_vehicle, "warn" if too_few else "info",
-                                f"{n} live vehicles: " + ("too few to seek, holding the last "
-                                                          "direction" if too_few else "seeking")))
-        if n == 0:
-            centroid = np.full(2, np.nan)
-            l_hat = np.zeros(2)
-            m_d = self._m_d if self._m_d is not None else np.array([1.0, 0.0])
-            valid = False
-            delta = omega = np.zeros(0)
-            degen = 0.0
-        else:
-            centroid = seeking.centroid(positions)
-            degen = float(seeking.degeneracy(positions))
-            l_hat, m_d, valid, delta, omega = seeking.step_command(
-                positions, headings, values, cfg.k_gamma, cfg.max_rate, self._m_d
-            )
-            valid = bool(valid) and not too_few
-            if too_few and self._m_d is not None:
-                m_d = self._m_d
-                delta = seeking.heading_error(headings, m_d)
-                omega = seeking.turn_rate(delta, cfg.k_gamma, cfg.max_rate)
-        if valid:
-            self._m_d = m_d
-        held = not valid and n >= 3
-        if held != self._held:
-            self._held = held
-            if held:
-                events.append(Event(t_vehicle, "warn", "|L_hat| ~ 0: keeping the last direction"))
-        # Hysteresis: warn below the threshold, clear only well above it, so a geometry that
-        # hovers at the threshold does not flood the event log.
-        limit = cfg.degenerate_below * (1.5 if self._degenerate else 1.0)
-        degenerate = n >= 3 and degen < limit
-        if degenerate != self._degenerate:
-            self._degenerate = degenerate
-            events.append(Event(
-                t_vehicle, "warn" if degenerate else "info",
-                f"geometry {'nearly degenerate' if degenerate else 'non-degenerate again'} "
-                f"(measure {degen:.3f}, threshold {cfg.degenerate_below})"))
-
+        events = self._watch_count(t_vehicle, n)
+        centroid, l_hat, m_d, valid, delta, omega, degen = self._law(positions, headings, values)
+        events += self._watch_geometry(t_vehicle, n, valid, degen)
         distance = math.nan
         if cfg.source is not None and n > 0:
             distance = float(np.linalg.norm(centroid - np.asarray(cfg.source)))
@@ -119,7 +78,6 @@ class SwarmController:
         sigma_c = math.nan
         if self.field is not None and n > 0:
             sigma_c = float(self.field.value(centroid))
-
         frame = ControlFrame(
             t_vehicle=t_vehicle, t_wall=t_wall, ids=ids, positions=positions, headings=headings,
             altitudes=np.asarray(altitudes, dtype=float).reshape(n), values=values,
@@ -128,6 +86,59 @@ class SwarmController:
             distance_to_source=distance, degeneracy=degen,
         )
         return frame, events
+
+    def _law(self, positions: np.ndarray, headings: np.ndarray, values: np.ndarray):
+        """The law over the N vehicles of this tick: (centroid, L_hat, m_d, valid, delta, omega,
+        degeneracy). Fewer than three hold the last valid direction (m_d is not valid then)."""
+        cfg, n = self.config, len(positions)
+        if n == 0:
+            m_d = self._m_d if self._m_d is not None else np.array([1.0, 0.0])
+            return np.full(2, np.nan), np.zeros(2), m_d, False, np.zeros(0), np.zeros(0), 0.0
+        centroid = seeking.centroid(positions)
+        degen = float(seeking.degeneracy(positions))
+        l_hat, m_d, valid, delta, omega = seeking.step_command(
+            positions, headings, values, cfg.k_gamma, cfg.max_rate, self._m_d
+        )
+        valid = bool(valid) and n >= 3
+        if n < 3 and self._m_d is not None:
+            m_d = self._m_d
+            delta = seeking.heading_error(headings, m_d)
+            omega = seeking.turn_rate(delta, cfg.k_gamma, cfg.max_rate)
+        if valid:
+            self._m_d = m_d
+        return centroid, l_hat, m_d, valid, delta, omega, degen
+
+    def _watch_count(self, t: float, n: int) -> list[Event]:
+        """An event when the swarm drops under three vehicles, or has three again."""
+        too_few = n < 3
+        if too_few == self._too_few:
+            return []
+        self._too_few = too_few
+        return [Event(t, EventKind.SWARM, "warn" if too_few else "info",
+                      f"{n} live vehicles: " + ("too few to seek, holding the last direction"
+                                                if too_few else "seeking"))]
+
+    def _watch_geometry(self, t: float, n: int, valid: bool, degen: float) -> list[Event]:
+        """Events when |L_hat| ~ 0 starts holding the direction, and when the geometry becomes
+        nearly degenerate or recovers."""
+        cfg, events = self.config, []
+        held = not valid and n >= 3
+        if held != self._held:
+            self._held = held
+            if held:
+                events.append(Event(t, EventKind.HELD, "warn",
+                                    "|L_hat| ~ 0: keeping the last direction"))
+        # Hysteresis: warn below the threshold, clear only well above it, so a geometry that
+        # hovers at the threshold does not flood the event log.
+        limit = cfg.degenerate_below * (1.5 if self._degenerate else 1.0)
+        degenerate = n >= 3 and degen < limit
+        if degenerate != self._degenerate:
+            self._degenerate = degenerate
+            events.append(Event(
+                t, EventKind.DEGENERATE, "warn" if degenerate else "info",
+                f"geometry {'nearly degenerate' if degenerate else 'non-degenerate again'} "
+                f"(measure {degen:.3f}, threshold {cfg.degenerate_below})"))
+        return events
 
     def _track_arrival(self, t: float, distance: float) -> list[Event]:
         self._last_t = t
@@ -140,8 +151,8 @@ class SwarmController:
         if self.arrived_at is not None:
             return []
         self.arrived_at = t
-        return [Event(t, "info", f"centroid within epsilon = {self.config.epsilon:g} m "
-                                 f"of the source after {t:.1f} s")]
+        return [Event(t, EventKind.ARRIVAL, "info", f"centroid within epsilon = "
+                      f"{self.config.epsilon:g} m of the source after {t:.1f} s")]
 
     @property
     def holding_done(self) -> bool:

@@ -4,14 +4,16 @@ Every field takes points of shape (..., 2) in metres ENU and returns values of s
 gradients of shape (..., 2), so one call serves one robot, a swarm or a batch of swarms.
 `hessian_bound` is sup ||H_sigma||_2, the paper's 2M in eq. (5); Prop. 2.3 bounds
 |L_hat - L| by M*D = hessian_bound/2 * D.
+
+No I/O here: mission files name fields through `fleet.mission.field_spec`, which also reads grid
+files. `describe` and `from_description` turn a model into a JSON-ready dict and back (how the
+station hands the field to the fake autopilot's vehicle-side sensor).
 """
 
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Protocol
 
 import numpy as np
@@ -92,7 +94,7 @@ class GaussianField(_Unbounded):
         if not (math.isfinite(std) and std > 0):
             raise FieldError(f"gaussian std must be positive, got {std}")
         s2 = float(std) ** 2
-        return cls(peak=float(peak), centre=_pair(centre), covariance=((s2, 0.0), (0.0, s2)))
+        return cls(peak=float(peak), centre=as_pair(centre), covariance=((s2, 0.0), (0.0, s2)))
 
     @property
     def hessian_bound(self) -> float:
@@ -209,24 +211,6 @@ class GridField:
         object.__setattr__(self, "values", v)
         object.__setattr__(self, "extent", (xmin, xmax, ymin, ymax))
 
-    @classmethod
-    def from_file(cls, path, extent, fill: float | None = None) -> GridField:
-        """Load a grid from a `.npy` array or a `.csv` of numbers (rows south to north)."""
-        path = Path(path)
-        try:
-            if path.suffix == ".npy":
-                values = np.load(path, allow_pickle=False)
-            elif path.suffix == ".csv":
-                with path.open(newline="") as fh:
-                    values = np.array([[float(x) for x in row] for row in csv.reader(fh) if row])
-            else:
-                raise FieldError(f"{path}: grid files must be .npy or .csv, not '{path.suffix}'")
-        except FieldError:
-            raise
-        except (OSError, ValueError) as exc:
-            raise FieldError(f"{path}: cannot read grid: {exc}") from None
-        return cls(values=values, extent=tuple(extent), fill=fill, name=str(path))
-
     @property
     def spacing(self) -> tuple[float, float]:
         xmin, xmax, ymin, ymax = self.extent
@@ -297,28 +281,8 @@ class GridField:
         return np.where(inside[..., None], g, 0.0)
 
 
-@dataclass
-class Sensor:
-    """The field read at positions, plus optional seeded Gaussian noise (same units as sigma)."""
-
-    field: Field
-    noise_std: float = 0.0
-    seed: int | None = None
-
-    def __post_init__(self) -> None:
-        if self.noise_std < 0:
-            raise FieldError(f"sensor noise_std must be >= 0, got {self.noise_std}")
-        self._rng = np.random.default_rng(self.seed)
-
-    def read(self, points) -> np.ndarray:
-        """Readings at `points` (..., 2) metres ENU; returns (...)."""
-        values = self.field.value(points)
-        if self.noise_std > 0:
-            values = values + self._rng.normal(0.0, self.noise_std, np.shape(values))
-        return values
-
-
-def _pair(value, what: str = "centre") -> tuple[float, float]:
+def as_pair(value, what: str = "centre") -> tuple[float, float]:
+    """`value` as two finite floats (east, north) metres; FieldError naming `what` otherwise."""
     try:
         x, y = (float(v) for v in value)
         if not (math.isfinite(x) and math.isfinite(y)):
@@ -330,79 +294,38 @@ def _pair(value, what: str = "centre") -> tuple[float, float]:
     return x, y
 
 
-def _matrix(value, what: str) -> tuple[tuple[float, float], tuple[float, float]]:
+def describe(field: Field) -> dict:
+    """The model as a JSON-ready dict that `from_description` rebuilds exactly (grids carry
+    their values)."""
+    if isinstance(field, GaussianField):
+        return {"model": "gaussian", "peak": field.peak, "centre": list(field.centre),
+                "covariance": [list(r) for r in field.covariance]}
+    if isinstance(field, QuadraticField):
+        return {"model": "quadratic", "peak": field.peak, "centre": list(field.centre),
+                "matrix": [list(r) for r in field.matrix]}
+    if isinstance(field, GaussianSumField):
+        return {"model": "gaussian_sum", "components": [describe(c) for c in field.components]}
+    if isinstance(field, GridField):
+        return {"model": "grid", "values": field.values.tolist(), "extent": list(field.extent),
+                "fill": field.fill, "name": field.name}
+    raise FieldError(f"cannot describe a {type(field).__name__}")
+
+
+def from_description(d: dict) -> Field:
+    """The model `describe` gave `d` for; FieldError on anything else."""
     try:
-        a = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise FieldError(f"{what} must be a 2x2 matrix of numbers, got {value!r}") from None
-    if a.shape != (2, 2):
-        raise FieldError(f"{what} must be a 2x2 matrix, got shape {a.shape}")
-    return (float(a[0, 0]), float(a[0, 1])), (float(a[1, 0]), float(a[1, 1]))
-
-
-_KEYS = {
-    "gaussian": {"kind", "peak", "centre", "std", "covariance"},
-    "quadratic": {"kind", "peak", "centre", "matrix"},
-    "gaussian_sum": {"kind", "components"},
-    "grid": {"kind", "path", "extent", "fill"},
-}
-
-
-def _gaussian(spec: dict, where: str) -> GaussianField:
-    unknown = set(spec) - _KEYS["gaussian"]
-    if unknown:
-        raise FieldError(f"{where}: unknown key '{sorted(unknown)[0]}' for a gaussian field")
-    peak = float(spec.get("peak", 1.0))
-    centre = _pair(spec.get("centre", (0.0, 0.0)), f"{where}.centre")
-    if "covariance" in spec and "std" in spec:
-        raise FieldError(f"{where}: give either 'std' or 'covariance', not both")
-    if "covariance" in spec:
-        cov = _matrix(spec["covariance"], f"{where}.covariance")
-        return GaussianField(peak=peak, centre=centre, covariance=cov)
-    return GaussianField.isotropic(peak=peak, centre=centre, std=float(spec.get("std", 10.0)))
-
-
-def field_from_spec(spec: dict, base_dir: Path | None = None, where: str = "field") -> Field:
-    """Build a field from its mission-file table (`[field]`), e.g. {"kind": "gaussian", "std": 10}.
-
-    Kinds: gaussian (peak, centre, std | covariance), quadratic (peak, centre, matrix),
-    gaussian_sum (components: a list of gaussian tables), grid (path to .npy/.csv relative to
-    `base_dir`, extent [xmin, xmax, ymin, ymax] metres, optional fill).
-    """
-    if not isinstance(spec, dict):
-        raise FieldError(f"{where} must be a table, got {type(spec).__name__}")
-    kind = spec.get("kind", "gaussian")
-    if kind not in _KEYS:
-        raise FieldError(f"{where}.kind must be one of {sorted(_KEYS)}, got {kind!r}")
-    try:
-        if kind == "gaussian":
-            return _gaussian(spec, where)
-        unknown = set(spec) - _KEYS[kind]
-        if unknown:
-            raise FieldError(f"{where}: unknown key '{sorted(unknown)[0]}' for a {kind} field")
-        if kind == "quadratic":
-            return QuadraticField(
-                peak=float(spec.get("peak", 1.0)),
-                centre=_pair(spec.get("centre", (0.0, 0.0)), f"{where}.centre"),
-                matrix=_matrix(spec.get("matrix", ((1.0, 0.0), (0.0, 1.0))), f"{where}.matrix"),
-            )
-        if kind == "gaussian_sum":
-            comps = spec.get("components")
-            if not isinstance(comps, list) or not comps:
-                raise FieldError(f"{where}.components must be a non-empty list of gaussian tables")
-            return GaussianSumField(
-                tuple(_gaussian(c, f"{where}.components[{k}]") for k, c in enumerate(comps))
-            )
-        if "path" not in spec or "extent" not in spec:
-            raise FieldError(f"{where}: a grid field needs 'path' and 'extent'")
-        path = Path(spec["path"])
-        if base_dir is not None and not path.is_absolute():
-            path = Path(base_dir) / path
-        extent = spec["extent"]
-        if not isinstance(extent, list | tuple) or len(extent) != 4:
-            raise FieldError(f"{where}.extent must be [xmin, xmax, ymin, ymax], got {extent!r}")
-        fill = spec.get("fill")
-        return GridField.from_file(path, tuple(float(e) for e in extent),
-                                   None if fill is None else float(fill))
-    except (TypeError, ValueError) as exc:
-        raise FieldError(f"{where}: {exc}") from None
+        model = d["model"]
+        if model == "gaussian":
+            return GaussianField(peak=float(d["peak"]), centre=as_pair(d["centre"]),
+                                 covariance=tuple(tuple(map(float, r)) for r in d["covariance"]))
+        if model == "quadratic":
+            return QuadraticField(peak=float(d["peak"]), centre=as_pair(d["centre"]),
+                                  matrix=tuple(tuple(map(float, r)) for r in d["matrix"]))
+        if model == "gaussian_sum":
+            return GaussianSumField(tuple(from_description(c) for c in d["components"]))
+        if model == "grid":
+            return GridField(values=np.asarray(d["values"], dtype=float), extent=d["extent"],
+                             fill=d["fill"], name=d.get("name", "grid"))
+    except (KeyError, TypeError, ValueError) as exc:
+        raise FieldError(f"not a field description: {exc!r}") from None
+    raise FieldError(f"unknown field model {d.get('model')!r}")

@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from fleet.angles import wrap_pi
+
 
 def centroid(positions: np.ndarray) -> np.ndarray:
     """r_c = 1/N sum r_i. positions (..., N, 2) metres -> (..., 2) metres."""
@@ -105,12 +107,6 @@ def guiding_direction(
     return m_d, valid
 
 
-def wrap_angle(angle: np.ndarray) -> np.ndarray:
-    """Wrap radians into (-pi, pi]."""
-    a = np.mod(np.asarray(angle, dtype=float) + np.pi, 2.0 * np.pi) - np.pi
-    return np.where(a == -np.pi, np.pi, a)
-
-
 def heading_error(alpha: np.ndarray, m_d: np.ndarray) -> np.ndarray:
     """delta_i: the directed angle from m_d to m_i = (cos alpha_i, sin alpha_i), in (-pi, pi].
 
@@ -118,7 +114,7 @@ def heading_error(alpha: np.ndarray, m_d: np.ndarray) -> np.ndarray:
     counter-clockwise of m_d, so omega = -k delta turns it clockwise, back toward m_d.
     """
     theta_d = np.arctan2(m_d[..., 1], m_d[..., 0])
-    return wrap_angle(np.asarray(alpha, dtype=float) - theta_d[..., None])
+    return np.asarray(wrap_pi(np.asarray(alpha, dtype=float) - theta_d[..., None]))
 
 
 def turn_rate(delta: np.ndarray, k_gamma: float, max_rate: float | None = None) -> np.ndarray:

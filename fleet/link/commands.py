@@ -9,6 +9,10 @@ turned into wall time at the clock's current rate, floored at `min_wall` so a fa
 A COMMAND_ACK carries no parameters, so two commands with the same id to the same vehicle
 (several SET_MESSAGE_INTERVAL, say) could not be told apart: they queue, and only the head of
 each (vehicle, command) queue is in flight.
+
+A command may name a fallback: when the vehicle answers UNSUPPORTED, the same handle goes on as
+the fallback command (ArduPlane builds without the guided-slew commands take
+MAV_CMD_DO_CHANGE_ALTITUDE instead of MAV_CMD_GUIDED_CHANGE_ALTITUDE).
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ from fleet.errors import CommandRejected
 
 ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
 IN_PROGRESS = mavlink.MAV_RESULT_IN_PROGRESS
+UNSUPPORTED = mavlink.MAV_RESULT_UNSUPPORTED
 
 
 def command_name(command: int) -> str:
@@ -48,6 +53,8 @@ class CommandHandle:
             int32 and the seventh is z).
         frame: MAV_FRAME for COMMAND_INT, None for COMMAND_LONG.
         report: whether the link reports the outcome as an Event when it succeeds.
+        fallback: (command, params, frame) to send instead if the vehicle answers UNSUPPORTED.
+        replaced: the name of the command it fell back from, if it did.
         attempts: how many times it has been sent.
         result: MAV_RESULT of the final ACK; None while pending or after a time-out.
         error: the CommandRejected it ended with, None if accepted or pending.
@@ -59,6 +66,8 @@ class CommandHandle:
     params: tuple[float, ...]
     frame: int | None = None
     report: bool = True
+    fallback: tuple[int, tuple[float, ...], int | None] | None = None
+    replaced: str | None = None
     attempts: int = 0
     result: int | None = None
     error: CommandRejected | None = None
@@ -120,9 +129,8 @@ class CommandTracker:
         self._send(handle, handle.attempts)
         handle.attempts += 1
 
-    def _finish(self, handle: CommandHandle, error: CommandRejected | None) -> None:
-        handle.done = True
-        handle.error = error
+    def _dequeue(self, handle: CommandHandle) -> None:
+        """Take the head `handle` off its queue and send the next one of that queue."""
         queue = self._queues[(handle.sysid, handle.command)]
         queue.popleft()
         if queue:
@@ -130,8 +138,21 @@ class CommandTracker:
         else:
             del self._queues[(handle.sysid, handle.command)]
 
+    def _finish(self, handle: CommandHandle, error: CommandRejected | None) -> None:
+        handle.done = True
+        handle.error = error
+        self._dequeue(handle)
+
+    def _fall_back(self, handle: CommandHandle) -> None:
+        self._dequeue(handle)
+        handle.replaced = handle.name
+        handle.command, handle.params, handle.frame = handle.fallback
+        handle.fallback, handle.attempts, handle.extensions = None, 0, 0
+        self.submit(handle)
+
     def on_ack(self, sysid: int, command: int, result: int) -> CommandHandle | None:
-        """Apply a COMMAND_ACK; return the handle it resolved, if any."""
+        """Apply a COMMAND_ACK; return the handle it resolved, or the handle that fell back to
+        its fallback command (then still pending, `replaced` naming the command it left)."""
         queue = self._queues.get((sysid, command))
         if not queue or queue[0].attempts == 0:
             return None
@@ -141,6 +162,9 @@ class CommandTracker:
                 handle.extensions += 1
                 handle.deadline = time.monotonic() + self._wall_timeout()
             return None
+        if result == UNSUPPORTED and handle.fallback is not None:
+            self._fall_back(handle)
+            return handle
         handle.result = result
         error = None
         if result != ACCEPTED:

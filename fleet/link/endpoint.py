@@ -9,17 +9,8 @@ Connection strings (as pymavlink/MAVProxy spell them):
 - ``tcp:HOST:PORT`` - a TCP client (SITL's 5760).
 
 Every source address gets its own parser, so garbage from one vehicle never desynchronises
-another. Bad packets (CRC errors, junk) are counted per source and dropped.
-
-Fast path: with N = 200 vehicles each streaming GLOBAL_POSITION_INT and ATTITUDE at 40 Hz, the
-link spends most of its time in pymavlink's general parser. A UDP datagram that is exactly one
-unsigned MAVLink 2 packet with a good CRC is judged here (`decode_fast`) into a `Packet`: the
-messages the link reads (`FAST_MESSAGES`) are decoded with one struct unpack, those it only logs
-and counts keep their raw bytes undecoded. The few the link reads that carry strings or that
-commands wait on (`PYMAVLINK_MESSAGES`), signed or MAVLink 1 packets, message ids this dialect
-does not know, TCP streams and junk go through pymavlink as before. `Endpoint.encode` frames a
-payload the same way for the turn commands the station streams every tick, byte for byte what
-pymavlink's `pack` gives.
+another. Bad packets (CRC errors, junk) are counted per source and dropped. A datagram that is
+one good unsigned MAVLink 2 packet takes the codec's fast path (`fleet.link.codec`) instead.
 """
 
 from __future__ import annotations
@@ -28,108 +19,17 @@ import contextlib
 import select
 import selectors
 import socket
-import struct
-from typing import NamedTuple
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from fleet.errors import LinkError
-
-GCS_SYSID = 255
-GCS_COMPID = 190
+from fleet.link.codec import Packet, decode_fast, frame, new_parser
 
 Address = tuple[str, int] | None
 
 # Junk and bad CRCs come out of pymavlink's robust parser as BAD_DATA; a message id this
 # dialect does not know (UNKNOWN_<id>) has no CRC extra to check it by, so it is dropped too.
 _DROPPED = frozenset({"BAD_DATA"})
-
-
-_STX_V2 = 0xFD
-_HEADER = struct.Struct("<BBBBBBBHB")  # stx, len, incompat, compat, seq, sys, comp, msgid
-_CRC = struct.Struct("<H")
-_MCRF4XX = getattr(mavlink, "mcrf4xx", None)  # pymavlink's C CRC (fastcrc), if installed
-FAST_MESSAGES = (
-    mavlink.MAVLink_global_position_int_message, mavlink.MAVLink_attitude_message,
-    mavlink.MAVLink_heartbeat_message, mavlink.MAVLink_vfr_hud_message,
-    mavlink.MAVLink_system_time_message,
-)
-PYMAVLINK_MESSAGES = (
-    mavlink.MAVLink_command_ack_message, mavlink.MAVLink_statustext_message,
-    mavlink.MAVLink_named_value_float_message,
-)
-# msgid -> (unpacker, CRC extra): the messages decoded here, and those only logged and counted
-# (their unpacker's size bounds the payload)
-_FAST = {cls.id: (cls.unpacker, cls.crc_extra) for cls in FAST_MESSAGES}
-_UNREAD = {cls.id: (cls.unpacker, cls.crc_extra) for cls in mavlink.mavlink_map.values()
-           if cls.id not in _FAST and cls not in PYMAVLINK_MESSAGES}
-
-
-_EXTRA = [bytes((k,)) for k in range(256)]
-
-
-def crc16(data: bytes, crc_extra: int) -> int:
-    """MAVLink's CRC-16/MCRF4XX (X.25) of `data` then the message's CRC extra byte, as
-    pymavlink computes it."""
-    if _MCRF4XX is not None:
-        return _MCRF4XX(_EXTRA[crc_extra], _MCRF4XX(data, 0xFFFF))
-    crc = mavlink.x25crc(data)
-    crc.accumulate(_EXTRA[crc_extra])
-    return crc.crc
-
-
-class Packet(NamedTuple):
-    """A packet judged by `decode_fast`.
-
-    msgid: MAVLink message id. sysid, compid: its source. values: the fields in wire order
-    (the pymavlink class's ordered_fieldnames) for FAST_MESSAGES, None for a message the link
-    does not read. raw: the packet as received.
-    """
-
-    msgid: int
-    sysid: int
-    compid: int
-    values: tuple | None
-    raw: bytes
-
-
-_new = tuple.__new__
-
-
-def decode_fast(data: bytes) -> Packet | None:
-    """`data` as a Packet if it is exactly one unsigned MAVLink 2 packet with a good CRC of a
-    message the link decodes itself (FAST_MESSAGES) or does not read; else None (pymavlink then
-    judges it)."""
-    size = len(data)
-    if size < 13 or data[0] != _STX_V2 or data[2] != 0 or size != data[1] + 12:
-        return None
-    msgid = data[7] | data[8] << 8 | data[9] << 16
-    fast = _FAST.get(msgid)
-    decode = fast is not None
-    if not decode:
-        fast = _UNREAD.get(msgid)
-        if fast is None:
-            return None
-    unpacker, crc_extra = fast
-    end = size - 2
-    if end - 10 > unpacker.size or crc16(data[1:end], crc_extra) != (
-        data[end] | data[end + 1] << 8
-    ):
-        return None
-    # tuple.__new__ builds the Packet at half the cost of its keyword-checking constructor.
-    if not decode:
-        return _new(Packet, (msgid, data[5], data[6], None, data))
-    payload = data[10:end]
-    if len(payload) < unpacker.size:  # MAVLink 2 trims trailing zero bytes
-        payload += bytes(unpacker.size - len(payload))
-    return _new(Packet, (msgid, data[5], data[6], unpacker.unpack(payload), data))
-
-
-def new_parser() -> mavlink.MAVLink:
-    """A pymavlink MAVLink 2 codec speaking as the GCS, tolerant of bad input."""
-    mav = mavlink.MAVLink(None, srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)
-    mav.robust_parsing = True
-    return mav
 
 
 def _split(spec: str) -> tuple[str, str, int]:
@@ -247,14 +147,9 @@ class Endpoint:
 
     def encode(self, cls: type[mavlink.MAVLink_message], payload: bytes) -> bytes:
         """An unsigned MAVLink 2 packet of message class `cls` around `payload` (its fields
-        packed with `cls.unpacker`), from this endpoint's packer: byte for byte what pymavlink's
-        `pack` gives when the packer does not sign (see `signs`)."""
-        body = payload.rstrip(b"\x00") or payload[:1]
-        p = self.packer
-        head = _HEADER.pack(_STX_V2, len(body), 0, 0, p.seq, p.srcSystem, p.srcComponent,
-                            cls.id & 0xFFFF, cls.id >> 16)
-        framed = head + body
-        return framed + _CRC.pack(crc16(framed[1:], cls.crc_extra))
+        packed with `cls.unpacker`) from this endpoint's packer (see `fleet.link.codec.frame`;
+        only while the packer does not sign, see `signs`)."""
+        return frame(cls, payload, self.packer)
 
     @property
     def signs(self) -> bool:

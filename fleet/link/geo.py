@@ -9,8 +9,8 @@ over the few kilometres a swarm covers (and the fake autopilot uses the same one
 
 Angles: MAVLink gives NED yaw psi, clockwise from North; the paper's heading alpha is
 counter-clockwise from East, so alpha = pi/2 - psi. A counter-clockwise turn rate omega is the
-NED yaw rate r = -omega. A coordinated turn at yaw rate r and airspeed V banks phi = atan(r*V/g):
-a left turn (omega > 0) is a negative yaw rate and a negative (left wing down) bank.
+NED yaw rate r = -omega; a left turn (omega > 0) banks left wing down (see fleet.angles for the
+coordinated turn itself).
 
 Every function takes numpy arrays (any leading shape) or floats.
 """
@@ -19,40 +19,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from fleet.angles import wrap_pi
+
 EARTH_RADIUS = 6378137.0
 """metres, WGS84 equatorial radius."""
-
-GRAVITY = 9.80665
-"""m/s^2, standard gravity (ArduPilot's GRAVITY_MSS)."""
-
-
-def wrap_pi(angle):
-    """Wrap radians into (-pi, pi]."""
-    a = np.asarray(angle, dtype=float)
-    wrapped = np.pi - np.mod(np.pi - a, 2.0 * np.pi)
-    return wrapped if wrapped.ndim else float(wrapped)
-
-
-def geodetic_to_enu(lat_deg, lon_deg, origin):
-    """Latitude/longitude (degrees) to ENU (..., 2) metres about origin = (lat0, lon0) degrees."""
-    lat0, lon0 = np.radians(origin[0]), np.radians(origin[1])
-    east = EARTH_RADIUS * (np.radians(lon_deg) - lon0) * np.cos(lat0)
-    north = EARTH_RADIUS * (np.radians(lat_deg) - lat0)
-    return np.stack(np.broadcast_arrays(east, north), axis=-1)
-
-
-def enu_to_geodetic(enu, origin):
-    """Local ENU (..., 2) metres about origin = (lat0, lon0) degrees to (lat, lon) degrees."""
-    enu = np.asarray(enu, dtype=float)
-    lat0 = np.radians(origin[0])
-    lat = origin[0] + np.degrees(enu[..., 1] / EARTH_RADIUS)
-    lon = origin[1] + np.degrees(enu[..., 0] / (EARTH_RADIUS * np.cos(lat0)))
-    return lat, lon
-
-
-def ned_to_enu(north, east):
-    """NED horizontal components (north, east) to ENU (..., 2) (east, north)."""
-    return np.stack(np.broadcast_arrays(east, north), axis=-1).astype(float)
 
 
 def yaw_to_alpha(psi):
@@ -75,46 +45,12 @@ def yaw_rate_to_omega(r):
     return -np.asarray(r, dtype=float)
 
 
-def bank_for_yaw_rate(r, speed, roll_limit):
-    """Bank angle phi = atan(r*V/g) (rad) of a coordinated turn, clipped to +-roll_limit (rad).
-
-    r: NED yaw rate, rad/s; speed: airspeed V, m/s (negative treated as 0).
-    """
-    v = np.maximum(np.asarray(speed, dtype=float), 0.0)
-    phi = np.arctan(np.asarray(r, dtype=float) * v / GRAVITY)
-    return np.clip(phi, -roll_limit, roll_limit)
-
-
-def yaw_rate_for_bank(phi, speed):
-    """NED yaw rate r = g*tan(phi)/V (rad/s) of a coordinated turn at bank phi (rad), V m/s > 0."""
-    return GRAVITY * np.tan(np.asarray(phi, dtype=float)) / np.asarray(speed, dtype=float)
-
-
 def roll_quaternion(roll):
-    """(w, x) of the quaternion of a pure roll (rad), each (...): euler_to_quaternion(roll, 0, 0)
-    is (w, x, 0, 0), bit for bit, and this skips its general product (every vehicle, every
-    control tick)."""
+    """(w, x) of the quaternion (w, x, 0, 0) of a pure roll (rad), each (...): the ZYX Euler
+    quaternion of (roll, 0, 0) without the general product (every vehicle, every control
+    tick)."""
     roll = np.asarray(roll, float)
     return np.cos(roll / 2), np.sin(roll / 2)
-
-
-def euler_to_quaternion(roll, pitch, yaw):
-    """ZYX Euler angles (rad) to quaternions (..., 4) ordered (w, x, y, z) as MAVLink."""
-    roll, pitch, yaw = np.broadcast_arrays(
-        np.asarray(roll, float), np.asarray(pitch, float), np.asarray(yaw, float)
-    )
-    cr, sr = np.cos(roll / 2), np.sin(roll / 2)
-    cp, sp = np.cos(pitch / 2), np.sin(pitch / 2)
-    cy, sy = np.cos(yaw / 2), np.sin(yaw / 2)
-    return np.stack(
-        [
-            cr * cp * cy + sr * sp * sy,
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-        ],
-        axis=-1,
-    )
 
 
 def quaternion_to_euler(q):
@@ -130,7 +66,7 @@ def quaternion_to_euler(q):
 class LocalFrame:
     """The mission's ENU frame about origin (lat0, lon0) degrees; floats or arrays alike.
 
-    Same projection as `geodetic_to_enu`, with the constants precomputed for per-packet use.
+    The projection of the module docstring, with its constants precomputed for per-packet use.
     """
 
     def __init__(self, lat0: float, lon0: float) -> None:

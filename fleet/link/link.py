@@ -3,71 +3,64 @@
 Single-threaded and non-blocking, so N = 200 vehicles cost one readiness poll per burst of
 traffic and one parse per packet: `poll()` reads what is available, updates the per-vehicle
 states, resolves pending commands, sends the GCS heartbeat (1 Hz of vehicle time) and marks
-vehicles lost after 3 s of vehicle time without a heartbeat. Time is the vehicles' time, from a
+vehicles lost after 3 s of vehicle time without a heartbeat (the rules of
+`fleet.link.protocol`). Time is the vehicles' time, from a
 `fleet.clock` clock fed by their time_boot_ms. Every packet received or sent is written to an
 optional TlogWriter.
 
-Typical use::
+The vehicles' commands are small capabilities over a link (as MAVSDK's plugins over a system):
+`fleet.link.actions.Action` (modes, arming, altitude, streams) and `fleet.link.turns.Turns` (the
+turn rates of every control tick). Typical use::
 
     with Link(["udpout:127.0.0.1:14550", ...], origin=(lat0, lon0), tlog=writer) as link:
+        action, turns = Action(link), Turns(link, TurnConfig())
         ids = link.wait_for_vehicles(5, timeout=10.0)
-        link.wait(link.request_streams({"GLOBAL_POSITION_INT": 20, "ATTITUDE": 20}))
+        link.wait(action.request_streams({"GLOBAL_POSITION_INT": 20, "ATTITUDE": 20}))
         for sysid in ids:
-            link.set_mode(sysid, "GUIDED")
+            action.set_mode(sysid, "GUIDED")
         while flying:
             events = link.poll(0.01)
             snap = link.telemetry(ids)
-            link.send_turn_rates(snap.ids, omega)
+            turns.send(snap.ids, omega)
 """
 
 from __future__ import annotations
 
 import logging
-import math
 import time
 from collections.abc import Iterable, Sequence
+from typing import NamedTuple
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from fleet.errors import LinkError
 from fleet.link import geo
-from fleet.link.actions import CommandHelpers
 from fleet.link.clock import Clock, VehicleClock
+from fleet.link.codec import Packet
 from fleet.link.commands import CommandHandle, CommandTracker
-from fleet.link.endpoint import (
+from fleet.link.endpoint import Address, Endpoint, Readiness, open_endpoint
+from fleet.link.protocol import (
     GCS_SYSID,
-    Address,
-    Endpoint,
-    Packet,
-    Readiness,
-    open_endpoint,
+    HEARTBEAT_PERIOD,
+    HOUSEKEEPING,
+    Roster,
+    is_vehicle,
+    statustext_event,
 )
-from fleet.link.state import (
-    MAV_MODE_FLAG_SAFETY_ARMED,
-    StateUpdater,
-    Telemetry,
-    VehicleState,
-    mode_name,
-    telemetry,
-)
+from fleet.link.state import StateUpdater, Telemetry, VehicleState, telemetry
 from fleet.link.tlog import TlogWriter
-from fleet.link.turns import TurnCommands
-from fleet.records import Event
+from fleet.records import Event, EventKind
 
 log = logging.getLogger(__name__)
 
-HEARTBEAT_PERIOD = 1.0  # s of vehicle time
-LOST_AFTER = 3.0  # s of vehicle time without a heartbeat
-# Heartbeat/lost/time-out checks run every 50 ms of vehicle time (at most every 20 ms of wall
-# time), so loss is detected within 0.05 s of its 3 s whatever the speed-up.
-HOUSEKEEPING_VEHICLE = 0.05
+# Housekeeping (heartbeats, losses, command time-outs) runs every protocol.HOUSEKEEPING of
+# vehicle time, and at least every HOUSEKEEPING_WALL of wall time.
 HOUSEKEEPING_WALL = 0.02
 DRAIN_ROUNDS = 2  # selects per poll step after the first ready one (see _step)
 # After waking for traffic, wait this long (wall s) before reading: telemetry comes in bursts
 # (a simulator step, a radio frame), and one pass over a whole burst costs far less than a
 # wake-up per datagram. Arrival times are then stamped up to this late.
 COALESCE_WALL = 0.002
-SEVERITY_LEVEL = {0: "error", 1: "error", 2: "error", 3: "error", 4: "warn"}  # STATUSTEXT
 _GPI = mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
 _ATTITUDE = mavlink.MAVLINK_MSG_ID_ATTITUDE
 _HEARTBEAT = mavlink.MAVLINK_MSG_ID_HEARTBEAT
@@ -75,7 +68,14 @@ _VFR_HUD = mavlink.MAVLINK_MSG_ID_VFR_HUD
 _SYSTEM_TIME = mavlink.MAVLINK_MSG_ID_SYSTEM_TIME
 
 
-class Link(CommandHelpers, TurnCommands):
+class Route(NamedTuple):
+    """Where a vehicle is reached: the endpoint it is heard on and its address there."""
+
+    endpoint: Endpoint
+    address: Address
+
+
+class Link:
     """MAVLink to a set of vehicle endpoints, as system 255 component 190 (a GCS).
 
     Args:
@@ -87,7 +87,10 @@ class Link(CommandHelpers, TurnCommands):
         command_timeout: seconds of vehicle time to wait for a COMMAND_ACK (see link_commands).
         command_tries: sends in all before a command fails.
         min_wall_timeout: floor of the ACK wait in wall seconds.
-        roll_limit: radians, the bank clamp of the "ardupilot" turn profile (ROLL_LIMIT_DEG).
+
+    Attributes:
+        clock: the mission clock.  states: system id -> VehicleState of every vehicle heard.
+        endpoints: the open endpoints.  tlog: the writer, or None.  commands: the tracker.
 
     Raises:
         LinkError: an endpoint cannot be opened (every one opened so far is closed again).
@@ -102,17 +105,16 @@ class Link(CommandHelpers, TurnCommands):
         command_timeout: float = 0.5,
         command_tries: int = 3,
         min_wall_timeout: float = 0.1,
-        roll_limit: float = math.radians(45.0),
     ) -> None:
         if not endpoints:
             raise LinkError("no vehicle endpoints given")
         self.clock: Clock = clock if clock is not None else VehicleClock()
         self.frame = geo.LocalFrame(*origin)
         self.tlog = tlog
-        self.roll_limit = roll_limit
-        self.states: dict[int, VehicleState] = {}
+        self.roster = Roster()
+        self.states: dict[int, VehicleState] = self.roster.states
         self.endpoints: list[Endpoint] = []
-        self._routes: dict[int, tuple[Endpoint, Address]] = {}
+        self._routes: dict[int, Route] = {}
         self._updater = StateUpdater(self.frame)
         self._events: list[Event] = []
         self._readiness = Readiness()
@@ -196,7 +198,7 @@ class Link(CommandHelpers, TurnCommands):
         msgs = ep.receive()
         if ep.closed and ep.stream:
             self._readiness.unregister(ep)
-            self._event("error", f"endpoint {ep.spec} closed by the vehicle")
+            self._event(EventKind.ENDPOINT, "error", f"endpoint {ep.spec} closed by the vehicle")
         if not msgs:
             return False
         tlog = self.tlog
@@ -220,8 +222,8 @@ class Link(CommandHelpers, TurnCommands):
             self._heartbeat(ep, addr, p.sysid, p.compid, kind, autopilot, base_mode,
                             custom_mode, seen)
             return
-        s = self.states.get(p.sysid)
-        if s is None or p.compid != s.component:
+        s = self.roster.speaker(p.sysid, p.compid)
+        if s is None:
             return
         s.packets += 1
         if msgid == _GPI:
@@ -243,61 +245,34 @@ class Link(CommandHelpers, TurnCommands):
             self._heartbeat(ep, addr, sysid, msg.get_srcComponent(), msg.type, msg.autopilot,
                             msg.base_mode, msg.custom_mode, seen)
             return
-        s = self.states.get(sysid)
-        if s is None or msg.get_srcComponent() != s.component:
+        s = self.roster.speaker(sysid, msg.get_srcComponent())
+        if s is None:
             return
         s.packets += 1
-        if kind == "GLOBAL_POSITION_INT":
-            self._updater.position(s, msg, seen, wall)
-            self.clock.observe(sysid, msg.time_boot_ms * 1e-3, wall)
-        elif kind == "ATTITUDE":
-            self._updater.attitude(s, msg)
-        elif kind == "VFR_HUD":
-            self._updater.vfr_hud(s, msg)
-        elif kind == "NAMED_VALUE_FLOAT":
-            self._updater.named_value(s, msg, seen)
-        elif kind == "SYSTEM_TIME":
-            self.clock.observe(sysid, msg.time_boot_ms * 1e-3, wall)
-        elif kind == "COMMAND_ACK":
+        if kind == "COMMAND_ACK":
             if msg.target_system in (0, GCS_SYSID):
                 handle = self.commands.on_ack(sysid, msg.command, msg.result)
                 if handle is not None:
                     self._report(handle)
         elif kind == "STATUSTEXT":
-            level = SEVERITY_LEVEL.get(msg.severity, "info")
-            self._event(level, f"vehicle {sysid}: {msg.text}", sysid)
+            self._events.append(statustext_event(self.clock.now(), sysid, msg.severity, msg.text))
+        else:
+            reported = self._updater.apply(s, msg, seen, wall)
+            if reported is not None:
+                self.clock.observe(sysid, reported, wall)
 
     def _heartbeat(self, ep: Endpoint, addr: Address, sysid: int, compid: int, kind: int,
                    autopilot: int, base_mode: int, custom_mode: int, seen: float) -> None:
-        if kind == mavlink.MAV_TYPE_GCS or autopilot == mavlink.MAV_AUTOPILOT_INVALID:
+        if not is_vehicle(kind, autopilot):
             return
-        s = self.states.get(sysid)
-        new = s is None
-        if new:
-            s = self.states[sysid] = VehicleState(sysid, component=compid)
-        elif compid != s.component:
-            return
-        self._routes[sysid] = (ep, addr)
-        s.packets += 1
-        s.seen_heartbeat = seen
-        mode = mode_name(custom_mode)
-        armed = bool(base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
-        if new:
-            self._event("info", f"vehicle {sysid} joined ({mode}, "
-                        f"{'armed' if armed else 'disarmed'}) on {ep.spec}", sysid)
-        elif not s.alive:
-            self._event("info", f"vehicle {sysid} back ({mode})", sysid)
-        else:
-            if mode != s.mode:
-                self._event("info", f"vehicle {sysid} mode {s.mode} -> {mode}", sysid)
-            if armed != s.armed:
-                self._event("info", f"vehicle {sysid} {'armed' if armed else 'disarmed'}", sysid)
-        s.alive = True
-        s.mode, s.custom_mode, s.armed = mode, custom_mode, armed
+        s, events = self.roster.heartbeat(seen, sysid, compid, base_mode, custom_mode, ep.spec)
+        if s is not None:
+            self._routes[sysid] = Route(ep, addr)
+            self._events.extend(events)
 
     def _housekeeping(self, wall: float) -> None:
         self._next_housekeeping = wall + min(
-            HOUSEKEEPING_WALL, self.clock.wall_seconds(HOUSEKEEPING_VEHICLE)
+            HOUSEKEEPING_WALL, self.clock.wall_seconds(HOUSEKEEPING)
         )
         now = self.clock.now()
         if now >= self._next_heartbeat:
@@ -305,14 +280,7 @@ class Link(CommandHelpers, TurnCommands):
             if self._next_heartbeat <= now:  # fell behind (a long blocking call): no burst
                 self._next_heartbeat = now + HEARTBEAT_PERIOD
             self._send_heartbeats()
-        for s in self.states.values():
-            if s.alive and now - s.seen_heartbeat > LOST_AFTER:
-                s.alive = False
-                self._event(
-                    "warn",
-                    f"vehicle {s.sysid} lost: no heartbeat for {now - s.seen_heartbeat:.1f} s",
-                    s.sysid,
-                )
+        self._events.extend(self.roster.expire(now))
         for handle in self.commands.check_timeouts():
             self._report(handle)
         for ep in self.endpoints:
@@ -321,15 +289,19 @@ class Link(CommandHelpers, TurnCommands):
         if self.tlog is not None:
             self.tlog.maybe_flush()
 
-    def _event(self, level: str, text: str, vehicle: int | None = None) -> None:
+    def _event(self, kind: EventKind, level: str, text: str, vehicle: int | None = None) -> None:
         log.debug("%s: %s", level, text)  # the station reports events; this is for tracing
-        self._events.append(Event(self.clock.now(), level, text, vehicle))
+        self._events.append(Event(self.clock.now(), kind, level, text, vehicle))
 
     def _report(self, handle: CommandHandle) -> None:
-        if handle.error is not None:
-            self._event("error", str(handle.error), handle.sysid)
+        if not handle.done:  # the tracker hands back a pending handle only when it fell back
+            self._event(EventKind.FALLBACK, "warn", f"vehicle {handle.sysid}: {handle.replaced} "
+                        f"rejected with UNSUPPORTED; sending {handle.name} instead", handle.sysid)
+        elif handle.error is not None:
+            self._event(EventKind.REJECTED, "error", str(handle.error), handle.sysid)
         elif handle.report:
-            self._event("info", f"vehicle {handle.sysid}: {handle.name} accepted", handle.sysid)
+            self._event(EventKind.ACCEPTED, "info",
+                        f"vehicle {handle.sysid}: {handle.name} accepted", handle.sysid)
 
 
     def ids(self, alive_only: bool = True) -> list[int]:
@@ -340,6 +312,11 @@ class Link(CommandHelpers, TurnCommands):
         """Arrays of the latest state of `ids` (default: the alive vehicles), in that order."""
         chosen = self.ids() if ids is None else [int(i) for i in ids]
         return telemetry([self.states[i] for i in chosen], self.clock.now())
+
+    def route(self, sysid: int) -> Route | None:
+        """Where vehicle `sysid` is reached (the endpoint and address of its heartbeats), or
+        None before its first heartbeat."""
+        return self._routes.get(sysid)
 
     def bad_packets(self, sysid: int) -> int:
         """Bad packets dropped from the source address this vehicle is heard on."""
@@ -358,28 +335,34 @@ class Link(CommandHelpers, TurnCommands):
         return self.ids()
 
 
-    def _send(self, sysid: int | None, msg) -> bool:
-        """Pack and send `msg` to one vehicle, or to every endpoint's peers when sysid is None."""
+    def send(self, sysid: int | None, msg) -> bool:
+        """Pack and send the pymavlink message `msg` to one vehicle, or to every endpoint's
+        peers when sysid is None; False when it reached nobody."""
         if sysid is None:
-            targets = [(ep, a) for ep in self.endpoints for a in ep.known_sources()]
+            targets = [Route(ep, a) for ep in self.endpoints for a in ep.known_sources()]
         elif sysid in self._routes:
             targets = [self._routes[sysid]]
         else:
             return False
         sent = False
-        for ep, addr in targets:
-            data = msg.pack(ep.packer)
-            if ep.send(data, addr):
-                sent = True
-                if self.tlog is not None:
-                    self.tlog.write(data)
+        for route in targets:
+            sent |= self.transmit(route, msg.pack(route.endpoint.packer))
         return sent
+
+    def transmit(self, route: Route, data: bytes, stamp: float | None = None) -> bool:
+        """Send one packed packet along `route` and log it to the tlog (at `stamp`, seconds
+        since the epoch, default now); False if it could not be sent."""
+        if not route.endpoint.send(data, route.address):
+            return False
+        if self.tlog is not None:
+            self.tlog.write(data, stamp)
+        return True
 
     def _send_heartbeats(self) -> None:
         hb = mavlink.MAVLink_heartbeat_message(
             mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE, 3
         )
-        self._send(None, hb)
+        self.send(None, hb)
 
     def _wall_timeout(self) -> float:
         return max(self.clock.wall_seconds(self._command_timeout), self._min_wall)
@@ -397,7 +380,7 @@ class Link(CommandHelpers, TurnCommands):
                 h.sysid, comp, h.frame, h.command, 0, 0, p[0], p[1], p[2], p[3],
                 int(p[4]), int(p[5]), p[6],
             )
-        self._send(h.sysid, msg)
+        self.send(h.sysid, msg)
 
     def send_command(
         self,
@@ -406,6 +389,7 @@ class Link(CommandHelpers, TurnCommands):
         params: Sequence[float] = (),
         frame: int | None = None,
         report: bool = True,
+        fallback: tuple[int, Sequence[float], int | None] | None = None,
     ) -> CommandHandle:
         """Send a command without waiting; poll() resolves the returned handle.
 
@@ -416,9 +400,12 @@ class Link(CommandHelpers, TurnCommands):
             frame: send as COMMAND_INT in this MAV_FRAME (params 5, 6 are then int32 x, y);
                 None sends COMMAND_LONG.
             report: also emit an Event when it is accepted (failures are always reported).
+            fallback: (command, params, frame) sent instead if the vehicle answers UNSUPPORTED.
         """
-        padded = tuple(float(v) for v in params) + (0.0,) * (7 - len(params))
-        return self.commands.submit(CommandHandle(sysid, command, padded, frame, report))
+        if fallback is not None:
+            fallback = (fallback[0], _padded(fallback[1]), fallback[2])
+        return self.commands.submit(
+            CommandHandle(sysid, command, _padded(params), frame, report, fallback))
 
     def wait(
         self, handles: Iterable[CommandHandle], raise_errors: bool = True
@@ -446,3 +433,7 @@ class Link(CommandHelpers, TurnCommands):
         """
         return self.wait([self.send_command(sysid, command, params, frame)])[0]
 
+
+def _padded(params: Sequence[float]) -> tuple[float, ...]:
+    """The seven parameters of a command, missing ones 0."""
+    return tuple(float(v) for v in params) + (0.0,) * (7 - len(params))

@@ -14,22 +14,7 @@ import numpy as np
 from fleet.link import geo
 from fleet.records import LinkFrame
 
-PLANE_MODES = {
-    0: "MANUAL", 1: "CIRCLE", 2: "STABILIZE", 3: "TRAINING", 4: "ACRO", 5: "FBWA", 6: "FBWB",
-    7: "CRUISE", 8: "AUTOTUNE", 10: "AUTO", 11: "RTL", 12: "LOITER", 13: "TAKEOFF",
-    14: "AVOID_ADSB", 15: "GUIDED", 16: "INITIALISING",
-}
-"""ArduPlane custom_mode numbers to names."""
-
-MODE_NUMBERS = {name: number for number, name in PLANE_MODES.items()}
-
-MAV_MODE_FLAG_SAFETY_ARMED = 128
 NAN = float("nan")
-
-
-def mode_name(custom_mode: int) -> str:
-    """Plane mode name for a custom_mode number ("MODE<n>" when unknown)."""
-    return PLANE_MODES.get(custom_mode, f"MODE{custom_mode}")
 
 
 @dataclass
@@ -113,7 +98,8 @@ class Telemetry:
         positions: (N, 2) metres ENU.  altitudes: (N,) metres above home.
         headings: (N,) radians alpha.  speeds: (N,) m/s (airspeed, else ground speed).
         values: (N,) FIELD readings (NaN if none).  age: (N,) seconds of vehicle time since
-            the position arrived.  alive: (N,) bool.
+            the position arrived.  alive: (N,) bool.  modes: (N,) int HEARTBEAT custom_mode
+            (fleet.link.protocol.PlaneMode; -1 before the first heartbeat).
     """
 
     t: float
@@ -125,6 +111,7 @@ class Telemetry:
     values: np.ndarray
     age: np.ndarray
     alive: np.ndarray
+    modes: np.ndarray
 
 
 def speed_estimate(airspeed, groundspeed, v_east, v_north) -> np.ndarray:
@@ -149,8 +136,8 @@ def telemetry(states: list[VehicleState], t: float) -> Telemetry:
     # over every vehicle.
     n = len(states)
     a = np.array([(s.sysid, s.east, s.north, s.altitude, s.yaw, s.airspeed, s.groundspeed,
-                   s.v_east, s.v_north, s.field_value, s.seen_position, s.alive)
-                  for s in states], dtype=float).reshape(n, 12)
+                   s.v_east, s.v_north, s.field_value, s.seen_position, s.alive, s.custom_mode)
+                  for s in states], dtype=float).reshape(n, 13)
     return Telemetry(
         t=t,
         ids=a[:, 0].astype(int),
@@ -161,6 +148,7 @@ def telemetry(states: list[VehicleState], t: float) -> Telemetry:
         values=a[:, 9].copy(),
         age=t - a[:, 10],
         alive=a[:, 11].astype(bool),
+        modes=a[:, 12].astype(int),
     )
 
 
@@ -183,11 +171,31 @@ class StateUpdater:
     conversions that need numpy happen once per snapshot, over all vehicles, in `telemetry`.
 
     Args:
-        frame: the mission's local frame (geodetic -> ENU).
+        frame: the mission's local frame (geodetic -> ENU); None while it is not known (then
+            positions cannot be applied).
     """
 
-    def __init__(self, frame: geo.LocalFrame) -> None:
+    def __init__(self, frame: geo.LocalFrame | None) -> None:
         self.frame = frame
+
+    def apply(self, s: VehicleState, m, seen: float, wall: float) -> float | None:
+        """Apply the pymavlink telemetry message `m` (GLOBAL_POSITION_INT, ATTITUDE, VFR_HUD,
+        NAMED_VALUE_FLOAT; others are ignored) seen at mission time `seen` and monotonic `wall`
+        seconds. Returns the vehicle time (s) it reports for the vehicle clock: positions, which
+        stream fastest, and SYSTEM_TIME do; else None."""
+        kind = m.get_type()
+        if kind == "GLOBAL_POSITION_INT":
+            self.position(s, m, seen, wall)
+            return m.time_boot_ms * 1e-3
+        if kind == "ATTITUDE":
+            self.attitude(s, m)
+        elif kind == "VFR_HUD":
+            self.vfr_hud(s, m)
+        elif kind == "NAMED_VALUE_FLOAT":
+            self.named_value(s, m, seen)
+        elif kind == "SYSTEM_TIME":
+            return m.time_boot_ms * 1e-3
+        return None
 
     def position(self, s: VehicleState, m, seen: float, wall: float) -> None:
         """GLOBAL_POSITION_INT (a pymavlink message): see position_fields."""

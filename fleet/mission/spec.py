@@ -1,22 +1,21 @@
-"""Mission files: TOML read with `tomllib`, validated into frozen dataclasses.
+"""A mission as frozen dataclasses, one per section of the file.
 
 A mission has the sections `[field]`, `[swarm]`, `[control]`, `[run]`, and optionally
-`[vehicles]`, `[sensor]` and `[sim]`; the README documents every key. Any unknown key, wrong
-type or out-of-range value raises MissionError naming the file, the key and what was expected.
+`[vehicles]`, `[sensor]` and `[sim]`; the README documents every key and `fleet.mission.check`
+validates them. The Mission object stays in this package and the entry points: every layer
+takes its own configuration, built from it by `fleet.mission.layers`.
 """
 
 from __future__ import annotations
 
 import math
-import tomllib
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
-from fleet.core.fields import FieldError, field_from_spec
 from fleet.errors import MissionError
-
-_NUMBER = (int, float)
+from fleet.mission.field_spec import FieldError, field_from_spec
 
 
 @dataclass(frozen=True)
@@ -160,7 +159,8 @@ class SimSpec:
 
 @dataclass(frozen=True)
 class Mission:
-    """A whole mission file, validated. `field` is the `[field]` table for `field_from_spec`."""
+    """A whole mission file, validated. `field` is the `[field]` table; `field_model` the model
+    it names, built once (a grid file is read once per mission)."""
 
     name: str
     path: Path | None
@@ -173,8 +173,10 @@ class Mission:
     sim: SimSpec = SimSpec()
     text: str = field(default="", repr=False)
 
-    def build_field(self):
-        """The field model this mission names (a fleet.fields Field)."""
+    @cached_property
+    def field_model(self):
+        """The field model this mission names (a fleet.core.fields Field); MissionError naming
+        the key when the table is wrong."""
         base = self.path.parent if self.path is not None else None
         try:
             return field_from_spec(self.field, base, where=f"{self._where}[field]")
@@ -187,277 +189,3 @@ class Mission:
     @property
     def _where(self) -> str:
         return f"{self.path}: " if self.path is not None else ""
-
-
-_CHOICES = {
-    ("swarm", "layout"): ("random", "circle", "line", "explicit"),
-    ("control", "profile"): ("ardupilot", "rate"),
-    ("run", "end"): ("loiter", "rtl"),
-    ("vehicles", "kind"): ("fake", "endpoints"),
-    ("sensor", "source"): ("model", "vehicle"),
-    ("sim", "dynamics"): ("free", "unicycle", "both"),
-}
-
-_POSITIVE = {
-    ("swarm", "radius"), ("swarm", "count"), ("control", "k_gamma"), ("control", "speed"),
-    ("control", "rate_hz"),
-    ("control", "max_turn_rate"), ("run", "duration"), ("run", "epsilon"), ("vehicles", "speedup"),
-    ("vehicles", "roll_limit_deg"), ("vehicles", "wait"), ("sim", "swarms"), ("sim", "robots"),
-    ("sim", "dt"), ("sim", "centroid_std"),
-}
-
-_NON_NEGATIVE = {
-    ("run", "hold"), ("vehicles", "roll_tau"), ("vehicles", "altitude_step"),
-    ("sensor", "noise_std"), ("control", "degenerate_below"), ("swarm", "seed"),
-    ("sensor", "seed"), ("sim", "seed"),
-}
-
-# Closed ranges beyond the sign: (low, high) and what the bound means.
-_RANGES = {
-    ("vehicles", "roll_limit_deg"): (1.0, 89.0, "a bank limit in degrees"),
-    ("control", "rate_hz"): (0.5, 100.0, "control ticks per second of vehicle time"),
-    ("vehicles", "altitude"): (10.0, 10000.0, "metres above home for the first layer"),
-    ("vehicles", "speedup"): (0.01, 1000.0, "a simulation speed-up"),
-}
-MAX_VEHICLES = 254  # MAVLink system ids 1..255, 255 being the ground station
-
-
-class _Checker:
-    def __init__(self, where: str):
-        self.where = where
-
-    def fail(self, key: str, message: str) -> MissionError:
-        return MissionError(f"{self.where}{key}: {message}")
-
-    def convert(self, section: str, name: str, value: Any, default: Any) -> Any:
-        key = f"[{section}] {name}"
-        if isinstance(default, bool):
-            if not isinstance(value, bool):
-                raise self.fail(key, f"expected true or false, got {value!r}")
-            return value
-        if isinstance(default, int) and not isinstance(default, bool):
-            if isinstance(value, bool) or not isinstance(value, int):
-                raise self.fail(key, f"expected an integer, got {value!r}")
-            return value
-        if isinstance(default, float):
-            if isinstance(value, bool) or not isinstance(value, _NUMBER):
-                raise self.fail(key, f"expected a number, got {value!r}")
-            if not math.isfinite(value) and (section, name) != ("control", "max_turn_rate"):
-                raise self.fail(key, f"expected a finite number, got {value!r}")
-            return float(value)
-        if isinstance(default, str):
-            if not isinstance(value, str):
-                raise self.fail(key, f"expected a string, got {value!r}")
-            choices = _CHOICES.get((section, name))
-            if choices and value not in choices:
-                raise self.fail(key, f"expected one of {', '.join(choices)}, got {value!r}")
-            return value
-        if isinstance(default, tuple):
-            return self.sequence(section, name, value)
-        raise self.fail(key, f"unsupported value {value!r}")
-
-    def numbers(self, key: str, value: Any, length: int | None = None) -> tuple[float, ...]:
-        if not isinstance(value, list) or not all(
-            isinstance(v, _NUMBER) and not isinstance(v, bool) for v in value
-        ):
-            raise self.fail(key, f"expected a list of numbers, got {value!r}")
-        if length is not None and len(value) != length:
-            raise self.fail(key, f"expected {length} numbers, got {len(value)}")
-        return tuple(float(v) for v in value)
-
-    def sequence(self, section: str, name: str, value: Any) -> tuple:
-        key = f"[{section}] {name}"
-        pairs = {("swarm", "centre"), ("vehicles", "wind"), ("sim", "radius"),
-                 ("sim", "k_gamma_compare")}
-        if (section, name) in pairs:
-            return self.numbers(key, value, 2)
-        if (section, name) == ("vehicles", "home"):
-            return self.numbers(key, value, 3)
-        if (section, name) in {("swarm", "headings_deg"), ("sim", "epsilons")}:
-            return self.numbers(key, value)
-        if (section, name) == ("swarm", "positions"):
-            if not isinstance(value, list):
-                raise self.fail(key, f"expected a list of [east, north] pairs, got {value!r}")
-            return tuple(self.numbers(f"{key}[{i}]", p, 2) for i, p in enumerate(value))
-        if (section, name) == ("vehicles", "endpoints"):
-            if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
-                raise self.fail(key, f"expected a list of connection strings, got {value!r}")
-            return tuple(value)
-        if (section, name) == ("vehicles", "faults"):
-            return self.faults(key, value)
-        if (section, name) == ("vehicles", "rejects"):
-            return self.rejects(key, value)
-        raise self.fail(key, f"unsupported list {value!r}")
-
-    def vehicle_tables(self, key: str, value: Any, keys: tuple[str, ...]):
-        """Yield (key of the item, item, vehicle id) for a list of tables naming a vehicle."""
-        if not isinstance(value, list):
-            raise self.fail(key, f"expected a list of tables {{{', '.join(keys)}}}")
-        for i, item in enumerate(value):
-            k = f"{key}[{i}]"
-            if not isinstance(item, dict):
-                raise self.fail(k, f"expected a table, got {item!r}")
-            unknown = set(item) - set(keys)
-            if unknown:
-                raise self.fail(k, f"unknown key '{sorted(unknown)[0]}'")
-            vid = item.get("vehicle")
-            if isinstance(vid, bool) or not isinstance(vid, int) or vid < 1:
-                raise self.fail(f"{k}.vehicle", f"expected a system id >= 1, got {vid!r}")
-            yield k, item, vid
-
-    def faults(self, key: str, value: Any) -> tuple[FaultSpec, ...]:
-        out = []
-        for k, item, vid in self.vehicle_tables(key, value, ("vehicle", "silent_at", "back_at")):
-            silent, back = item.get("silent_at"), item.get("back_at", math.inf)
-            for name, v in (("silent_at", silent), ("back_at", back)):
-                if isinstance(v, bool) or not isinstance(v, _NUMBER) or v < 0:
-                    raise self.fail(f"{k}.{name}", f"expected seconds >= 0, got {v!r}")
-            if back <= silent:
-                raise self.fail(f"{k}.back_at", f"must be after silent_at ({silent}), got {back}")
-            out.append(FaultSpec(vid, float(silent), float(back)))
-        return tuple(out)
-
-    def rejects(self, key: str, value: Any) -> tuple[RejectSpec, ...]:
-        out = []
-        for k, item, vid in self.vehicle_tables(key, value, ("vehicle", "command", "count")):
-            command, count = item.get("command"), item.get("count", 1)
-            if isinstance(command, int) and not isinstance(command, bool):
-                command = str(command)
-            if not isinstance(command, str) or not (command.isdigit() or _is_command(command)):
-                raise self.fail(f"{k}.command", f"expected a MAV_CMD name or number, got "
-                                                f"{command!r}")
-            if isinstance(count, bool) or not isinstance(count, int) or count < 1:
-                raise self.fail(f"{k}.count", f"expected an integer >= 1, got {count!r}")
-            out.append(RejectSpec(vid, command.upper(), count))
-        return tuple(out)
-
-    def section(self, cls, section: str, table: Any):
-        if not isinstance(table, dict):
-            raise self.fail(f"[{section}]", f"expected a table, got {table!r}")
-        known = {f.name: f.default for f in fields(cls)}
-        values = {}
-        for name, value in table.items():
-            if name not in known:
-                raise self.fail(
-                    f"[{section}] {name}",
-                    f"unknown key (expected one of: {', '.join(sorted(known))})",
-                )
-            values[name] = self.convert(section, name, value, known[name])
-            if (section, name) in _POSITIVE and not values[name] > 0:
-                raise self.fail(f"[{section}] {name}", f"must be positive, got {value!r}")
-            if (section, name) in _NON_NEGATIVE and values[name] < 0:
-                raise self.fail(f"[{section}] {name}", f"must be >= 0, got {value!r}")
-            if (section, name) in _RANGES:
-                low, high, what = _RANGES[section, name]
-                if not low <= values[name] <= high:
-                    raise self.fail(f"[{section}] {name}",
-                                    f"expected {what} in [{low:g}, {high:g}], got {value!r}")
-        return cls(**values)
-
-
-def parse_mission(text: str, path: Path | None = None) -> Mission:
-    """Validate mission TOML `text` (from `path`, used in messages and to resolve grid files)."""
-    where = f"{path}: " if path is not None else ""
-    check = _Checker(where)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise MissionError(f"{where}not valid TOML: {exc}") from None
-    top = {"name", "description", "field", "swarm", "control", "run", "vehicles", "sensor", "sim"}
-    for key in data:
-        if key not in top:
-            raise check.fail(key, f"unknown key (expected one of: {', '.join(sorted(top))})")
-    if "field" not in data:
-        raise check.fail("[field]", "missing: every mission needs a [field] table")
-    name = data.get("name", path.stem if path is not None else "mission")
-    if not isinstance(name, str) or not name or any(c in name for c in "/\\"):
-        raise check.fail("name", f"expected a non-empty string without slashes, got {name!r}")
-    if not isinstance(data.get("description", ""), str):
-        raise check.fail("description", "expected a string")
-    mission = Mission(
-        name=name,
-        path=path,
-        field=dict(data["field"]) if isinstance(data["field"], dict) else data["field"],
-        swarm=check.section(SwarmSpec, "swarm", data.get("swarm", {})),
-        control=check.section(ControlSpec, "control", data.get("control", {})),
-        run=check.section(RunSpec, "run", data.get("run", {})),
-        vehicles=check.section(VehiclesSpec, "vehicles", data.get("vehicles", {})),
-        sensor=check.section(SensorSpec, "sensor", data.get("sensor", {})),
-        sim=check.section(SimSpec, "sim", data.get("sim", {})),
-        text=text,
-    )
-    _cross_check(mission, check)
-    mission.build_field()
-    return mission
-
-
-def _cross_check(m: Mission, check: _Checker) -> None:
-    s = m.swarm
-    if s.layout == "explicit":
-        if not s.positions:
-            raise check.fail("[swarm] positions", "layout 'explicit' needs positions")
-        if len(s.positions) != s.count:
-            raise check.fail(
-                "[swarm] positions", f"has {len(s.positions)} entries but count is {s.count}"
-            )
-    if s.headings_deg and len(s.headings_deg) != s.count:
-        raise check.fail(
-            "[swarm] headings_deg", f"has {len(s.headings_deg)} entries but count is {s.count}"
-        )
-    if m.vehicles.kind == "endpoints":
-        if not m.vehicles.endpoints:
-            raise check.fail("[vehicles] endpoints", "kind 'endpoints' needs at least one endpoint")
-        if len(m.vehicles.endpoints) < 3:
-            raise check.fail(
-                "[vehicles] endpoints",
-                f"the swarm needs at least 3 vehicles, got {len(m.vehicles.endpoints)}",
-            )
-    elif s.count < 3:
-        raise check.fail("[swarm] count", f"the swarm needs at least 3 vehicles, got {s.count}")
-    if s.count > MAX_VEHICLES:
-        raise check.fail("[swarm] count", f"at most {MAX_VEHICLES} vehicles (MAVLink system ids "
-                                          f"1..255, 255 is the station's), got {s.count}")
-    for key, items in (("faults", m.vehicles.faults), ("rejects", m.vehicles.rejects)):
-        for item in items:
-            if item.vehicle > s.count:
-                raise check.fail(f"[vehicles] {key}",
-                                 f"vehicle {item.vehicle} does not exist (count is {s.count})")
-    lat, lon, _ = m.vehicles.home
-    if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
-        raise check.fail("[vehicles] home", f"expected [lat, lon, alt] with lat in [-90, 90] "
-                                            f"and lon in [-180, 180], got {list(m.vehicles.home)}")
-    lo, hi = m.sim.radius
-    if not 0 < lo <= hi:
-        raise check.fail("[sim] radius", f"expected 0 < min <= max, got {[lo, hi]}")
-    if any(e <= 0 for e in m.sim.epsilons):
-        raise check.fail("[sim] epsilons", f"must all be positive, got {list(m.sim.epsilons)}")
-    if m.sim.robots < 3:
-        raise check.fail("[sim] robots", f"the swarm needs at least 3 robots, got {m.sim.robots}")
-    check_base_port(m.vehicles.base_port, s.count, check.fail)
-
-
-def check_base_port(port: int, count: int, fail) -> None:
-    """Vehicle i of `count` listens on port + 10 i: all of them must be valid unprivileged
-    ports. `fail(key, message)` builds the error."""
-    top = 65535 - 10 * max(count - 1, 0)
-    if not 1024 <= port <= top:
-        raise fail("[vehicles] base_port", f"expected 1024..{top} for {count} vehicles "
-                                           f"(vehicle i on base_port + 10 i), got {port}")
-
-
-def _is_command(name: str) -> bool:
-    from pymavlink.dialects.v20 import ardupilotmega as mavlink
-
-    return hasattr(mavlink, "MAV_CMD_" + name.upper())
-
-
-def load_mission(path: str | Path) -> Mission:
-    """Read and validate a mission file; MissionError (one line, naming the file) on any fault."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise MissionError(f"{path}: no such mission file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise MissionError(f"{path}: cannot read mission file: {exc}") from None
-    return parse_mission(text, path)

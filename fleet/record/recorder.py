@@ -1,12 +1,10 @@
 """The Rerun recorder: one `.rrd` per session, logged from the station's frames.
 
-This is the thin edge where the swarm's state becomes Rerun data (only this module,
-`fleet.recording_rows`, `fleet.blueprint` and `fleet.rrd` import rerun). Every quantity is one
-entity, logged once per frame for all vehicles together: one `rr.log` costs tens of microseconds,
-so a per-vehicle call would not scale to 200 aircraft at 20 Hz.
-
-Map coordinates: a Rerun 2D view draws y downwards, so every map point is logged as
-(east, -north) to keep North up; `fleet.rrd` converts back to ENU.
+This is the thin edge where the swarm's state becomes Rerun data (only `fleet.record` imports
+rerun). Every quantity is one entity, logged once per frame for all vehicles together: one
+`rr.log` costs tens of microseconds, so a per-vehicle call would not scale to 200 aircraft at
+20 Hz. The static map and the entities' looks are `fleet.record.scene`'s; map points are logged
+as (east, -north) to keep North up.
 
 Per-vehicle time series (delta, omega, link state) are one `rr.Scalars` batch per frame, one
 series per vehicle. Rerun matches series by their index in the batch, so each system id keeps
@@ -22,11 +20,8 @@ same entities, rows, times and values either way; only the chunking differs.
 from __future__ import annotations
 
 import logging
-import os
-import shutil
-import socket
+import math
 import subprocess
-import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -37,7 +32,8 @@ import rerun as rr
 
 from fleet.errors import FleetError
 from fleet.record import blueprint as bp
-from fleet.record.heatmap import ScalarField, heatmap
+from fleet.record import scene
+from fleet.record.config import RecorderConfig
 from fleet.record.rows import (
     ARROW_COLORS,
     ARROW_IDS,
@@ -53,7 +49,8 @@ from fleet.record.rows import (
     Rows,
     row,
 )
-from fleet.records import ControlFrame, Event, LinkFrame
+from fleet.record.viewer import free_port, spawn_live_viewer
+from fleet.records import LINK_PERIOD, ControlFrame, Event, LinkFrame
 
 log = logging.getLogger(__name__)
 
@@ -62,43 +59,11 @@ BATCH_FRAMES = 256  # frames held per send in batched mode (about 26 s of a 10 H
 
 MAX_SYSID = 256  # MAVLink system ids are one byte
 
-# Tableau-10: distinct on the dark viewer background; vehicle colour = PALETTE[(id - 1) % 10].
-PALETTE = np.array(
-    [
-        (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
-        (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207),
-    ],
-    dtype=np.uint8,
-)  # fmt: skip
 _LEVELS = {"info": rr.TextLogLevel.INFO, "warn": rr.TextLogLevel.WARN,
            "error": rr.TextLogLevel.ERROR}  # fmt: skip
-_FLIP = np.array([1.0, -1.0])  # ENU (east, north) -> Rerun 2D (east, -north), and back
 
 
 _M_D_COLORS = {True: 0xFFFFFFFF, False: 0x969696FF}  # RGBA; grey: m_d is the held previous one
-
-
-def vehicle_colors(ids: np.ndarray) -> np.ndarray:
-    """(N, 3) uint8 RGB colour of each system id, stable across recordings."""
-    return PALETTE[(np.asarray(ids, dtype=int) - 1) % len(PALETTE)]
-
-
-def _has_display() -> bool:
-    if not sys.platform.startswith("linux"):
-        return True
-    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
-
-
-def _viewer_binary() -> str | None:
-    """The `rerun` viewer binary: beside this Python (a venv), else on PATH."""
-    beside = Path(sys.executable).parent / "rerun"
-    return str(beside) if beside.is_file() else shutil.which("rerun")
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class Recorder:
@@ -113,15 +78,11 @@ class Recorder:
     def __init__(
         self,
         path: Path,
+        config: RecorderConfig | None = None,
         *,
-        application_id: str = "fleet",
         recording_name: str,
-        field: ScalarField | None = None,
-        extent: tuple[float, float, float, float] | None = None,
-        source: tuple[float, float] | None = None,
-        epsilon: float | None = None,
+        application_id: str = "fleet",
         viewer: bool = False,
-        trail_seconds: float = 30.0,
         batch: bool = False,
         batch_frames: int = BATCH_FRAMES,
     ) -> None:
@@ -129,41 +90,35 @@ class Recorder:
 
         Args:
             path: the `.rrd` file to write (its folder must exist).
-            application_id: Rerun application id; the viewer keys blueprints by it.
+            config: the map (field, extent, source, epsilon) and the trails' length.
             recording_name: shown in the viewer, e.g. "gaussian-5 2026-01-01 12:00".
-            field: the field model drawn as the map heatmap, or None for no heatmap.
-            extent: (xmin, xmax, ymin, ymax) metres ENU of the heatmap and the map's initial
-                view; None uses `field.extent` when the field has one.
-            source: (x, y) metres ENU of the known source, or None.
-            epsilon: metres, radius of the arrival circle drawn around the source, or None.
+            application_id: Rerun application id; the viewer keys blueprints by it.
             viewer: also serve the recording live over gRPC on 127.0.0.1 and, when there is a
                 display, open a Rerun viewer on it; otherwise `viewer_note` says how to
                 connect. Saving never depends on the viewer.
-            trail_seconds: seconds of vehicle time of past positions drawn as trails.
             batch: hold rows and send them column-wise every `batch_frames` frames and at least
                 every second of wall time: several times cheaper per frame, for replay as fast
                 as possible; a live viewer then sees the data in bursts.
             batch_frames: frames per batch when `batch` is set.
         """
         self.path = Path(path)
+        config = RecorderConfig() if config is None else config
+        self.config = config
         self.batch = batch
         self._batch_frames = max(1, int(batch_frames))
         self._pending: dict[tuple[str, tuple[Component, ...]], Rows] = {}
         self._pending_frames = 0
         self._arrow_of: dict[tuple[int, Callable], tuple[np.ndarray, pa.Array]] = {}
-        if extent is None and field is not None:
-            extent = getattr(field, "extent", None)
-        self.extent = None if extent is None else tuple(float(v) for v in extent)
+        self.extent = config.map_extent
         self.viewer_note: str | None = None
         self._viewer: subprocess.Popen | None = None
-        self._trail_seconds = trail_seconds
         try:  # fail in one line before Rerun starts, not in its sink
             self.path.open("wb").close()
         except OSError as exc:
             raise FleetError(f"cannot write the recording {self.path}: {exc.strerror}") from None
         self._stream = rr.RecordingStream(application_id, recording_id=None)
         self._stream.set_log_time_enabled(False)  # our own timelines carry the time
-        self._blueprint = bp.default_blueprint(self.extent, trail_seconds=trail_seconds)
+        self._blueprint = bp.default_blueprint(self.extent, trail_seconds=config.trail_seconds)
         self._open_sinks(viewer)
         self._stream.send_recording_name(recording_name)
         self._slot = np.full(MAX_SYSID, -1, dtype=np.int64)  # sysid -> series index
@@ -173,6 +128,7 @@ class Recorder:
         self._last_flush = self._clock0
         self._last_times: tuple[float, float] | None = None  # (t_vehicle, t_wall) of a frame
         self._first_times: tuple[float, float] | None = None
+        self._next_links = -math.inf  # vehicle time the next periodic link record is due
         scale = (
             None
             if self.extent is None
@@ -181,8 +137,8 @@ class Recorder:
         self._arrow = 0.06 * scale if scale else 20.0  # metres drawn per heading arrow
         self._closed = False
         self._m_d_valid: bool | None = None
-        self._log_static_map(field, source, epsilon)
-        self._log_styles()
+        scene.log_static_map(self._stream, config)
+        scene.log_styles(self._stream)
 
     def _open_sinks(self, viewer: bool) -> None:
         """File sink always; with `viewer`, also a local gRPC server the viewer connects to.
@@ -194,7 +150,7 @@ class Recorder:
         server = None
         if viewer:
             server = rr.GrpcServerSink(
-                bind_ip="127.0.0.1", port=_free_port(), server_memory_limit="512MiB"
+                bind_ip="127.0.0.1", port=free_port(), server_memory_limit="512MiB"
             )
             sinks.append(server)
         try:
@@ -203,74 +159,9 @@ class Recorder:
             raise FleetError(f"cannot write the recording {self.path}: {exc}") from None
         if server is None:
             return
-        binary = _viewer_binary()
-        if not _has_display():
-            self.viewer_note = (
-                f"no display: serving live at {server.uri} (open it with `rerun {server.uri}`); "
-                f"the recording is saved to {self.path} (`fleet view {self.path}`)"
-            )
-        elif binary is None:
-            self.viewer_note = f"the `rerun` viewer is not installed; recording to {self.path}"
-        else:
-            try:
-                self._viewer = subprocess.Popen(
-                    [binary, server.uri],
-                    stdout=subprocess.DEVNULL,
-                    stderr=subprocess.DEVNULL,
-                    start_new_session=True,  # the viewer outlives the run and its Ctrl-C
-                )
-            except OSError as exc:
-                self.viewer_note = f"could not start the Rerun viewer ({exc}); see {server.uri}"
+        self._viewer, self.viewer_note = spawn_live_viewer(server.uri, self.path)
         if self.viewer_note:
             log.warning(self.viewer_note)
-
-    def _log_static_map(self, field, source, epsilon) -> None:
-        s = self._stream
-        if field is not None and self.extent is not None:
-            xmin, xmax, ymin, ymax = self.extent
-            image = heatmap(field, self.extent)
-            h, w = image.shape[:2]
-            s.log(
-                bp.FIELD,
-                rr.Image(image, draw_order=-10.0),
-                rr.Transform3D(
-                    translation=[xmin, -ymax, 0.0],
-                    scale=[(xmax - xmin) / w, (ymax - ymin) / h, 1.0],
-                ),
-                static=True,
-            )
-        if source is not None:
-            src = np.asarray(source, dtype=float) * _FLIP
-            s.log(
-                bp.SOURCE,
-                rr.Points2D(
-                    [src], radii=rr.Radius.ui_points(6.0), colors=[(255, 60, 60)], labels=["source"]
-                ),
-                static=True,
-            )
-            if epsilon:
-                a = np.linspace(0.0, 2 * np.pi, 97)
-                circle = src + epsilon * np.stack([np.cos(a), np.sin(a)], axis=-1)
-                s.log(
-                    bp.SOURCE_EPSILON,
-                    rr.LineStrips2D(
-                        [circle], colors=[(255, 60, 60)], radii=rr.Radius.ui_points(1.0)
-                    ),
-                    static=True,
-                )
-
-    def _log_styles(self) -> None:
-        """Per-entity looks, logged once as static so each frame carries only data."""
-        s, ui = self._stream, rr.Radius.ui_points
-        s.log(bp.VEHICLES, rr.Points2D.from_fields(radii=ui(5.0)), static=True)
-        s.log(bp.TRAILS, rr.Points2D.from_fields(radii=ui(1.0), show_labels=False), static=True)
-        s.log(bp.HEADINGS, rr.Arrows2D.from_fields(radii=ui(1.5), show_labels=False), static=True)
-        s.log(
-            bp.CENTROID,
-            rr.Points2D.from_fields(radii=ui(4.0), colors=[(255, 255, 255)], labels=["centroid"]),
-            static=True,
-        )
-        s.log(bp.M_D, rr.Arrows2D.from_fields(radii=ui(2.0)), static=True)
 
     def _times(self, t_vehicle: float, t_wall: float | None = None) -> tuple[float, float]:
         """(vehicle, wall) seconds of a record; live, also the stream's time for its rows."""
@@ -331,7 +222,7 @@ class Recorder:
     def _announce_vehicles(self) -> None:
         known = np.array(self._slot_ids)
         names = [f"v{i}" for i in self._slot_ids]
-        colors = vehicle_colors(known)
+        colors = scene.vehicle_colors(known)
         self._stream.log(
             bp.MAP,
             rr.AnnotationContext(
@@ -368,11 +259,11 @@ class Recorder:
         ids = np.asarray(frame.ids, dtype=np.int64)
         slots = self._slots(ids)
         class_ids = ids.astype(np.uint16)
-        p = (np.asarray(frame.positions, dtype=float) * _FLIP).astype(np.float32)
+        p = (np.asarray(frame.positions, dtype=float) * scene.FLIP).astype(np.float32)
         headings = np.asarray(frame.headings, dtype=float)
         arrows = self._arrow * np.stack([np.cos(headings), -np.sin(headings)], axis=-1)
-        c = (np.asarray(frame.centroid, dtype=float) * _FLIP).astype(np.float32).reshape(1, 2)
-        m_d = (2.5 * self._arrow * np.asarray(frame.m_d, dtype=float) * _FLIP).reshape(1, 2)
+        c = (np.asarray(frame.centroid, dtype=float) * scene.FLIP).astype(np.float32).reshape(1, 2)
+        m_d = (2.5 * self._arrow * np.asarray(frame.m_d, dtype=float) * scene.FLIP).reshape(1, 2)
         emit = self._emit
         emit(at, bp.VEHICLES, (POSITIONS, POINT_IDS), p, class_ids)
         emit(at, bp.TRAILS, (POSITIONS, POINT_IDS), p, class_ids)
@@ -395,6 +286,14 @@ class Recorder:
         emit(at, bp.OMEGA, (SCALARS,), self._per_slot(slots, frame.omega))
         self._pending_frames += 1
         self._maybe_flush()
+
+    def links_due(self, t_vehicle: float) -> bool:
+        """Whether the periodic link-state record is due at `t_vehicle` seconds (one every
+        LINK_PERIOD of vehicle time); True schedules the next. Changes are logged whenever."""
+        if t_vehicle < self._next_links:
+            return False
+        self._next_links = t_vehicle + LINK_PERIOD
+        return True
 
     def log_links(self, frame: LinkFrame) -> None:
         """Log every known vehicle's link state (1 alive, 0 lost) at `frame.t_vehicle` seconds."""
@@ -426,7 +325,7 @@ class Recorder:
         """
         if not self._commanded_labels:
             self._blueprint = bp.default_blueprint(
-                self.extent, trail_seconds=self._trail_seconds, with_commanded=True
+                self.extent, trail_seconds=self.config.trail_seconds, with_commanded=True
             )
             self._stream.send_blueprint(self._blueprint)
         at = self._times(t_vehicle)
@@ -440,7 +339,7 @@ class Recorder:
 
     def _log_commanded_names(self, label: str) -> None:
         names = [f"v{i} {label}" for i in self._slot_ids]
-        colors = vehicle_colors(np.array(self._slot_ids))
+        colors = scene.vehicle_colors(np.array(self._slot_ids))
         self._stream.log(
             f"{bp.COMMANDED}/{label}", rr.SeriesLines(names=names, colors=colors), static=True
         )

@@ -5,9 +5,11 @@ The packets come from `fleet.tlog_reader.TlogReader`, which survives truncated a
 command burst (the consecutive SET_ATTITUDE_TARGET packets the station sends in one control
 tick) it holds exactly the telemetry the station had. Mission time runs on a `VehicleClock`
 fed by the vehicles' time_boot_ms against the tlog's timestamps, as the live link's clock is,
-and t = 0 is the first command burst, as the live recording's t = 0 is the first tick. It logs
-to anything with the `fleet.recording.Recorder` methods; with a mission it re-runs the
-controller at each burst ("recomputed" beside the decoded "recorded" commands).
+and t = 0 is the first command burst, as the live recording's t = 0 is the first tick. The
+heartbeat, loss and STATUSTEXT rules are the live link's (`fleet.link.protocol.Roster`), so the
+events are the station's. It logs to anything with the `fleet.record.recorder.Recorder` methods;
+with a `Recompute` it re-runs the controller at each burst ("recomputed" beside the decoded
+"recorded" commands).
 """
 
 from __future__ import annotations
@@ -18,25 +20,22 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from fleet.core.controller import ControllerConfig, SwarmController
-from fleet.core.fields import Sensor
+from fleet import angles
+from fleet.core.controller import SwarmController
+from fleet.core.sensor import Sensor
 from fleet.link import geo
 from fleet.link.clock import VehicleClock
-from fleet.link.endpoint import GCS_SYSID
-from fleet.link.link import HOUSEKEEPING_VEHICLE as HOUSEKEEPING
-from fleet.link.link import LOST_AFTER, SEVERITY_LEVEL
-from fleet.link.state import (
-    MAV_MODE_FLAG_SAFETY_ARMED,
-    StateUpdater,
-    VehicleState,
-    best_speeds,
-    link_frame,
-    mode_name,
-    telemetry,
+from fleet.link.protocol import (
+    GCS_SYSID,
+    HOUSEKEEPING,
+    STALE_AFTER,
+    Roster,
+    is_vehicle,
+    statustext_event,
 )
+from fleet.link.state import StateUpdater, VehicleState, best_speeds, link_frame, telemetry
 from fleet.link.turns import MASK_ARDUPILOT
 from fleet.records import ControlFrame, Event
-from fleet.station.station import LINK_LOG_PERIOD, STALE_AFTER
 
 SAMPLE_PERIOD = 0.1  # s of vehicle time between frames of a log without command bursts
 
@@ -56,28 +55,18 @@ def decode_turn_rates(msgs, speeds: np.ndarray) -> np.ndarray:
         q = np.array([m.q for m, b in zip(msgs, bank, strict=True) if b], dtype=float)
         roll, _, _ = geo.quaternion_to_euler(q)
         v = np.where(speeds[bank] > 0.0, speeds[bank], np.nan)
-        omega[bank] = geo.yaw_rate_to_omega(geo.yaw_rate_for_bank(roll, v))
+        omega[bank] = geo.yaw_rate_to_omega(angles.yaw_rate_for_bank(roll, v))
     return omega
 
 
-def controller_for(mission, k_gamma: float | None = None, profile: str | None = None):
-    """The SwarmController the station builds for `mission`, with optional what-if overrides
-    of k_gamma (1/s) and the turn profile ("ardupilot" saturates at the roll limit's rate)."""
-    c, v = mission.control, mission.vehicles
-    field_model = mission.build_field()
-    max_rate = c.max_turn_rate
-    if (profile or c.profile) == "ardupilot":
-        max_rate = min(max_rate, geo.GRAVITY * math.tan(math.radians(v.roll_limit_deg)) / c.speed)
-    source = field_model.source
-    return SwarmController(
-        ControllerConfig(
-            k_gamma=c.k_gamma if k_gamma is None else k_gamma, max_rate=max_rate,
-            degenerate_below=c.degenerate_below,
-            source=None if source is None else (float(source[0]), float(source[1])),
-            epsilon=mission.run.epsilon, hold=mission.run.hold,
-        ),
-        field_model,
-    )
+@dataclass(frozen=True)
+class Recompute:
+    """What a replay re-runs on the recorded telemetry: the controller (a fresh one, with the
+    gain and profile to try), and the model sensor, or None to use the vehicles' own recorded
+    readings."""
+
+    controller: SwarmController
+    sensor: Sensor | None
 
 
 @dataclass
@@ -98,33 +87,26 @@ class Replayer:
     """Turns a tlog's packets, in order, into the recorder's frames, link states and events.
 
     Args:
-        recorder: has log_frame, log_links, log_event, log_commanded (a Recorder).
-        mission: the recorded mission (origin, sensor, controller), or None: then the origin is
-            the first reported position and nothing is recomputed.
-        k_gamma, profile: what-if overrides for the recomputed controller.
+        recorder: has log_frame, log_links, log_event, log_commanded, links_due (a Recorder).
+        origin: (lat, lon) degrees of the ENU frame, or None: the first reported position.
+        clock_rate: the vehicles' speed-up the replay clock starts from.
+        recompute: the controller (and sensor) to re-run at every burst, or None.
     """
 
-    def __init__(self, recorder, mission=None, k_gamma: float | None = None,
-                 profile: str | None = None) -> None:
+    def __init__(self, recorder, origin: tuple[float, float] | None = None,
+                 clock_rate: float = 1.0, recompute: Recompute | None = None) -> None:
         self.recorder = recorder
-        self.mission = mission
-        self.states: dict[int, VehicleState] = {}
-        self.summary = ReplaySummary(recomputed=mission is not None)
+        self.recompute = recompute
+        self.roster = Roster()
+        self.states: dict[int, VehicleState] = self.roster.states
+        self.summary = ReplaySummary(recomputed=recompute is not None)
         self._wall = 0.0
         self._now = 0.0
         self._ts0: float | None = None
-        rate = 1.0
-        self._updater: StateUpdater | None = None  # positions: needs the origin
-        self._plain = StateUpdater(None)  # attitude, speeds, readings: no frame needed
-        self._controller = self._sensor = None
-        if mission is not None:
-            v = mission.vehicles
-            rate = v.speedup if v.kind == "fake" else 1.0
-            self._updater = StateUpdater(geo.LocalFrame(v.home[0], v.home[1]))
-            self._controller = controller_for(mission, k_gamma, profile)
-            self._sensor = Sensor(self._controller.field, mission.sensor.noise_std,
-                                  mission.sensor.seed)
-        self.clock = VehicleClock(initial_rate=rate, wall=lambda: self._wall)
+        # Positions need the ENU origin; until it is known, the rest is applied without one.
+        self._updater = StateUpdater(None if origin is None else geo.LocalFrame(*origin))
+        self._origin_known = origin is not None
+        self.clock = VehicleClock(initial_rate=clock_rate, wall=lambda: self._wall)
         self._gcs: set[int] = {GCS_SYSID}
         self._burst: list = []
         self._burst_now = self._burst_wall = 0.0  # mission time, wall: last packet before a burst
@@ -134,14 +116,7 @@ class Replayer:
         self._shift = 0.0  # station clock minus replay clock, from the latest burst
         self._pending: list = []  # (kind, record) before t0 is known
         self._next_housekeeping = 0.0
-        self._next_link_log = 0.0
         self._next_sample = 0.0
-        self._handlers = {
-            "GLOBAL_POSITION_INT": self._position,
-            "ATTITUDE": self._attitude, "VFR_HUD": self._vfr_hud,
-            "NAMED_VALUE_FLOAT": self._named_value, "SYSTEM_TIME": self._system_time,
-            "STATUSTEXT": self._statustext,
-        }
 
     # ---- per packet ------------------------------------------------------------------------
 
@@ -163,19 +138,37 @@ class Replayer:
             self._close_burst()
         now = self._now = self.clock.now()  # when the link saw it, as its `seen`
         if src not in self._gcs:
-            if kind == "HEARTBEAT":
-                self._heartbeat(src, msg)
-            else:
-                handler = self._handlers.get(kind)
-                s = self.states.get(src)
-                # As the link: only the heartbeat's component speaks for a vehicle.
-                if handler is not None and s is not None and msg.get_srcComponent() == s.component:
-                    s.packets += 1
-                    handler(s, msg)
+            self._vehicle_packet(src, kind, msg, now)
         # The station's tick began right after the last packet it read before the burst.
         self._burst_now, self._burst_wall = now, self._wall
         if now >= self._next_housekeeping:
             self._housekeeping(now)
+
+    def _vehicle_packet(self, src: int, kind: str, msg, now: float) -> None:
+        """A vehicle's packet, by the live link's rules (fleet.link.protocol)."""
+        if kind == "HEARTBEAT":
+            if not is_vehicle(msg.type, msg.autopilot):
+                return
+            was_alive = src in self.states and self.states[src].alive
+            s, events = self.roster.heartbeat(now, src, msg.get_srcComponent(), msg.base_mode,
+                                              msg.custom_mode)
+            self._events(events)
+            if s is not None and not was_alive:
+                self._links(now, force=True)
+            return
+        s = self.roster.speaker(src, msg.get_srcComponent())
+        if s is None:
+            return
+        s.packets += 1
+        if kind == "STATUSTEXT":
+            self._events([statustext_event(now, src, msg.severity, msg.text)])
+            return
+        if kind == "GLOBAL_POSITION_INT" and not self._origin_known:
+            self._updater = StateUpdater(geo.LocalFrame(msg.lat * 1e-7, msg.lon * 1e-7))
+            self._origin_known = True
+        reported = self._updater.apply(s, msg, now, self._wall)
+        if reported is not None:
+            self.clock.observe(src, reported, self._wall)
 
     def _command(self, msg) -> None:
         if self._burst and (msg.time_boot_ms != self._burst[0].time_boot_ms
@@ -183,68 +176,10 @@ class Replayer:
             self._close_burst()
         self._burst.append(msg)
 
-    def _heartbeat(self, src: int, msg) -> None:
-        if msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID:
-            return
-        seen = self._now
-        s = self.states.get(src)
-        mode = mode_name(msg.custom_mode)
-        armed = bool(msg.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
-        if s is None:
-            s = self.states[src] = VehicleState(src, component=msg.get_srcComponent())
-            self._event(seen, "info", f"vehicle {src} joined ({mode}, "
-                        f"{'armed' if armed else 'disarmed'})", src)
-        elif msg.get_srcComponent() != s.component:
-            return
-        elif not s.alive:
-            self._event(seen, "info", f"vehicle {src} back ({mode})", src)
-        else:
-            if mode != s.mode:
-                self._event(seen, "info", f"vehicle {src} mode {s.mode} -> {mode}", src)
-            if armed != s.armed:
-                self._event(seen, "info", f"vehicle {src} {'armed' if armed else 'disarmed'}",
-                            src)
-        back = not s.alive
-        s.packets += 1
-        s.seen_heartbeat = seen
-        s.alive = True
-        s.mode, s.custom_mode, s.armed = mode, msg.custom_mode, armed
-        if back:
-            self._links(seen, force=True)
-
-    def _position(self, s: VehicleState, msg) -> None:
-        if self._updater is None:  # no mission: the first position is the origin
-            self._updater = StateUpdater(geo.LocalFrame(msg.lat * 1e-7, msg.lon * 1e-7))
-        self._updater.position(s, msg, self._now, self._wall)
-        self.clock.observe(s.sysid, msg.time_boot_ms * 1e-3, self._wall)
-
-    def _attitude(self, s: VehicleState, msg) -> None:
-        self._plain.attitude(s, msg)
-        self.clock.observe(s.sysid, msg.time_boot_ms * 1e-3, self._wall)
-
-    def _vfr_hud(self, s: VehicleState, msg) -> None:
-        self._plain.vfr_hud(s, msg)
-
-    def _named_value(self, s: VehicleState, msg) -> None:
-        self._plain.named_value(s, msg, self._now)
-
-    def _system_time(self, s: VehicleState, msg) -> None:
-        self.clock.observe(s.sysid, msg.time_boot_ms * 1e-3, self._wall)
-
-    def _statustext(self, s: VehicleState, msg) -> None:
-        text = msg.text if isinstance(msg.text, str) else msg.text.decode(errors="replace")
-        self._event(self._now, SEVERITY_LEVEL.get(msg.severity, "info"),
-                    f"vehicle {s.sysid}: {text}", s.sysid)
-
     def _housekeeping(self, now: float) -> None:
         self._next_housekeeping = now + HOUSEKEEPING
-        lost = False
-        for s in self.states.values():
-            if s.alive and now - s.seen_heartbeat > LOST_AFTER:
-                s.alive = False
-                lost = True
-                self._event(now, "warn", f"vehicle {s.sysid} lost: no heartbeat for "
-                            f"{now - s.seen_heartbeat:.1f} s", s.sysid)
+        lost = self.roster.expire(now)
+        self._events(lost)
         if lost:
             self._links(now, force=True)
         if self._t0 is None and now >= self._next_sample and self.states:
@@ -253,22 +188,21 @@ class Replayer:
 
     # ---- records ---------------------------------------------------------------------------
 
-    def _event(self, t: float, level: str, text: str, vehicle: int | None) -> None:
-        if self._t0 is None:
-            self._pending.append(("event", Event(t, level, text, vehicle)))
-        else:
-            self.recorder.log_event(Event(self._since(t), level, text, vehicle))
+    def _events(self, events: list[Event]) -> None:
+        for e in events:
+            if self._t0 is None:
+                self._pending.append(("event", e))
+            else:
+                self.recorder.log_event(e.at(self._since(e.t_vehicle)))
 
     def _links(self, t: float, force: bool = False) -> None:
-        """Log every vehicle's link state: on a change (`force`), else every 0.5 s."""
-        if not force and (self._t0 is None or self._since(t) < self._next_link_log):
+        """Log every vehicle's link state: on a change (`force`), else when one is due."""
+        if not force and (self._t0 is None or not self.recorder.links_due(self._since(t))):
             return
         frame = link_frame([self.states[i] for i in sorted(self.states)], t)
         if self._t0 is None:
             self._pending.append(("links", frame))
             return
-        if not force:
-            self._next_link_log = self._since(t) + LINK_LOG_PERIOD
         self.recorder.log_links(replace(frame, t_vehicle=self._since(t)))
 
     def _sample(self, now: float) -> None:
@@ -334,20 +268,19 @@ class Replayer:
         states = [s for _, s in sent]
         omega = decode_turn_rates([m for m, _ in sent], best_speeds(states))
         frame = self._frame(t, wall - self._wall_t0, states, omega)
-        if self._controller is not None:
-            frame = self._recompute(frame, states)
+        if self.recompute is not None:
+            frame = self._recompute(frame)
         self.recorder.log_frame(frame)
         self.recorder.log_commanded(t, frame.ids, omega, label="recorded")
         self._links(now)
 
-    def _recompute(self, frame: ControlFrame, states: list[VehicleState]) -> ControlFrame:
-        if self.mission.sensor.source == "vehicle":
-            values = frame.values
-        else:
-            values = self._sensor.read(frame.positions)
+    def _recompute(self, frame: ControlFrame) -> ControlFrame:
+        """The recomputed frame of a burst's telemetry, with the recorded commands' omega."""
+        sensor = self.recompute.sensor
+        values = frame.values if sensor is None else sensor.read(frame.positions)
         usable = np.isfinite(values)
         ids = frame.ids[usable]
-        new, events = self._controller.tick(
+        new, events = self.recompute.controller.tick(
             frame.t_vehicle, frame.t_wall, ids, frame.positions[usable], frame.headings[usable],
             frame.altitudes[usable], values[usable])
         for e in events:

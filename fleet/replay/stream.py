@@ -14,7 +14,7 @@ import time
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from fleet.errors import FleetError
-from fleet.link.endpoint import GCS_SYSID
+from fleet.link.protocol import GCS_SYSID
 
 
 class Pacer:

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import contextlib
 import json
-import math
 import os
 import selectors
 import signal
@@ -19,10 +18,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from fleet.errors import LinkError
-from fleet.mission.spec import Mission
+from fleet.mission.layers import FakesConfig
 
 
 @dataclass(frozen=True)
@@ -35,55 +32,15 @@ class FakeLaunch:
     log_path: Path
 
 
-def fake_launch(
-    mission: Mission,
-    positions: np.ndarray,
-    headings: np.ndarray,
-    log_path: Path,
-    base_port: int | None = None,
-) -> FakeLaunch:
-    """The fakes' command line for `mission`.
-
-    positions (N, 2) metres ENU around home; headings (N,) radians CCW from East. Vehicle i is
-    system id i + 1 at altitude layer altitude + i * altitude_step.
-    """
-    v, c = mission.vehicles, mission.control
-    port = v.base_port if base_port is None else base_port
-    n = len(positions)
-    argv = [
-        sys.executable, "-m", "fakes",
-        "--vehicles", str(n), "--base-port", str(port),
-        "--speedup", f"{v.speedup:g}", "--seed", str(mission.swarm.seed),
-        # "=" keeps argparse from reading a leading minus sign as an option.
-        "--home=" + ",".join(f"{x:.9g}" for x in v.home),
-        "--airspeed", f"{c.speed:g}", "--roll-limit", f"{v.roll_limit_deg:g}",
-        "--roll-tau", f"{v.roll_tau:g}", f"--wind={v.wind[0]:g},{v.wind[1]:g}",
-        "--profile", c.profile,
-    ]
-    for i, ((east, north), alpha) in enumerate(zip(positions, headings, strict=True)):
-        compass = math.degrees(math.pi / 2 - alpha) % 360.0
-        alt = v.altitude + i * v.altitude_step
-        argv.append(f"--start={east:.3f},{north:.3f},{alt:.1f},{compass:.2f}")
-    if mission.sensor.source == "vehicle":
-        argv += ["--field", json.dumps(_resolved_field(mission))]
-        if mission.sensor.noise_std > 0:
-            argv += ["--field-noise", f"{mission.sensor.noise_std:g}"]
-    for fault in v.faults:
-        back = "never" if math.isinf(fault.back_at) else f"{fault.back_at:g}"
-        argv += ["--fault", f"{fault.vehicle}:{fault.silent_at:g}:{back}"]
-    for reject in v.rejects:
-        argv += ["--reject", f"{reject.vehicle}:{reject.command}:{reject.count}"]
-    if v.on_ground:
-        argv.append("--on-ground")
-    endpoints = tuple(f"udpout:127.0.0.1:{port + 10 * i}" for i in range(n))
-    return FakeLaunch(tuple(argv), endpoints, log_path)
-
-
-def _resolved_field(mission: Mission) -> dict:
-    spec = dict(mission.field)
-    if spec.get("kind") == "grid" and mission.path is not None:
-        spec["path"] = str((mission.path.parent / spec["path"]).resolve())
-    return spec
+def fake_launch(config: FakesConfig, folder: Path) -> FakeLaunch:
+    """How to start the fakes of `config`, their log (and the field they sense, as
+    `field.json`) in `folder`."""
+    argv = [sys.executable, "-m", "fakes", *config.args]
+    if config.field is not None:
+        field_file = folder / "field.json"
+        field_file.write_text(json.dumps(config.field) + "\n")
+        argv += ["--field", f"@{field_file}"]
+    return FakeLaunch(tuple(argv), config.endpoints, folder / "fakes.log")
 
 
 class FakeFleet:

@@ -1,0 +1,133 @@
+"""The protocol rules the station and replay share: who speaks, when a vehicle is lost, what its
+heartbeat means.
+
+`Roster` holds what is known of each vehicle heard (`fleet.link.state.VehicleState`) and applies
+the heartbeat state machine to it: a vehicle joins with its first heartbeat, its mode and arming
+follow its heartbeats, it is lost after LOST_AFTER seconds of vehicle time without one and back
+with the next. Only the component of its first heartbeat speaks for a vehicle, and ground
+stations (MAV_TYPE_GCS) and heartbeats without an autopilot are not vehicles. The live link
+feeds it packets as they arrive; replay feeds it the packets of a tlog, and both get the same
+events.
+"""
+
+from __future__ import annotations
+
+import enum
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from fleet.link.state import VehicleState
+from fleet.records import Event, EventKind
+
+GCS_SYSID = 255
+GCS_COMPID = 190
+HEARTBEAT_PERIOD = 1.0  # s of vehicle time between the station's heartbeats
+LOST_AFTER = 3.0  # s of vehicle time without a heartbeat
+# Heartbeat, loss and time-out checks run every HOUSEKEEPING of vehicle time, so a loss is
+# detected within 0.05 s of its 3 s whatever the speed-up.
+HOUSEKEEPING = 0.05
+STALE_AFTER = 1.0  # s of vehicle time: an older position or reading is not used
+SEVERITY_LEVEL = {0: "error", 1: "error", 2: "error", 3: "error", 4: "warn"}  # STATUSTEXT
+
+
+
+class PlaneMode(enum.IntEnum):
+    """ArduPlane's flight modes: HEARTBEAT custom_mode numbers."""
+
+    MANUAL = 0
+    CIRCLE = 1
+    STABILIZE = 2
+    TRAINING = 3
+    ACRO = 4
+    FBWA = 5
+    FBWB = 6
+    CRUISE = 7
+    AUTOTUNE = 8
+    AUTO = 10
+    RTL = 11
+    LOITER = 12
+    TAKEOFF = 13
+    AVOID_ADSB = 14
+    GUIDED = 15
+    INITIALISING = 16
+
+
+MAV_MODE_FLAG_SAFETY_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+_NAMES = {m.value: m.name for m in PlaneMode}
+
+
+def mode_name(custom_mode: int) -> str:
+    """Plane mode name for a custom_mode number ("MODE<n>" when unknown)."""
+    return _NAMES.get(custom_mode, f"MODE{custom_mode}")
+
+
+def is_vehicle(kind: int, autopilot: int) -> bool:
+    """Whether a HEARTBEAT of MAV_TYPE `kind` and MAV_AUTOPILOT `autopilot` is a vehicle's (not a
+    ground station's, nor a component without an autopilot)."""
+    return kind != mavlink.MAV_TYPE_GCS and autopilot != mavlink.MAV_AUTOPILOT_INVALID
+
+
+def statustext_event(t: float, sysid: int, severity: int, text: str | bytes) -> Event:
+    """The event of a vehicle's STATUSTEXT at mission time `t` (s): severities 0-3 are errors,
+    4 warnings, the rest information."""
+    if isinstance(text, bytes):
+        text = text.decode(errors="replace")
+    return Event(t, EventKind.STATUSTEXT, SEVERITY_LEVEL.get(severity, "info"),
+                 f"vehicle {sysid}: {text}", sysid)
+
+
+class Roster:
+    """The vehicles heard, by system id, and the heartbeat state machine over them.
+
+    Attributes:
+        states: system id -> its VehicleState (every vehicle ever heard).
+    """
+
+    def __init__(self) -> None:
+        self.states: dict[int, VehicleState] = {}
+
+    def speaker(self, sysid: int, compid: int) -> VehicleState | None:
+        """The state of vehicle `sysid` if `compid` is the component that speaks for it."""
+        s = self.states.get(sysid)
+        return s if s is not None and s.component == compid else None
+
+    def heartbeat(self, t: float, sysid: int, compid: int, base_mode: int, custom_mode: int,
+                  where: str | None = None) -> tuple[VehicleState | None, list[Event]]:
+        """Apply a vehicle's HEARTBEAT seen at mission time `t` (s); `where` names the endpoint
+        it came from, for the joined event. Returns its state (None when another component
+        sent it) and the events: joined, back, mode and arming changes."""
+        s = self.states.get(sysid)
+        mode = mode_name(custom_mode)
+        armed = bool(base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
+        events: list[Event] = []
+        if s is None:
+            s = self.states[sysid] = VehicleState(sysid, component=compid)
+            on = f" on {where}" if where else ""
+            events.append(Event(t, EventKind.JOINED, "info", f"vehicle {sysid} joined ({mode}, "
+                                f"{'armed' if armed else 'disarmed'}){on}", sysid))
+        elif compid != s.component:
+            return None, events
+        elif not s.alive:
+            events.append(Event(t, EventKind.BACK, "info", f"vehicle {sysid} back ({mode})", sysid))
+        else:
+            if mode != s.mode:
+                events.append(Event(t, EventKind.MODE, "info",
+                                    f"vehicle {sysid} mode {s.mode} -> {mode}", sysid))
+            if armed != s.armed:
+                events.append(Event(t, EventKind.ARMING, "info",
+                                    f"vehicle {sysid} {'armed' if armed else 'disarmed'}", sysid))
+        s.packets += 1
+        s.seen_heartbeat = t
+        s.alive = True
+        s.mode, s.custom_mode, s.armed = mode, custom_mode, armed
+        return s, events
+
+    def expire(self, t: float) -> list[Event]:
+        """Mark lost every vehicle without a heartbeat for LOST_AFTER s at mission time `t`."""
+        events = []
+        for s in self.states.values():
+            if s.alive and t - s.seen_heartbeat > LOST_AFTER:
+                s.alive = False
+                events.append(Event(t, EventKind.LOST, "warn", f"vehicle {s.sysid} lost: no "
+                                    f"heartbeat for {t - s.seen_heartbeat:.1f} s", s.sysid))
+        return events

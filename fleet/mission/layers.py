@@ -1,0 +1,166 @@
+"""The configuration each layer takes, built from a mission: the one place that reads a Mission
+for the controller, the sensor, the link, the turns, the recorder and the fakes.
+
+The station and replay both build their parts here, so a replay recomputes with exactly the
+controller the live run flew. Nothing here opens a file or a socket.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from fleet import angles
+from fleet.core.controller import ControllerConfig, SwarmController
+from fleet.core.fields import describe
+from fleet.core.sensor import Sensor
+from fleet.link import geo
+from fleet.link.turns import TurnConfig
+from fleet.mission.layout import layout
+from fleet.mission.spec import Mission
+from fleet.record.config import RecorderConfig
+
+
+@dataclass(frozen=True)
+class LinkConfig:
+    """What the link needs of a mission: the ENU origin (lat, lon) degrees and the vehicles'
+    speed-up the clock starts from (the fakes' is known; SITL's or an aircraft's is measured)."""
+
+    origin: tuple[float, float]
+    clock_rate: float
+
+
+@dataclass(frozen=True)
+class FakesConfig:
+    """The fake autopilots of a mission: their command-line arguments (after `python -m
+    fakes`), the endpoints the station connects to, and the field description they sense
+    (`fleet.core.fields.describe`; None unless the sensor is vehicle-side)."""
+
+    args: tuple[str, ...]
+    endpoints: tuple[str, ...]
+    field: dict | None
+
+
+def max_turn_rate(mission: Mission, profile: str | None = None) -> float:
+    """rad/s the controller saturates at: the mission's limit, and for the "ardupilot" profile
+    also the rate of a coordinated turn at the roll limit, g tan(roll limit) / V."""
+    c, v = mission.control, mission.vehicles
+    rate = c.max_turn_rate
+    if (profile or c.profile) == "ardupilot":
+        rate = min(rate, float(angles.yaw_rate_for_bank(math.radians(v.roll_limit_deg), c.speed)))
+    return rate
+
+
+def controller_config(mission: Mission, k_gamma: float | None = None,
+                      profile: str | None = None) -> ControllerConfig:
+    """The controller `mission` flies, with optional what-if overrides of k_gamma (1/s) and the
+    turn profile (replay's recompute)."""
+    c, source = mission.control, mission.field_model.source
+    return ControllerConfig(
+        k_gamma=c.k_gamma if k_gamma is None else k_gamma,
+        max_rate=max_turn_rate(mission, profile), degenerate_below=c.degenerate_below,
+        source=None if source is None else (float(source[0]), float(source[1])),
+        epsilon=mission.run.epsilon, hold=mission.run.hold,
+    )
+
+
+def controller(mission: Mission, k_gamma: float | None = None,
+               profile: str | None = None) -> SwarmController:
+    """A fresh controller for `mission` (see controller_config), with its field for sigma at the
+    centroid."""
+    return SwarmController(controller_config(mission, k_gamma, profile), mission.field_model)
+
+
+def sensor(mission: Mission) -> Sensor:
+    """The model sensor of `mission`: its field with its seeded noise."""
+    return Sensor(mission.field_model, mission.sensor.noise_std, mission.sensor.seed)
+
+
+def link_config(mission: Mission) -> LinkConfig:
+    """The link's origin and initial clock rate for `mission`."""
+    v = mission.vehicles
+    return LinkConfig(origin=(v.home[0], v.home[1]),
+                      clock_rate=v.speedup if v.kind == "fake" else 1.0)
+
+
+def turn_config(mission: Mission) -> TurnConfig:
+    """How `mission` turns its vehicles: its profile, roll limit and cruise speed."""
+    return TurnConfig(profile=mission.control.profile,
+                      roll_limit=math.radians(mission.vehicles.roll_limit_deg),
+                      cruise_speed=mission.control.speed)
+
+
+def start_positions(mission: Mission) -> tuple[np.ndarray, np.ndarray]:
+    """Initial positions (N, 2) metres ENU and headings (N,) rad of the mission's fakes."""
+    s = mission.swarm
+    headings = np.radians(s.headings_deg) if s.headings_deg else None
+    return layout(s.count, s.layout, s.centre, s.radius, s.seed,
+                  s.positions if s.layout == "explicit" else None, headings)
+
+
+def map_extent(mission: Mission) -> tuple[float, float, float, float]:
+    """The map extent (xmin, xmax, ymin, ymax) metres: a grid field's own, else the swarm's
+    known start (the fakes' positions, or the nominal centre for aircraft that start wherever
+    they are) and the source, padded."""
+    field = mission.field_model
+    if field.extent is not None:
+        return tuple(field.extent)
+    if mission.vehicles.kind == "fake":
+        pts = [start_positions(mission)[0]]
+    else:
+        pts = [np.array([mission.swarm.centre])]
+    if field.source is not None:
+        pts.append(np.asarray(field.source).reshape(1, 2))
+    pts = np.concatenate(pts)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    pad = 0.25 * max(float(np.max(hi - lo)), 200.0)
+    return (lo[0] - pad, hi[0] + pad, lo[1] - pad, hi[1] + pad)
+
+
+def recorder_config(mission: Mission, trail_seconds: float | None = None) -> RecorderConfig:
+    """What the recorder draws for `mission`: the field, the map extent, the source and its
+    epsilon circle, trails of `trail_seconds` (default: the whole flight)."""
+    field, source = mission.field_model, mission.field_model.source
+    return RecorderConfig(
+        field=field, extent=map_extent(mission),
+        source=None if source is None else (float(source[0]), float(source[1])),
+        epsilon=mission.run.epsilon,
+        trail_seconds=mission.run.duration if trail_seconds is None else trail_seconds,
+    )
+
+
+def fakes_config(mission: Mission, base_port: int | None = None) -> FakesConfig:
+    """The fakes' arguments for `mission` (vehicle i: system id i + 1 on base_port + 10 i, at
+    altitude layer altitude + i * altitude_step)."""
+    v, c = mission.vehicles, mission.control
+    port = v.base_port if base_port is None else base_port
+    positions, headings = start_positions(mission)
+    args = [
+        "--vehicles", str(len(positions)), "--base-port", str(port),
+        "--speedup", f"{v.speedup:g}", "--seed", str(mission.swarm.seed),
+        # "=" keeps argparse from reading a leading minus sign as an option.
+        "--home=" + ",".join(f"{x:.9g}" for x in v.home),
+        "--airspeed", f"{c.speed:g}", "--roll-limit", f"{v.roll_limit_deg:g}",
+        "--roll-tau", f"{v.roll_tau:g}", f"--wind={v.wind[0]:g},{v.wind[1]:g}",
+        "--profile", c.profile,
+    ]
+    compass = np.degrees(geo.alpha_to_yaw(headings)) % 360.0
+    for i, ((east, north), hdg) in enumerate(zip(positions, compass, strict=True)):
+        args.append(f"--start={east:.3f},{north:.3f},{v.altitude + i * v.altitude_step:.1f},"
+                    f"{hdg:.2f}")
+    field = None
+    if mission.sensor.source == "vehicle":
+        field = describe(mission.field_model)
+        if mission.sensor.noise_std > 0:
+            args += ["--field-noise", f"{mission.sensor.noise_std:g}"]
+    for fault in v.faults:
+        back = "never" if math.isinf(fault.back_at) else f"{fault.back_at:g}"
+        args += ["--fault", f"{fault.vehicle}:{fault.silent_at:g}:{back}"]
+    for reject in v.rejects:
+        args += ["--reject", f"{reject.vehicle}:{reject.command}:{reject.count}"]
+    if v.on_ground:
+        args.append("--on-ground")
+    endpoints = tuple(f"udpout:127.0.0.1:{port + 10 * i}" for i in range(len(positions)))
+    return FakesConfig(tuple(args), endpoints, field)

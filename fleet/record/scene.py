@@ -1,0 +1,82 @@
+"""The static scene of a recording: the field heatmap under the map, the source and its epsilon
+circle, the vehicles' colours, and each map entity's look, logged once.
+
+Map coordinates: a Rerun 2D view draws y downwards, so every map point is logged as
+(east, -north) (`FLIP`) to keep North up; `fleet.record.rrd` converts back to ENU.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import rerun as rr
+
+from fleet.record import blueprint as bp
+from fleet.record.config import RecorderConfig
+from fleet.record.heatmap import heatmap
+
+FLIP = np.array([1.0, -1.0])  # ENU (east, north) -> Rerun 2D (east, -north), and back
+
+# Tableau-10: distinct on the dark viewer background; vehicle colour = PALETTE[(id - 1) % 10].
+PALETTE = np.array(
+    [
+        (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
+        (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207),
+    ],
+    dtype=np.uint8,
+)  # fmt: skip
+
+
+def vehicle_colors(ids: np.ndarray) -> np.ndarray:
+    """(N, 3) uint8 RGB colour of each system id, stable across recordings."""
+    return PALETTE[(np.asarray(ids, dtype=int) - 1) % len(PALETTE)]
+
+
+def log_static_map(s: rr.RecordingStream, config: RecorderConfig) -> None:
+    """The heatmap of `config.field` over its map extent, the source and its epsilon circle."""
+    extent, field, source, epsilon = config.map_extent, config.field, config.source, config.epsilon
+    if field is not None and extent is not None:
+        xmin, xmax, ymin, ymax = extent
+        image = heatmap(field, extent)
+        h, w = image.shape[:2]
+        s.log(
+            bp.FIELD,
+            rr.Image(image, draw_order=-10.0),
+            rr.Transform3D(
+                translation=[xmin, -ymax, 0.0],
+                scale=[(xmax - xmin) / w, (ymax - ymin) / h, 1.0],
+            ),
+            static=True,
+        )
+    if source is not None:
+        src = np.asarray(source, dtype=float) * FLIP
+        s.log(
+            bp.SOURCE,
+            rr.Points2D(
+                [src], radii=rr.Radius.ui_points(6.0), colors=[(255, 60, 60)], labels=["source"]
+            ),
+            static=True,
+        )
+        if epsilon:
+            a = np.linspace(0.0, 2 * np.pi, 97)
+            circle = src + epsilon * np.stack([np.cos(a), np.sin(a)], axis=-1)
+            s.log(
+                bp.SOURCE_EPSILON,
+                rr.LineStrips2D(
+                    [circle], colors=[(255, 60, 60)], radii=rr.Radius.ui_points(1.0)
+                ),
+                static=True,
+            )
+
+
+def log_styles(s: rr.RecordingStream) -> None:
+    """Per-entity looks, logged once as static so each frame carries only data."""
+    ui = rr.Radius.ui_points
+    s.log(bp.VEHICLES, rr.Points2D.from_fields(radii=ui(5.0)), static=True)
+    s.log(bp.TRAILS, rr.Points2D.from_fields(radii=ui(1.0), show_labels=False), static=True)
+    s.log(bp.HEADINGS, rr.Arrows2D.from_fields(radii=ui(1.5), show_labels=False), static=True)
+    s.log(
+        bp.CENTROID,
+        rr.Points2D.from_fields(radii=ui(4.0), colors=[(255, 255, 255)], labels=["centroid"]),
+        static=True,
+    )
+    s.log(bp.M_D, rr.Arrows2D.from_fields(radii=ui(2.0)), static=True)

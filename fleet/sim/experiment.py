@@ -1,0 +1,122 @@
+"""One `fleet sim` experiment: many random swarms under the paper's dynamics, their statistics
+and the summary table (section 4 of the paper).
+
+`Experiment` holds everything a run needs (the command line merges a mission file and flags
+into one); `run` simulates it and returns the per-dynamics results and summaries; `table` is the
+text `fleet sim` prints and `summary` the JSON it writes.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from fleet.sim import dynamics as sim
+from fleet.sim import swarms
+from fleet.sim.stats import summarize
+
+PLOTTED = 30  # swarms drawn in the centroid figures
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """Everything one `fleet sim` run needs, mission file and flags merged. Metres, seconds,
+    radians; `field` a fleet.core.fields Field with a known source."""
+
+    name: str
+    field: object
+    swarms: int
+    robots: int
+    dynamics: tuple[str, ...]
+    k_gamma: float
+    speed: float
+    max_rate: float | None
+    duration: float
+    dt: float
+    epsilons: tuple[float, ...]
+    seed: int
+    centroid_std: float
+    radius: tuple[float, float]
+    k_gamma_compare: tuple[float, float]
+    out: Path
+
+
+    def unicycle(self, k_gamma: float | None = None) -> sim.UnicycleDynamics:
+        """The unicycle dynamics of this experiment (with another gain, for Figure 6)."""
+        return sim.UnicycleDynamics(self.speed, self.k_gamma if k_gamma is None else k_gamma,
+                                    self.max_rate)
+
+    def initial(self) -> tuple[np.ndarray, np.ndarray]:
+        """The random swarms: positions (S, N, 2) metres and headings (S, N) radians."""
+        return swarms.random_swarms(self.swarms, self.robots, centroid_std=self.centroid_std,
+                                    radius=self.radius, seed=self.seed)
+
+
+def run(exp: Experiment) -> tuple[dict, dict, np.ndarray, np.ndarray]:
+    """Simulate every dynamics of `exp`; returns (results, summaries) by dynamics name and the
+    initial positions and headings."""
+    pos, headings = exp.initial()
+    record = np.arange(min(PLOTTED, exp.swarms))
+    models = {"free": sim.FreeDynamics(), "unicycle": exp.unicycle()}
+    results, summaries = {}, {}
+    for dyn in exp.dynamics:
+        started = time.perf_counter()
+        res = sim.simulate(exp.field, pos, models[dyn], exp.duration, headings, dt=exp.dt,
+                           epsilons=exp.epsilons, record=record)
+        results[dyn] = res
+        summaries[dyn] = summarize(res.stats, exp.speed if dyn == "unicycle" else None)
+        summaries[dyn]["seconds"] = round(time.perf_counter() - started, 2)
+    return results, summaries, pos, headings
+
+
+def _fmt(v, spec: str = ".2f") -> str:
+    return "-" if v is None else format(v, spec)
+
+
+def table(summaries: dict, exp: Experiment) -> str:
+    """The text table `fleet sim` prints: one block of rows per dynamics."""
+    eps_cols = "".join(f"  <{e:g} m  stay" for e in exp.epsilons)
+    head = f"{'dynamics':<9} {'swarms':>6}{eps_cols}  ratio med  p90   orbit m  deform m (bound)"
+    lines = [head, "-" * len(head)]
+    for dyn, s in summaries.items():
+        cells = ""
+        for e in exp.epsilons:
+            row = s["epsilon"][f"{e:g}"]
+            cells += f"  {row['reached']:>5.1%} {row['stays']:>5.1%}"
+        first = s["epsilon"][f"{exp.epsilons[0]:g}"]
+        bound = f"({exp.unicycle().deformation_bound:.2f})" if dyn == "unicycle" else ""
+        lines.append(
+            f"{dyn:<9} {s['swarms']:>6}{cells}  {_fmt(first.get('ratio_median')):>9}"
+            f" {_fmt(first.get('ratio_p90')):>5}  {_fmt(s['orbit_radius']['median']):>7}"
+            f"  {_fmt(s['deformation']['max']):>8} {bound}"
+        )
+    lines.append(
+        f"ratio: time to the first epsilon ({exp.epsilons[0]:g} m) over (d0 - eps)/u_r, median"
+        f" and 90th percentile; orbit: median over swarms of the mean centroid distance over the"
+        f" last 20% of {exp.duration:g} s; deform: largest max|x_i(t) - x_i(0)|"
+    )
+    return "\n".join(lines)
+
+
+def summary(exp: Experiment, summaries: dict, figures: list[Path]) -> dict:
+    """The summary.json of a run: the experiment and every dynamics' statistics."""
+    return {
+        "mission": exp.name,
+        "swarms": exp.swarms,
+        "robots": exp.robots,
+        "duration": exp.duration,
+        "dt": exp.dt,
+        "k_gamma": exp.k_gamma,
+        "speed": exp.speed,
+        "max_turn_rate": exp.max_rate,
+        "seed": exp.seed,
+        "centroid_std": exp.centroid_std,
+        "radius": list(exp.radius),
+        "epsilons": list(exp.epsilons),
+        "deformation_bound": exp.unicycle().deformation_bound,
+        "dynamics": summaries,
+        "figures": [p.name for p in figures],
+    }

@@ -1,0 +1,64 @@
+"""What the mission sequence itself needs of a mission: rates, times, layers, the end mode."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from fleet.mission.spec import Mission
+
+
+@dataclass(frozen=True)
+class StationConfig:
+    """The mission sequence's parameters. Times are seconds of vehicle time unless named wall.
+
+    name: the mission's name, for the summary.
+    rate_hz: control ticks per second.  duration: seeking time at most.
+    epsilon: metres around the source.  hold: seconds within epsilon that end the mission early
+        (0: fly the duration).
+    end_mode: "LOITER" or "RTL", the mode the vehicles are left in.
+    wait: wall seconds to wait for the vehicles at the start.  expected: how many to wait for.
+    altitude, altitude_step: metres above home of the first altitude layer and between layers.
+    vehicle_sensor: the readings are the aircraft's own NAMED_VALUE_FLOAT "FIELD" (else the
+        field model at the reported positions).
+    speed: m/s, the cruise speed u_r, for the straight-line bound of the summary.
+    """
+
+    name: str
+    rate_hz: float
+    duration: float
+    epsilon: float
+    hold: float
+    end_mode: str
+    wait: float
+    expected: int
+    altitude: float
+    altitude_step: float
+    vehicle_sensor: bool
+    speed: float
+
+    @classmethod
+    def from_mission(cls, mission: Mission, expected: int | None = None) -> StationConfig:
+        """The sequence of `mission`, waiting for `expected` vehicles (default its count)."""
+        run, v = mission.run, mission.vehicles
+        return cls(
+            name=mission.name, rate_hz=mission.control.rate_hz, duration=run.duration,
+            epsilon=run.epsilon, hold=run.hold, end_mode="RTL" if run.end == "rtl" else "LOITER",
+            wait=v.wait, expected=expected or mission.swarm.count, altitude=v.altitude,
+            altitude_step=v.altitude_step, vehicle_sensor=mission.sensor.source == "vehicle",
+            speed=mission.control.speed,
+        )
+
+    def stream_rates(self) -> dict[str, float]:
+        """Hz of each message the station asks every vehicle for: positions (with the heading)
+        at twice the control rate, so each tick has one at most half a period old; ATTITUDE only
+        for the bank, at the control rate; the aircraft's readings as fast as the positions."""
+        rate = max(2.0 * self.rate_hz, 10.0)
+        rates = {"GLOBAL_POSITION_INT": rate, "ATTITUDE": max(self.rate_hz, 5.0), "VFR_HUD": 2.0,
+                 "SYS_STATUS": 1.0}
+        if self.vehicle_sensor:
+            rates["NAMED_VALUE_FLOAT"] = rate
+        return rates
+
+    def layer(self, index: int) -> float:
+        """Metres above home of altitude layer `index` (0 the lowest)."""
+        return self.altitude + index * self.altitude_step

@@ -1,0 +1,67 @@
+"""What a run achieved, and the timing of its control ticks."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+
+@dataclass(frozen=True)
+class TickStat:
+    """Timing of one control tick, for benchmarks. Wall times are time.monotonic() seconds.
+
+    t: vehicle seconds since seeking began. wall_tick: the tick started (telemetry snapshot).
+    wall_newest: the newest position used arrived. wall_sent: the last turn command was sent.
+    vehicles: how many vehicles were commanded.
+    """
+
+    t: float
+    wall_tick: float
+    wall_newest: float
+    wall_sent: float
+    vehicles: int
+
+
+@dataclass
+class Summary:
+    """What a run achieved. Times are seconds of vehicle time since seeking began.
+
+    vehicles: every vehicle heard. lost: system id -> how often its link was lost.
+    rejected: commands the vehicles refused or never acknowledged.
+    straight_line_bound: (d0 - epsilon) / u_r, no faster swarm exists.
+    """
+
+    mission: str
+    converged: bool
+    time_to_source: float | None
+    final_distance: float
+    duration: float
+    reason: str
+    vehicles: list[int]
+    ticks: int
+    lost: dict[int, int] = field(default_factory=dict)
+    rejected: int = 0
+    straight_line_bound: float | None = None
+
+    def lines(self) -> list[str]:
+        """The summary as the few lines `fleet run` prints."""
+        state = "converged" if self.converged else "did not converge"
+        out = [f"{self.mission}: {state} ({self.reason}) after {self.duration:.1f} s of "
+               f"vehicle time, {len(self.vehicles)} vehicles {self.vehicles}"]
+        if self.time_to_source is not None:
+            bound = ""
+            if self.straight_line_bound:
+                bound = (f" (straight-line bound {self.straight_line_bound:.1f} s, ratio "
+                         f"{self.time_to_source / self.straight_line_bound:.2f})")
+            out.append(f"time to source: {self.time_to_source:.1f} s{bound}")
+        if math.isfinite(self.final_distance):
+            out.append(f"final distance of the centroid to the source: {self.final_distance:.1f} m")
+        if self.lost:
+            out.append("links lost: " + ", ".join(f"v{k} x{v}" for k, v in self.lost.items()))
+        if self.rejected:
+            out.append(f"rejected commands: {self.rejected}")
+        return out
+
+    def as_dict(self) -> dict:
+        """The summary as plain data (JSON-ready but for non-finite floats)."""
+        return asdict(self)
