@@ -163,43 +163,23 @@ class Fleet:
         self.heading_target[i] = np.nan
 
     def step(self, dt: float) -> None:
-        """Advance every aircraft by dt seconds of simulation time."""
+        """Advance every aircraft by dt seconds of simulation time: bank toward the mode's
+        command (with the roll lag), turn at g tan(phi) / V, move with the wind, climb."""
         t = self.t
         fly = self.airborne
-        v = self.airspeed()
-        v_safe = np.maximum(v, 1.0)
+        v_safe = np.maximum(self.airspeed(), 1.0)
         lim = np.radians(np.clip(self.param("ROLL_LIMIT_DEG"), 0.0, 89.0))
-        ve, vn = self.ground_velocity()
-        course = np.arctan2(ve, vn)
-        vg = np.maximum(np.hypot(ve, vn), 0.1)
-
-        # Loiter: a course field that points at the centre far out, along the circle near it.
-        radius = np.where(self.radius > 0, self.radius, np.abs(self.param("WP_LOITER_RAD")))
-        radius = np.maximum(radius, 1.0)
-        sense = np.where(self.ccw, -1.0, 1.0)
-        pe, pn = self.east - self.centre_e, self.north - self.centre_n
-        rho = np.hypot(pe, pn)
-        theta = np.arctan2(pe, pn)
-        err_r = (rho - radius) / radius
-        course_d = theta + sense * (math.pi / 2 + np.arctan(LOITER_K * err_r))
-        rate_d = LOITER_GAIN * wrap_pi(course_d - course) + sense * vg / radius * np.exp(-err_r**2)
-        phi_loiter = np.arctan(rate_d * v_safe / G)
-
-        # Heading hold (GUIDED_CHANGE_HEADING), on yaw or on course over ground.
-        current = np.where(self.heading_cog, course, self.psi)
-        herr = wrap_pi(self.heading_target - current)
-        bank_h = np.minimum(self.heading_bank, lim)
-        phi_heading = np.clip(HEADING_P * np.nan_to_num(herr), -bank_h, bank_h)
-
         guided = self.mode == GUIDED
         forced = guided & (t < self.forced_until)
         heading = guided & ~forced & ~np.isnan(self.heading_target)
         level = np.isin(self.mode, (MANUAL, FBWA)) | self.climbing_out
         circle = self.mode == CIRCLE
+        ve, vn = self.ground_velocity()
+        course = np.arctan2(ve, vn)
         phi_cmd = np.select(
             [forced, heading, level, circle],
-            [self.forced_roll, phi_heading, 0.0, lim / 3.0],
-            default=phi_loiter,
+            [self.forced_roll, self._heading_bank(lim, course), 0.0, lim / 3.0],
+            default=self._loiter_bank(v_safe, course, np.maximum(np.hypot(ve, vn), 0.1)),
         )
         phi_cmd = np.clip(phi_cmd, -lim, lim)
 
@@ -222,17 +202,42 @@ class Fleet:
         ve, vn = self.ground_velocity()
         self.east += ve * dt
         self.north += vn * dt
+        self._climb(dt)
+        self.t = t + dt
 
+    def _loiter_bank(self, v_safe: np.ndarray, course: np.ndarray, vg: np.ndarray) -> np.ndarray:
+        """Bank of the loiter: a course field that points at the centre far out, along the
+        circle near it. v_safe airspeed and vg ground speed m/s, course rad from North."""
+        radius = np.where(self.radius > 0, self.radius, np.abs(self.param("WP_LOITER_RAD")))
+        radius = np.maximum(radius, 1.0)
+        sense = np.where(self.ccw, -1.0, 1.0)
+        pe, pn = self.east - self.centre_e, self.north - self.centre_n
+        rho = np.hypot(pe, pn)
+        theta = np.arctan2(pe, pn)
+        err_r = (rho - radius) / radius
+        course_d = theta + sense * (math.pi / 2 + np.arctan(LOITER_K * err_r))
+        rate_d = LOITER_GAIN * wrap_pi(course_d - course) + sense * vg / radius * np.exp(-err_r**2)
+        return np.arctan(rate_d * v_safe / G)
+
+    def _heading_bank(self, lim: np.ndarray, course: np.ndarray) -> np.ndarray:
+        """Bank of the heading hold (GUIDED_CHANGE_HEADING), on yaw or on course over ground
+        (`course`, rad from North), within the roll limit `lim` rad."""
+        current = np.where(self.heading_cog, course, self.psi)
+        herr = wrap_pi(self.heading_target - current)
+        bank_h = np.minimum(self.heading_bank, lim)
+        return np.clip(HEADING_P * np.nan_to_num(herr), -bank_h, bank_h)
+
+    def _climb(self, dt: float) -> None:
+        """Climb or sink toward the altitude target at the TECS limits; a finished take-off
+        climb loiters where it ended."""
         up = np.minimum(self.param("TECS_CLMB_MAX"), self.alt_rate)
         down = np.minimum(self.param("TECS_SINK_MAX"), self.alt_rate)
         dz = np.clip(self.alt_target - self.alt, -down * dt, up * dt)
-        dz = np.where(fly, dz, 0.0)
+        dz = np.where(self.airborne, dz, 0.0)
         self.alt += dz
         self.climb = dz / dt
-
         done = self.climbing_out & (self.alt >= self.alt_target - 0.5)
         if done.any():
             self.climbing_out &= ~done
             self.centre_e = np.where(done, self.east, self.centre_e)
             self.centre_n = np.where(done, self.north, self.centre_n)
-        self.t = t + dt

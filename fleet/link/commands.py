@@ -85,6 +85,18 @@ class CommandHandle:
         """The command's MAV_CMD name."""
         return command_name(self.command)
 
+    def message(self, component: int, attempt: int):
+        """The pymavlink message of send number `attempt` (0 first) to `component` of the
+        vehicle: COMMAND_LONG with the confirmation counting the retries, or COMMAND_INT in
+        `frame` (x, y int32, the seventh parameter z)."""
+        p = self.params
+        if self.frame is None:
+            return mavlink.MAVLink_command_long_message(
+                self.sysid, component, self.command, min(attempt, 255), *p)
+        return mavlink.MAVLink_command_int_message(
+            self.sysid, component, self.frame, self.command, 0, 0, p[0], p[1], p[2], p[3],
+            int(p[4]), int(p[5]), p[6])
+
     def raise_for_result(self) -> None:
         """Raise the CommandRejected it ended with, if any."""
         if self.error is not None:

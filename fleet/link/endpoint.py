@@ -19,6 +19,7 @@ import contextlib
 import select
 import selectors
 import socket
+from typing import NamedTuple
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -26,6 +27,7 @@ from fleet.errors import LinkError
 from fleet.link.codec import Packet, decode_fast, frame, new_parser
 
 Address = tuple[str, int] | None
+
 
 # Junk and bad CRCs come out of pymavlink's robust parser as BAD_DATA; a message id this
 # dialect does not know (UNKNOWN_<id>) has no CRC extra to check it by, so it is dropped too.
@@ -197,6 +199,13 @@ class Endpoint:
         self.closed = True
         with contextlib.suppress(OSError):
             self.sock.close()
+
+
+class Route(NamedTuple):
+    """Where a vehicle is reached: the endpoint it is heard on and its address there."""
+
+    endpoint: Endpoint
+    address: Address
 
 
 class Readiness:

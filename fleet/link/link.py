@@ -4,9 +4,8 @@ Single-threaded and non-blocking, so N = 200 vehicles cost one readiness poll pe
 traffic and one parse per packet: `poll()` reads what is available, updates the per-vehicle
 states, resolves pending commands, sends the GCS heartbeat (1 Hz of vehicle time) and marks
 vehicles lost after 3 s of vehicle time without a heartbeat (the rules of
-`fleet.link.protocol`). Time is the vehicles' time, from a
-`fleet.clock` clock fed by their time_boot_ms. Every packet received or sent is written to an
-optional TlogWriter.
+`fleet.link.protocol`). Time is the vehicles' time, from a `fleet.link.clock` clock fed by their
+time_boot_ms. Every packet received or sent is written to an optional TlogWriter.
 
 The vehicles' commands are small capabilities over a link (as MAVSDK's plugins over a system):
 `fleet.link.actions.Action` (modes, arming, altitude, streams) and `fleet.link.turns.Turns` (the
@@ -29,7 +28,6 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Iterable, Sequence
-from typing import NamedTuple
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -38,12 +36,13 @@ from fleet.link import geo
 from fleet.link.clock import Clock, VehicleClock
 from fleet.link.codec import Packet
 from fleet.link.commands import CommandHandle, CommandTracker
-from fleet.link.endpoint import Address, Endpoint, Readiness, open_endpoint
+from fleet.link.endpoint import Address, Endpoint, Readiness, Route, open_endpoint
 from fleet.link.protocol import (
     GCS_SYSID,
     HEARTBEAT_PERIOD,
     HOUSEKEEPING,
     Roster,
+    gcs_heartbeat,
     is_vehicle,
     statustext_event,
 )
@@ -61,30 +60,20 @@ DRAIN_ROUNDS = 2  # selects per poll step after the first ready one (see _step)
 # (a simulator step, a radio frame), and one pass over a whole burst costs far less than a
 # wake-up per datagram. Arrival times are then stamped up to this late.
 COALESCE_WALL = 0.002
-_GPI = mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
-_ATTITUDE = mavlink.MAVLINK_MSG_ID_ATTITUDE
 _HEARTBEAT = mavlink.MAVLINK_MSG_ID_HEARTBEAT
-_VFR_HUD = mavlink.MAVLINK_MSG_ID_VFR_HUD
-_SYSTEM_TIME = mavlink.MAVLINK_MSG_ID_SYSTEM_TIME
-
-
-class Route(NamedTuple):
-    """Where a vehicle is reached: the endpoint it is heard on and its address there."""
-
-    endpoint: Endpoint
-    address: Address
 
 
 class Link:
     """MAVLink to a set of vehicle endpoints, as system 255 component 190 (a GCS).
 
     Args:
-        endpoints: connection strings (see fleet.link_endpoint), one per vehicle, or one
+        endpoints: connection strings (see fleet.link.endpoint), one per vehicle, or one
             shared ``udpin:`` carrying many.
         origin: (lat, lon) degrees of the mission origin, the ENU frame's centre.
         clock: mission clock; default a VehicleClock fitted to the vehicles' time.
         tlog: writer that receives every packet in and out.
-        command_timeout: seconds of vehicle time to wait for a COMMAND_ACK (see link_commands).
+        command_timeout: seconds of vehicle time to wait for a COMMAND_ACK
+            (see fleet.link.commands).
         command_tries: sends in all before a command fails.
         min_wall_timeout: floor of the ACK wait in wall seconds.
 
@@ -96,16 +85,10 @@ class Link:
         LinkError: an endpoint cannot be opened (every one opened so far is closed again).
     """
 
-    def __init__(
-        self,
-        endpoints: Sequence[str],
-        origin: tuple[float, float],
-        clock: Clock | None = None,
-        tlog: TlogWriter | None = None,
-        command_timeout: float = 0.5,
-        command_tries: int = 3,
-        min_wall_timeout: float = 0.1,
-    ) -> None:
+    def __init__(self, endpoints: Sequence[str], origin: tuple[float, float],
+                 clock: Clock | None = None, tlog: TlogWriter | None = None,
+                 command_timeout: float = 0.5, command_tries: int = 3,
+                 min_wall_timeout: float = 0.1) -> None:
         if not endpoints:
             raise LinkError("no vehicle endpoints given")
         self.clock: Clock = clock if clock is not None else VehicleClock()
@@ -133,7 +116,6 @@ class Link:
         self._next_housekeeping = 0.0
         self._housekeeping(time.monotonic())
 
-
     def close(self) -> None:
         """Close every socket (the tlog is the caller's to close)."""
         for ep in self.endpoints:
@@ -145,7 +127,6 @@ class Link:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
 
     def poll(self, timeout: float = 0.0) -> list[Event]:
         """Wait up to `timeout` wall seconds for traffic, read what is available, update
@@ -226,19 +207,13 @@ class Link:
         if s is None:
             return
         s.packets += 1
-        if msgid == _GPI:
-            self._updater.position_fields(s, p.values, seen, wall)
-            # Positions stream fastest and feed the clock; ATTITUDE would only add cost.
-            self.clock.observe(p.sysid, p.values[0] * 1e-3, wall)
-        elif msgid == _ATTITUDE:
-            self._updater.attitude_fields(s, p.values)
-        elif msgid == _VFR_HUD:
-            self._updater.vfr_hud_fields(s, p.values)
-        elif msgid == _SYSTEM_TIME:
-            self.clock.observe(p.sysid, p.values[1] * 1e-3, wall)
+        if p.values is not None:
+            reported = self._updater.apply_fields(s, msgid, p.values, seen, wall)
+            if reported is not None:
+                self.clock.observe(p.sysid, reported, wall)
 
     def _handle(self, ep: Endpoint, addr: Address, msg, seen: float, wall: float) -> None:
-        """A pymavlink message: what the fast path does not take (see link_endpoint)."""
+        """A pymavlink message: what the fast path does not take (see fleet.link.codec)."""
         sysid = msg.get_srcSystem()
         kind = msg.get_type()
         if kind == "HEARTBEAT":
@@ -279,7 +254,7 @@ class Link:
             self._next_heartbeat += HEARTBEAT_PERIOD
             if self._next_heartbeat <= now:  # fell behind (a long blocking call): no burst
                 self._next_heartbeat = now + HEARTBEAT_PERIOD
-            self._send_heartbeats()
+            self.send(None, gcs_heartbeat())
         self._events.extend(self.roster.expire(now))
         for handle in self.commands.check_timeouts():
             self._report(handle)
@@ -302,7 +277,6 @@ class Link:
         elif handle.report:
             self._event(EventKind.ACCEPTED, "info",
                         f"vehicle {handle.sysid}: {handle.name} accepted", handle.sysid)
-
 
     def ids(self, alive_only: bool = True) -> list[int]:
         """Sorted system ids of the vehicles seen (only those alive by default)."""
@@ -334,7 +308,6 @@ class Link:
             self._step(min(remaining, 0.05))
         return self.ids()
 
-
     def send(self, sysid: int | None, msg) -> bool:
         """Pack and send the pymavlink message `msg` to one vehicle, or to every endpoint's
         peers when sysid is None; False when it reached nobody."""
@@ -358,39 +331,17 @@ class Link:
             self.tlog.write(data, stamp)
         return True
 
-    def _send_heartbeats(self) -> None:
-        hb = mavlink.MAVLink_heartbeat_message(
-            mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE, 3
-        )
-        self.send(None, hb)
-
     def _wall_timeout(self) -> float:
         return max(self.clock.wall_seconds(self._command_timeout), self._min_wall)
 
     def _send_command(self, h: CommandHandle, attempt: int) -> None:
         s = self.states.get(h.sysid)
-        comp = s.component if s is not None else 1
-        p = h.params
-        if h.frame is None:
-            msg = mavlink.MAVLink_command_long_message(
-                h.sysid, comp, h.command, min(attempt, 255), *p
-            )
-        else:
-            msg = mavlink.MAVLink_command_int_message(
-                h.sysid, comp, h.frame, h.command, 0, 0, p[0], p[1], p[2], p[3],
-                int(p[4]), int(p[5]), p[6],
-            )
-        self.send(h.sysid, msg)
+        self.send(h.sysid, h.message(s.component if s is not None else 1, attempt))
 
-    def send_command(
-        self,
-        sysid: int,
-        command: int,
-        params: Sequence[float] = (),
-        frame: int | None = None,
-        report: bool = True,
-        fallback: tuple[int, Sequence[float], int | None] | None = None,
-    ) -> CommandHandle:
+    def send_command(self, sysid: int, command: int, params: Sequence[float] = (),
+                     frame: int | None = None, report: bool = True,
+                     fallback: tuple[int, Sequence[float], int | None] | None = None,
+                     ) -> CommandHandle:
         """Send a command without waiting; poll() resolves the returned handle.
 
         Args:
@@ -407,9 +358,8 @@ class Link:
         return self.commands.submit(
             CommandHandle(sysid, command, _padded(params), frame, report, fallback))
 
-    def wait(
-        self, handles: Iterable[CommandHandle], raise_errors: bool = True
-    ) -> list[CommandHandle]:
+    def wait(self, handles: Iterable[CommandHandle], raise_errors: bool = True,
+             ) -> list[CommandHandle]:
         """Poll until every handle is resolved (bounded: each one times out after its tries).
 
         Raises:
@@ -423,9 +373,8 @@ class Link:
                 h.raise_for_result()
         return handles
 
-    def command(
-        self, sysid: int, command: int, params: Sequence[float] = (), frame: int | None = None
-    ) -> CommandHandle:
+    def command(self, sysid: int, command: int, params: Sequence[float] = (),
+                frame: int | None = None) -> CommandHandle:
         """Send a command and poll until it is acknowledged.
 
         Raises:

@@ -67,6 +67,12 @@ def is_vehicle(kind: int, autopilot: int) -> bool:
     return kind != mavlink.MAV_TYPE_GCS and autopilot != mavlink.MAV_AUTOPILOT_INVALID
 
 
+def gcs_heartbeat() -> mavlink.MAVLink_heartbeat_message:
+    """The station's own HEARTBEAT: a ground station, no autopilot, active."""
+    return mavlink.MAVLink_heartbeat_message(
+        mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE, 3)
+
+
 def statustext_event(t: float, sysid: int, severity: int, text: str | bytes) -> Event:
     """The event of a vehicle's STATUSTEXT at mission time `t` (s): severities 0-3 are errors,
     4 warnings, the rest information."""

@@ -10,11 +10,16 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from fleet.link import geo
 from fleet.records import LinkFrame
 
 NAN = float("nan")
+_GPI = mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
+_ATTITUDE = mavlink.MAVLINK_MSG_ID_ATTITUDE
+_VFR_HUD = mavlink.MAVLINK_MSG_ID_VFR_HUD
+_SYSTEM_TIME = mavlink.MAVLINK_MSG_ID_SYSTEM_TIME
 
 
 @dataclass
@@ -195,6 +200,21 @@ class StateUpdater:
             self.named_value(s, m, seen)
         elif kind == "SYSTEM_TIME":
             return m.time_boot_ms * 1e-3
+        return None
+
+    def apply_fields(self, s: VehicleState, msgid: int, values: tuple, seen: float,
+                     wall: float) -> float | None:
+        """The same as `apply` for the fields of a message decoded by the link's fast path
+        (fleet.link.codec.FAST_MESSAGES, in wire order)."""
+        if msgid == _GPI:
+            self.position_fields(s, values, seen, wall)
+            return values[0] * 1e-3
+        if msgid == _ATTITUDE:
+            self.attitude_fields(s, values)
+        elif msgid == _VFR_HUD:
+            self.vfr_hud_fields(s, values)
+        elif msgid == _SYSTEM_TIME:
+            return values[1] * 1e-3
         return None
 
     def position(self, s: VehicleState, m, seen: float, wall: float) -> None:

@@ -102,16 +102,13 @@ class Recorder:
             batch_frames: frames per batch when `batch` is set.
         """
         self.path = Path(path)
-        config = RecorderConfig() if config is None else config
-        self.config = config
+        self.config = config = RecorderConfig() if config is None else config
         self.batch = batch
         self._batch_frames = max(1, int(batch_frames))
         self._pending: dict[tuple[str, tuple[Component, ...]], Rows] = {}
         self._pending_frames = 0
         self._arrow_of: dict[tuple[int, Callable], tuple[np.ndarray, pa.Array]] = {}
         self.extent = config.map_extent
-        self.viewer_note: str | None = None
-        self._viewer: subprocess.Popen | None = None
         try:  # fail in one line before Rerun starts, not in its sink
             self.path.open("wb").close()
         except OSError as exc:
@@ -129,12 +126,7 @@ class Recorder:
         self._last_times: tuple[float, float] | None = None  # (t_vehicle, t_wall) of a frame
         self._first_times: tuple[float, float] | None = None
         self._next_links = -math.inf  # vehicle time the next periodic link record is due
-        scale = (
-            None
-            if self.extent is None
-            else max(self.extent[1] - self.extent[0], self.extent[3] - self.extent[2])
-        )
-        self._arrow = 0.06 * scale if scale else 20.0  # metres drawn per heading arrow
+        self._arrow = scene.arrow_length(self.extent)  # metres drawn per heading arrow
         self._closed = False
         self._m_d_valid: bool | None = None
         scene.log_static_map(self._stream, config)
@@ -146,6 +138,8 @@ class Recorder:
         Serving (rather than pushing to a spawned viewer) means a viewer that fails to start or
         is closed mid-run never blocks or breaks the recording: the server just keeps serving.
         """
+        self.viewer_note: str | None = None
+        self._viewer: subprocess.Popen | None = None
         sinks: list = [rr.FileSink(str(self.path))]
         server = None
         if viewer:

@@ -31,6 +31,13 @@ def vehicle_colors(ids: np.ndarray) -> np.ndarray:
     return PALETTE[(np.asarray(ids, dtype=int) - 1) % len(PALETTE)]
 
 
+def arrow_length(extent: tuple[float, float, float, float] | None) -> float:
+    """Metres a heading arrow is drawn: 6 % of the map's larger side, 20 m without a map."""
+    if extent is None:
+        return 20.0
+    return 0.06 * max(extent[1] - extent[0], extent[3] - extent[2])
+
+
 def log_static_map(s: rr.RecordingStream, config: RecorderConfig) -> None:
     """The heatmap of `config.field` over its map extent, the source and its epsilon circle."""
     extent, field, source, epsilon = config.map_extent, config.field, config.source, config.epsilon

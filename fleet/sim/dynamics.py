@@ -177,66 +177,84 @@ def simulate(
     dt = duration / steps
     every = max(1, round(record_every / dt))
     rec = np.asarray(record, dtype=int)
-    source = np.asarray(field.source, dtype=float)
-    unicycle = isinstance(dynamics, UnicycleDynamics)
-    offsets0 = pos - seeking.centroid(pos)[:, None, :]
+    system = _System(field, dynamics, pos, headings)
     c = seeking.centroid(pos)
-    tracker = Tracker(source, epsilons, c, offsets0, tail_start=duration * (1 - tail))
-
-    if unicycle:
-        if headings is None:
-            raise ValueError("unicycle dynamics need headings (S, N)")
-        alpha = _swarm_major(headings)
-        theta = _initial_theta(field, pos)
-        state = (pos, alpha, theta)
-
-        def rhs(s):
-            vel, omega, omega_d, v_c = _unicycle_rhs(field, dynamics, *s)
-            return (vel, omega, omega_d), v_c
-
-        def centre_of(s):
-            return seeking.centroid(s[0])
-    else:
-        state = (c,)
-
-        def rhs(s):
-            v = _free_velocity(field, dynamics, s[0], offsets0)
-            return (v,), v
-
-        def centre_of(s):
-            return s[0]
-
+    tracker = Tracker(np.asarray(field.source, dtype=float), epsilons, c, system.offsets0,
+                      tail_start=duration * (1 - tail))
+    state = system.state0
     times, cents, robots = [0.0], [c], [pos[rec]]
-    k1, v0 = rhs(state)
+    k1, v0 = system.rhs(state)
     for n in range(steps):
-        h = dt
-        k2, _ = rhs(tuple(y + 0.5 * h * k for y, k in zip(state, k1, strict=True)))
-        k3, _ = rhs(tuple(y + 0.5 * h * k for y, k in zip(state, k2, strict=True)))
-        k4, _ = rhs(tuple(y + h * k for y, k in zip(state, k3, strict=True)))
-        state = tuple(
-            y + (h / 6.0) * (a + 2 * b + 2 * cc + d)
-            for y, a, b, cc, d in zip(state, k1, k2, k3, k4, strict=True)
-        )
-        k1, v1 = rhs(state)
-        c1 = centre_of(state)
-        x1 = state[0] - c1[:, None, :] if unicycle else None
-        tracker.update(n * h, h, c, c1, v0, v1, x1)
+        state, k1, v1 = _rk4_step(system.rhs, state, k1, dt)
+        c1 = system.centre(state)
+        tracker.update(n * dt, dt, c, c1, v0, v1, system.offsets(state, c1))
         c, v0 = c1, v1
         if (n + 1) % every == 0 or n + 1 == steps:
-            times.append((n + 1) * h)
+            times.append((n + 1) * dt)
             cents.append(c1)
-            robots.append(state[0][rec] if unicycle else c1[rec][:, None, :] + offsets0[rec])
-
-    final_pos = state[0] if unicycle else state[0][:, None, :] + offsets0
+            robots.append(system.robots(state, rec))
     return SimResult(
         stats=tracker.result(),
         times=np.array(times),
         centroids=np.stack(cents, axis=1),
         positions=np.stack(robots, axis=1),
         record=rec,
-        final_positions=final_pos,
-        final_headings=state[1] if unicycle else None,
+        final_positions=system.robots(state, slice(None)),
+        final_headings=state[1] if system.unicycle else None,
     )
+
+
+class _System:
+    """S swarms under one dynamics as RK4 integrates them: a tuple of state arrays (unicycles:
+    positions, headings and theta_d; free dynamics: the centroids, the geometry being fixed)
+    and its right-hand side."""
+
+    def __init__(self, field, dynamics, pos: np.ndarray, headings: np.ndarray | None) -> None:
+        self.field, self.dynamics = field, dynamics
+        self.unicycle = isinstance(dynamics, UnicycleDynamics)
+        self.offsets0 = pos - seeking.centroid(pos)[:, None, :]
+        if self.unicycle:
+            if headings is None:
+                raise ValueError("unicycle dynamics need headings (S, N)")
+            self.state0 = (pos, _swarm_major(headings), _initial_theta(field, pos))
+        else:
+            self.state0 = (seeking.centroid(pos),)
+
+    def rhs(self, s: tuple) -> tuple[tuple, np.ndarray]:
+        """(derivatives of the state, centroid velocities (S, 2))."""
+        if self.unicycle:
+            vel, omega, omega_d, v_c = _unicycle_rhs(self.field, self.dynamics, *s)
+            return (vel, omega, omega_d), v_c
+        v = _free_velocity(self.field, self.dynamics, s[0], self.offsets0)
+        return (v,), v
+
+    def centre(self, s: tuple) -> np.ndarray:
+        """The centroids (S, 2)."""
+        return seeking.centroid(s[0]) if self.unicycle else s[0]
+
+    def offsets(self, s: tuple, centre: np.ndarray) -> np.ndarray | None:
+        """The offsets x_i (S, N, 2) from the centroids, None when the geometry is rigid."""
+        return s[0] - centre[:, None, :] if self.unicycle else None
+
+    def robots(self, s: tuple, which) -> np.ndarray:
+        """Every robot's position of the swarms `which` (an index or a slice), (R, N, 2)."""
+        if self.unicycle:
+            return s[0][which]
+        return s[0][which][:, None, :] + self.offsets0[which]
+
+
+def _rk4_step(rhs, state: tuple, k1: tuple, h: float) -> tuple[tuple, tuple, np.ndarray]:
+    """One classical RK4 step of h seconds from `state`, whose derivative k1 is known; returns
+    the new state, its derivative and the centroid velocity there."""
+    k2, _ = rhs(tuple(y + 0.5 * h * k for y, k in zip(state, k1, strict=True)))
+    k3, _ = rhs(tuple(y + 0.5 * h * k for y, k in zip(state, k2, strict=True)))
+    k4, _ = rhs(tuple(y + h * k for y, k in zip(state, k3, strict=True)))
+    state = tuple(
+        y + (h / 6.0) * (a + 2 * b + 2 * cc + d)
+        for y, a, b, cc, d in zip(state, k1, k2, k3, k4, strict=True)
+    )
+    k1, v1 = rhs(state)
+    return state, k1, v1
 
 
 def simulate_reference(
@@ -261,32 +279,43 @@ def simulate_reference(
     from scipy.integrate import solve_ivp
 
     pos0 = np.array(positions, dtype=float)[None]
-    n = pos0.shape[1]
     source = np.asarray(field.source, dtype=float)
-    offsets0 = pos0 - seeking.centroid(pos0)[:, None, :]
-    unicycle = isinstance(dynamics, UnicycleDynamics)
-    if unicycle:
-        alpha0 = np.array(headings, dtype=float)[None]
-        y0 = np.concatenate([pos0.ravel(), alpha0.ravel(), _initial_theta(field, pos0)])
+    system = _System(field, dynamics, pos0, None if headings is None else
+                     np.array(headings, dtype=float)[None])
+    shapes = [y.shape for y in system.state0]
+    cuts = np.cumsum([int(np.prod(sh)) for sh in shapes])[:-1]
 
-        def unpack(y):
-            return y[: 2 * n].reshape(1, n, 2), y[2 * n : 3 * n].reshape(1, n), y[3 * n :]
+    def unpack(y):
+        return tuple(part.reshape(sh) for part, sh in zip(np.split(y, cuts), shapes, strict=True))
 
-        def fun(_t, y):
-            vel, omega, omega_d, _ = _unicycle_rhs(field, dynamics, *unpack(y))
-            return np.concatenate([vel.ravel(), omega.ravel(), omega_d])
+    def fun(_t, y):
+        return np.concatenate([d.ravel() for d in system.rhs(unpack(y))[0]])
 
-        def centre(y):
-            return y[: 2 * n].reshape(n, 2).mean(axis=0)
-    else:
-        y0 = seeking.centroid(pos0)[0]
+    def centre(y):
+        return system.centre(unpack(y))[0]
 
-        def fun(_t, y):
-            return _free_velocity(field, dynamics, y[None], offsets0)[0]
+    y0 = np.concatenate([y.ravel() for y in system.state0])
+    sol = solve_ivp(
+        fun, (0.0, duration), y0, method="RK45", rtol=rtol, atol=atol,
+        events=_crossings(centre, source, epsilons), dense_output=True,
+    )
+    if sol.status < 0:
+        raise RuntimeError(f"solve_ivp failed: {sol.message}")
+    t = np.linspace(0.0, duration, max(2, int(np.ceil(duration / sample_dt)) + 1))
+    ys = sol.sol(t).T
+    cents = np.array([centre(y) for y in ys])
+    deform = 0.0
+    if system.unicycle:
+        p = np.array([system.robots(unpack(y), 0) for y in ys])
+        deform = np.max(np.linalg.norm(p - cents[:, None, :] - system.offsets0[0], axis=-1))
+    return stats_from_events(
+        source, epsilons, t, cents, sol.t_events, deform, tail_start=duration * (1 - tail)
+    )
 
-        def centre(y):
-            return y[:2]
 
+def _crossings(centre, source: np.ndarray, epsilons: Sequence[float]) -> list:
+    """solve_ivp events of the centroid `centre(y)` entering, then leaving, each epsilon disc
+    around `source` (in that order for each epsilon, as stats_from_events reads them)."""
     events = []
     for eps in epsilons:
         for direction in (-1.0, 1.0):
@@ -295,21 +324,4 @@ def simulate_reference(
 
             event.direction = direction
             events.append(event)
-    sol = solve_ivp(
-        fun, (0.0, duration), y0, method="RK45", rtol=rtol, atol=atol,
-        events=events, dense_output=True,
-    )
-    if sol.status < 0:
-        raise RuntimeError(f"solve_ivp failed: {sol.message}")
-    t = np.linspace(0.0, duration, max(2, int(np.ceil(duration / sample_dt)) + 1))
-    ys = sol.sol(t)
-    if unicycle:
-        p = ys[: 2 * n].T.reshape(-1, n, 2)
-        cents = p.mean(axis=1)
-        deform = np.max(np.linalg.norm(p - cents[:, None, :] - offsets0[0], axis=-1))
-    else:
-        cents = ys[:2].T
-        deform = 0.0
-    return stats_from_events(
-        source, epsilons, t, cents, sol.t_events, deform, tail_start=duration * (1 - tail)
-    )
+    return events
