@@ -19,7 +19,8 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from fakes import aircraft as A
-from fakes.server import Config, Fault, ModeSwitch, Reject, Server
+from fakes.faults import Fault, ModeSwitch, Reject, Text
+from fakes.server import Config, Server
 
 CMAC = "-35.363261,149.165230,584"
 MAX_VEHICLES = 254
@@ -71,6 +72,21 @@ def _switch(text: str) -> ModeSwitch:
             f"--mode-at wants SYSID:SIM_SECONDS:MODE (MODE one of {', '.join(names)}), "
             f"got {text!r}") from None
     return ModeSwitch(sysid, at, mode)
+
+
+def _text(text: str) -> Text:
+    parts = text.split(":", 3)
+    try:
+        sysid, at, level, message = int(parts[0]), float(parts[1]), parts[2], parts[3]
+        severity = int(level) if level.isdigit() else getattr(mavlink,
+                                                               "MAV_SEVERITY_" + level.upper())
+        if not 0 <= severity <= 7 or not message:
+            raise ValueError
+    except (IndexError, ValueError, AttributeError):
+        raise argparse.ArgumentTypeError(
+            f"--text wants SYSID:SIM_SECONDS:SEVERITY:TEXT (SEVERITY 0-7 or a name such as "
+            f"CRITICAL), got {text!r}") from None
+    return Text(sysid, at, severity, message)
 
 
 def _gcs(text: str) -> tuple[str, int]:
@@ -130,6 +146,10 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--mode-at", type=_switch, action="append", default=[],
                     help="SYSID:SIM_SECONDS:MODE: the vehicle switches itself to MODE then, as "
                     "a pilot or a failsafe would (repeatable)")
+    ap.add_argument("--text", type=_text, action="append", default=[],
+                    help="SYSID:SIM_SECONDS:SEVERITY:TEXT: the vehicle reports TEXT as a "
+                    "STATUSTEXT then, as ArduPilot reports e.g. 2:40:CRITICAL:GPS Glitch "
+                    "(repeatable)")
     ap.add_argument("--no-guided-slew", action="store_true",
                     help="answer UNSUPPORTED to MAV_CMD_GUIDED_CHANGE_SPEED/ALTITUDE/HEADING, as "
                     "ArduPlane built without AP_PLANE_OFFBOARD_GUIDED_SLEW_ENABLED does")
@@ -175,7 +195,8 @@ def config(args: argparse.Namespace) -> Config:
                   airspeed=args.airspeed, roll_limit_deg=args.roll_limit, roll_tau=args.roll_tau,
                   wind=tuple(args.wind), field_spec=args.field, field_noise=args.field_noise,
                   faults=tuple(args.fault), rejects=tuple(args.reject),
-                  switches=tuple(args.mode_at), profile=args.profile,
+                  switches=tuple(args.mode_at), texts=tuple(args.text),
+                  profile=args.profile,
                   on_ground=args.on_ground, guided_slew=not args.no_guided_slew)
 
 

@@ -24,39 +24,12 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from fakes import aircraft as A
 from fakes import telemetry as T
+from fakes.faults import Fault, ModeSwitch, Reject, Schedule, Text
 from fakes.protocol import Vehicle
 
 log = logging.getLogger("fakes")
 STEP_S = 0.01
 MAX_STEPS_PER_WAKE = 20
-
-
-@dataclass(frozen=True)
-class Fault:
-    """Vehicle sysid is silent (no packets either way) from silent_at to back_at, sim seconds."""
-
-    sysid: int
-    silent_at: float
-    back_at: float = math.inf
-
-
-@dataclass(frozen=True)
-class ModeSwitch:
-    """At sim time `at` vehicle sysid switches itself to Plane mode `mode`, as a pilot with an
-    RC transmitter or a failsafe would."""
-
-    sysid: int
-    at: float
-    mode: int
-
-
-@dataclass(frozen=True)
-class Reject:
-    """Vehicle sysid answers FAILED to its first `count` commands numbered `command`."""
-
-    sysid: int
-    command: int
-    count: int = 1
 
 
 @dataclass(frozen=True)
@@ -82,6 +55,7 @@ class Config:
     faults: tuple[Fault, ...] = field(default_factory=tuple)
     rejects: tuple[Reject, ...] = field(default_factory=tuple)
     switches: tuple[ModeSwitch, ...] = field(default_factory=tuple)
+    texts: tuple[Text, ...] = field(default_factory=tuple)
     profile: str = "ardupilot"
     on_ground: bool = False
     guided_slew: bool = True
@@ -113,7 +87,7 @@ class Server:
 
             self.field = from_description(cfg.field_spec)
         self.vehicles = [Vehicle(self, i, cfg.gcs) for i in range(self.fleet.n)]
-        self._switches = sorted(cfg.switches, key=lambda sw: sw.at)
+        self.schedule = Schedule(cfg.faults, cfg.switches, cfg.texts)
         self.sockets: list[socket.socket] = []
         self.selector = selectors.DefaultSelector()
         self.parser = mavlink.MAVLink(None)
@@ -268,32 +242,12 @@ class Server:
             value += float(self.rng.normal(0.0, self.cfg.field_noise))
         return value
 
-    def apply_switches(self) -> None:
-        while self._switches and self.t >= self._switches[0].at:
-            sw = self._switches.pop(0)
-            if 1 <= sw.sysid <= len(self.vehicles):
-                log.info("sysid %d switched to mode %d at t=%.2f s", sw.sysid, sw.mode, self.t)
-                self.vehicles[sw.sysid - 1].set_mode(sw.mode)
-
-    def apply_faults(self) -> None:
-        for f in self.cfg.faults:
-            i = f.sysid - 1
-            if not 0 <= i < self.fleet.n:
-                continue
-            silent = f.silent_at <= self.t < f.back_at
-            if silent != self.silent[i]:
-                self.silent[i] = silent
-                log.info("sysid %d %s at t=%.2f s", f.sysid, "silent" if silent else "back", self.t)
-
     # --- main loop -----------------------------------------------------------------------
     def step(self) -> None:
         """One physics step, then faults and due messages."""
         self.fleet.step(STEP_S)
         self.snap = None
-        if self.cfg.faults:
-            self.apply_faults()
-        if self._switches and self.t >= self._switches[0].at:
-            self.apply_switches()
+        self.schedule.apply(self)
         self.emit_due()
 
     def run(self) -> None:

@@ -203,7 +203,9 @@ def test_endpoints_mission_flies_separately_started_aircraft_without_guided_slew
                                          "speedup": 10.0, "wait": 10.0})
         run = fleet_run(mission, tmp_path / "runs")
     assert run.returncode == 0, run.stdout + run.stderr
-    assert run.stderr.count("GUIDED_CHANGE_ALTITUDE rejected with UNSUPPORTED") == 4
+    assert run.stderr.count("GUIDED_CHANGE_ALTITUDE rejected with UNSUPPORTED; sending "
+                            "DO_CHANGE_ALTITUDE instead") == 4
+    assert run.manifest["summary"]["rejected"] == 0  # each layer was given: nothing refused
     _, texts, _ = RrdRecording(run.folder / "session.rrd").text_log()
     assert sum(x.endswith(": DO_CHANGE_ALTITUDE accepted") for x in texts) == 4
     tracks = {}

@@ -37,6 +37,12 @@ def command_name(command: int) -> str:
     return entry.name.removeprefix("MAV_CMD_") if entry else str(command)
 
 
+def command_number(name: str) -> int | None:
+    """The MAV_CMD number of a command named with or without its prefix, any case
+    ("do_set_mode", "MAV_CMD_DO_SET_MODE"), or None when this dialect has no such command."""
+    return getattr(mavlink, "MAV_CMD_" + name.upper().removeprefix("MAV_CMD_"), None)
+
+
 def result_name(result: int) -> str:
     """MAV_RESULT name without its prefix, e.g. 'UNSUPPORTED'."""
     entry = mavlink.enums["MAV_RESULT"].get(result)

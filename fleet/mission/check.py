@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from fleet.errors import MissionError
+from fleet.link.commands import command_number
 from fleet.mission.spec import (
     ControlSpec,
     FaultSpec,
@@ -162,7 +163,9 @@ class _Checker:
             command, count = item.get("command"), item.get("count", 1)
             if isinstance(command, int) and not isinstance(command, bool):
                 command = str(command)
-            if not isinstance(command, str) or not (command.isdigit() or _is_command(command)):
+            known = isinstance(command, str) and (command.isdigit()
+                                                  or command_number(command) is not None)
+            if not known:
                 raise self.fail(f"{k}.command", f"expected a MAV_CMD name or number, got "
                                                 f"{command!r}")
             if isinstance(count, bool) or not isinstance(count, int) or count < 1:
@@ -282,12 +285,6 @@ def check_base_port(port: int, count: int, fail) -> None:
     if not 1024 <= port <= top:
         raise fail("[vehicles] base_port", f"expected 1024..{top} for {count} vehicles "
                                            f"(vehicle i on base_port + 10 i), got {port}")
-
-
-def _is_command(name: str) -> bool:
-    from pymavlink.dialects.v20 import ardupilotmega as mavlink
-
-    return hasattr(mavlink, "MAV_CMD_" + name.upper())
 
 
 def load_mission(path: str | Path) -> Mission:

@@ -10,7 +10,6 @@ from collections.abc import Sequence
 import numpy as np
 
 from fleet.errors import MissionError
-from fleet.sim.swarms import random_headings
 
 LAYOUTS = ("random", "circle", "line", "explicit")
 
@@ -60,7 +59,7 @@ def layout(
     if kind != "explicit" and positions is not None:
         raise MissionError(f"layout {kind!r} takes no explicit positions")
     rng = np.random.default_rng(seed)
-    default = random_headings(rng, (count,))
+    default = rng.uniform(-np.pi, np.pi, size=count)  # as the paper's random swarms
     if kind == "random":
         dist = rng.uniform(radius / 4, radius, size=count)
         angle = rng.uniform(0.0, 2 * np.pi, size=count)

@@ -167,18 +167,6 @@ def stats_from_events(
     )
 
 
-def concat(stats: Sequence[SwarmStats]) -> SwarmStats:
-    """Join the statistics of several batches (same epsilons) into one."""
-    return SwarmStats(
-        epsilons=stats[0].epsilons,
-        **{
-            name: np.concatenate([getattr(s, name) for s in stats])
-            for name in ("d0", "first_time", "stays", "settle_time", "orbit_radius",
-                         "final_distance", "deformation")
-        },
-    )
-
-
 def summarize(stats: SwarmStats, speed: float | None = None) -> dict:
     """Fractions, medians and 90th percentiles as plain numbers (JSON-ready).
 
