@@ -15,6 +15,9 @@ from pymavlink import mavutil
 from fleet.link.geo import LocalFrame
 
 ROOT = Path(__file__).resolve().parents[1]
+MISSIONS = ROOT / "missions"
+# Where fakes started apart from the station begin: (east, north) metres, 100 m up, heading 45.
+STARTS = ((0, 0), (60, 10), (-30, 50), (20, -60), (-50, -20))
 
 
 @dataclass
@@ -41,6 +44,24 @@ def fleet_run(mission: Path, out: Path, *extra: str, timeout: float = 240.0) -> 
     proc = fleet("run", str(mission), "--out", str(out), *extra, cwd=out.parent, timeout=timeout)
     folders = sorted(p for p in out.glob("*") if p.is_dir()) if out.exists() else []
     return Run(proc.returncode, proc.stdout, proc.stderr, folders[-1] if folders else None)
+
+
+def fly_against_fakes(tmp_path: Path, name: str, *fake_args: str, vehicles: int = 5,
+                      speedup: float = 10.0, **sections: dict) -> tuple[Run, Path]:
+    """Start `vehicles` fakes apart from the station (at STARTS, with `fake_args`), fly a copy
+    of the default mission against their endpoints (sections override its keys), stop the
+    fakes. Returns the run and the mission file, as SITL or real aircraft would be flown."""
+    from fakes_util import fakes
+
+    starts = [f"--start={e},{n},100,45" for e, n in STARTS[:vehicles]]
+    with fakes(*starts, *fake_args, vehicles=vehicles, speedup=speedup) as (_, base):
+        endpoints = [f"udpout:127.0.0.1:{base + 10 * i}" for i in range(vehicles)]
+        vehicles_section = {"kind": "endpoints", "endpoints": endpoints, "speedup": speedup,
+                            "wait": 10.0, **sections.pop("vehicles", {})}
+        swarm = {"count": vehicles, **sections.pop("swarm", {})}
+        mission = mission_copy(MISSIONS / "gaussian-5.toml", tmp_path / f"{name}.toml",
+                               swarm=swarm, vehicles=vehicles_section, **sections)
+        return fleet_run(mission, tmp_path / "runs"), mission
 
 
 def mission_copy(src: Path, dst: Path, **sections: dict) -> Path:

@@ -12,7 +12,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from e2e_util import fleet, fleet_run, mission_copy, tlog_tracks
+from e2e_util import (
+    MISSIONS,
+    fleet,
+    fleet_run,
+    fly_against_fakes,
+    mission_copy,
+    tlog_tracks,
+)
 from fakes_util import free_base_port
 from pymavlink import mavutil
 
@@ -21,7 +28,6 @@ from fleet.record import blueprint as bp
 from fleet.record.rrd import RrdRecording
 
 ROOT = Path(__file__).resolve().parents[1]
-MISSIONS = ROOT / "missions"
 
 pytestmark = pytest.mark.e2e
 
@@ -192,16 +198,7 @@ def test_endpoints_mission_flies_separately_started_aircraft_without_guided_slew
     """The SITL path: the mission names endpoints of aircraft started elsewhere. These answer
     UNSUPPORTED to MAV_CMD_GUIDED_CHANGE_ALTITUDE (ArduPlane built without guided slew), so the
     station gives the altitude layers with MAV_CMD_DO_CHANGE_ALTITUDE instead."""
-    from fakes_util import fakes
-
-    starts = [f"--start={e},{n},100,45" for e, n in ((0, 0), (60, 10), (-30, 50), (20, -60))]
-    with fakes(*starts, "--no-guided-slew", vehicles=4, speedup=10) as (_, base):
-        endpoints = [f"udpout:127.0.0.1:{base + 10 * i}" for i in range(4)]
-        mission = mission_copy(MISSIONS / "gaussian-5.toml", tmp_path / "sitl.toml",
-                               swarm={"count": 4},
-                               vehicles={"kind": "endpoints", "endpoints": endpoints,
-                                         "speedup": 10.0, "wait": 10.0})
-        run = fleet_run(mission, tmp_path / "runs")
+    run, mission = fly_against_fakes(tmp_path, "sitl", "--no-guided-slew", vehicles=4)
     assert run.returncode == 0, run.stdout + run.stderr
     assert run.stderr.count("GUIDED_CHANGE_ALTITUDE rejected with UNSUPPORTED; sending "
                             "DO_CHANGE_ALTITUDE instead") == 4
@@ -221,16 +218,7 @@ def test_endpoints_mission_flies_separately_started_aircraft_without_guided_slew
 def test_a_pilot_taking_a_vehicle_out_of_guided_is_respected(tmp_path):
     """Vehicle 2 switches itself to RTL mid-flight (a pilot's switch, or a failsafe): the
     station names it, takes it out of the swarm and never switches it back."""
-    from fakes_util import fakes
-
-    starts = [f"--start={e},{n},100,45" for e, n in ((0, 0), (60, 10), (-30, 50), (20, -60),
-                                                     (-50, -20))]
-    with fakes(*starts, "--mode-at", "2:30:RTL", vehicles=5, speedup=10) as (_, base):
-        endpoints = [f"udpout:127.0.0.1:{base + 10 * i}" for i in range(5)]
-        mission = mission_copy(MISSIONS / "gaussian-5.toml", tmp_path / "pilot.toml",
-                               vehicles={"kind": "endpoints", "endpoints": endpoints,
-                                         "speedup": 10.0, "wait": 10.0})
-        run = fleet_run(mission, tmp_path / "runs")
+    run, _ = fly_against_fakes(tmp_path, "pilot", "--mode-at", "2:30:RTL")
     assert run.returncode == 0, run.stdout + run.stderr
     assert "vehicle 2 left GUIDED (now RTL): out of the swarm" in run.stderr
     conn = mavutil.mavlink_connection(str(run.folder / "session.tlog"))

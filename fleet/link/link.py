@@ -44,7 +44,6 @@ from fleet.link.protocol import (
     Roster,
     gcs_heartbeat,
     is_vehicle,
-    statustext_event,
 )
 from fleet.link.state import StateUpdater, Telemetry, VehicleState, telemetry
 from fleet.link.tlog import TlogWriter
@@ -214,27 +213,22 @@ class Link:
 
     def _handle(self, ep: Endpoint, addr: Address, msg, seen: float, wall: float) -> None:
         """A pymavlink message: what the fast path does not take (see fleet.link.codec)."""
-        sysid = msg.get_srcSystem()
-        kind = msg.get_type()
-        if kind == "HEARTBEAT":
-            self._heartbeat(ep, addr, sysid, msg.get_srcComponent(), msg.type, msg.autopilot,
-                            msg.base_mode, msg.custom_mode, seen)
-            return
-        s = self.roster.speaker(sysid, msg.get_srcComponent())
+        s, events = self.roster.receive(seen, msg, ep.spec)
+        self._events.extend(events)
         if s is None:
             return
-        s.packets += 1
-        if kind == "COMMAND_ACK":
+        kind = msg.get_type()
+        if kind == "HEARTBEAT":
+            self._routes[s.sysid] = Route(ep, addr)
+        elif kind == "COMMAND_ACK":
             if msg.target_system in (0, GCS_SYSID):
-                handle = self.commands.on_ack(sysid, msg.command, msg.result)
+                handle = self.commands.on_ack(s.sysid, msg.command, msg.result)
                 if handle is not None:
                     self._report(handle)
-        elif kind == "STATUSTEXT":
-            self._events.append(statustext_event(self.clock.now(), sysid, msg.severity, msg.text))
         else:
             reported = self._updater.apply(s, msg, seen, wall)
             if reported is not None:
-                self.clock.observe(sysid, reported, wall)
+                self.clock.observe(s.sysid, reported, wall)
 
     def _heartbeat(self, ep: Endpoint, addr: Address, sysid: int, compid: int, kind: int,
                    autopilot: int, base_mode: int, custom_mode: int, seen: float) -> None:

@@ -128,6 +128,25 @@ class Roster:
         s.mode, s.custom_mode, s.armed = mode, custom_mode, armed
         return s, events
 
+    def receive(self, t: float, msg, where: str | None = None,
+                ) -> tuple[VehicleState | None, list[Event]]:
+        """Apply the rules to a pymavlink message seen at mission time `t` (s): a vehicle's
+        HEARTBEAT (see `heartbeat`), a STATUSTEXT (its event). Returns the state of the vehicle
+        it speaks for (None for a ground station, a component without an autopilot, another
+        component, or a vehicle not heard yet) and the events."""
+        sysid, compid = msg.get_srcSystem(), msg.get_srcComponent()
+        if msg.get_type() == "HEARTBEAT":
+            if not is_vehicle(msg.type, msg.autopilot):
+                return None, []
+            return self.heartbeat(t, sysid, compid, msg.base_mode, msg.custom_mode, where)
+        s = self.speaker(sysid, compid)
+        if s is None:
+            return None, []
+        s.packets += 1
+        if msg.get_type() == "STATUSTEXT":
+            return s, [statustext_event(t, sysid, msg.severity, msg.text)]
+        return s, []
+
     def expire(self, t: float) -> list[Event]:
         """Mark lost every vehicle without a heartbeat for LOST_AFTER s at mission time `t`."""
         events = []

@@ -30,8 +30,6 @@ from fleet.link.protocol import (
     HOUSEKEEPING,
     STALE_AFTER,
     Roster,
-    is_vehicle,
-    statustext_event,
 )
 from fleet.link.state import StateUpdater, VehicleState, best_speeds, link_frame, telemetry
 from fleet.link.turns import MASK_ARDUPILOT
@@ -146,22 +144,14 @@ class Replayer:
 
     def _vehicle_packet(self, src: int, kind: str, msg, now: float) -> None:
         """A vehicle's packet, by the live link's rules (fleet.link.protocol)."""
-        if kind == "HEARTBEAT":
-            if not is_vehicle(msg.type, msg.autopilot):
-                return
-            was_alive = src in self.states and self.states[src].alive
-            s, events = self.roster.heartbeat(now, src, msg.get_srcComponent(), msg.base_mode,
-                                              msg.custom_mode)
-            self._events(events)
-            if s is not None and not was_alive:
-                self._links(now, force=True)
-            return
-        s = self.roster.speaker(src, msg.get_srcComponent())
+        was_alive = src in self.states and self.states[src].alive
+        s, events = self.roster.receive(now, msg)
+        self._events(events)
         if s is None:
             return
-        s.packets += 1
-        if kind == "STATUSTEXT":
-            self._events([statustext_event(now, src, msg.severity, msg.text)])
+        if kind == "HEARTBEAT":
+            if not was_alive:
+                self._links(now, force=True)
             return
         if kind == "GLOBAL_POSITION_INT" and not self._origin_known:
             self._updater = StateUpdater(geo.LocalFrame(msg.lat * 1e-7, msg.lon * 1e-7))
