@@ -16,10 +16,8 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from fakes import aircraft as A
-from fakes.faults import Fault, ModeSwitch, Reject, Text
+from fakes import options as opt
 from fakes.server import Config, Server
 
 CMAC = "-35.363261,149.165230,584"
@@ -35,58 +33,6 @@ def _floats(text: str, n: int, what: str) -> tuple[float, ...]:
     if len(values) != n:
         raise argparse.ArgumentTypeError(f"{what} wants {n} comma-separated numbers, got {text!r}")
     return values
-
-
-def _fault(text: str) -> Fault:
-    parts = text.split(":")
-    try:
-        sysid, silent = int(parts[0]), float(parts[1])
-        back = math.inf if parts[2].lower() == "never" else float(parts[2])
-    except (IndexError, ValueError):
-        raise argparse.ArgumentTypeError(
-            f"--fault wants SYSID:SILENT_AT:BACK_AT (BACK_AT may be 'never'), got {text!r}"
-        ) from None
-    return Fault(sysid, silent, back)
-
-
-def _reject(text: str) -> Reject:
-    parts = text.split(":")
-    try:
-        sysid, name, count = int(parts[0]), parts[1], int(parts[2]) if len(parts) > 2 else 1
-        command = int(name) if name.isdigit() else getattr(mavlink, "MAV_CMD_" + name.upper())
-    except (IndexError, ValueError, AttributeError):
-        raise argparse.ArgumentTypeError(
-            f"--reject wants SYSID:COMMAND[:COUNT] (COMMAND a MAV_CMD number or name such as "
-            f"DO_SET_MODE), got {text!r}"
-        ) from None
-    return Reject(sysid, command, count)
-
-
-def _switch(text: str) -> ModeSwitch:
-    parts = text.split(":")
-    names = {name: number for number, name in A.MODE_NAMES.items()}
-    try:
-        sysid, at, mode = int(parts[0]), float(parts[1]), names[parts[2].upper()]
-    except (IndexError, ValueError, KeyError):
-        raise argparse.ArgumentTypeError(
-            f"--mode-at wants SYSID:SIM_SECONDS:MODE (MODE one of {', '.join(names)}), "
-            f"got {text!r}") from None
-    return ModeSwitch(sysid, at, mode)
-
-
-def _text(text: str) -> Text:
-    parts = text.split(":", 3)
-    try:
-        sysid, at, level, message = int(parts[0]), float(parts[1]), parts[2], parts[3]
-        severity = int(level) if level.isdigit() else getattr(mavlink,
-                                                               "MAV_SEVERITY_" + level.upper())
-        if not 0 <= severity <= 7 or not message:
-            raise ValueError
-    except (IndexError, ValueError, AttributeError):
-        raise argparse.ArgumentTypeError(
-            f"--text wants SYSID:SIM_SECONDS:SEVERITY:TEXT (SEVERITY 0-7 or a name such as "
-            f"CRITICAL), got {text!r}") from None
-    return Text(sysid, at, severity, message)
 
 
 def _gcs(text: str) -> tuple[str, int]:
@@ -138,18 +84,29 @@ def parser() -> argparse.ArgumentParser:
                     help="the field the vehicle-side sensor reads: a JSON description "
                     "(fleet.core.fields.describe), or @FILE holding one")
     ap.add_argument("--field-noise", type=float, default=0.0, help="sensor noise std")
-    ap.add_argument("--fault", type=_fault, action="append", default=[],
+    ap.add_argument("--fault", type=opt.fault, action="append", default=[],
                     help="SYSID:SILENT_AT:BACK_AT sim seconds (BACK_AT may be 'never')")
-    ap.add_argument("--reject", type=_reject, action="append", default=[],
+    ap.add_argument("--reject", type=opt.reject, action="append", default=[],
                     help="SYSID:COMMAND[:COUNT]: answer FAILED to the first COUNT (default 1) "
                     "such commands, e.g. 3:DO_SET_MODE:2 (repeatable)")
-    ap.add_argument("--mode-at", type=_switch, action="append", default=[],
+    ap.add_argument("--mode-at", type=opt.switch, action="append", default=[],
                     help="SYSID:SIM_SECONDS:MODE: the vehicle switches itself to MODE then, as "
                     "a pilot or a failsafe would (repeatable)")
-    ap.add_argument("--text", type=_text, action="append", default=[],
+    ap.add_argument("--text", type=opt.text, action="append", default=[],
                     help="SYSID:SIM_SECONDS:SEVERITY:TEXT: the vehicle reports TEXT as a "
                     "STATUSTEXT then, as ArduPilot reports e.g. 2:40:CRITICAL:GPS Glitch "
                     "(repeatable)")
+    ap.add_argument("--reboot", type=opt.reboot, action="append", default=[],
+                    help="SYSID:SIM_SECONDS[:MODE[:DOWN]]: the autopilot resets then: silent "
+                    "DOWN s (default 2), then time_boot_ms from 0, only its heartbeat "
+                    "streamed, in MODE (default: the mode it flew) (repeatable)")
+    ap.add_argument("--power-on", type=opt.power_on, action="append", default=[],
+                    help="SYSID:SIM_SECONDS: nothing is heard of the vehicle before then; its "
+                    "time_boot_ms starts then (repeatable)")
+    ap.add_argument("--link", type=opt.link, action="append", default=[],
+                    help="SYSID|all:down|up|both:KEY=VALUE,...: impair a radio link, KEY one of "
+                    "loss, duplicate, reorder (probabilities) and latency, jitter (sim seconds), "
+                    "e.g. all:both:loss=0.2,latency=0.1 (repeatable; later ones win)")
     ap.add_argument("--no-guided-slew", action="store_true",
                     help="answer UNSUPPORTED to MAV_CMD_GUIDED_CHANGE_SPEED/ALTITUDE/HEADING, as "
                     "ArduPlane built without AP_PLANE_OFFBOARD_GUIDED_SLEW_ENABLED does")
@@ -196,7 +153,8 @@ def config(args: argparse.Namespace) -> Config:
                   wind=tuple(args.wind), field_spec=args.field, field_noise=args.field_noise,
                   faults=tuple(args.fault), rejects=tuple(args.reject),
                   switches=tuple(args.mode_at), texts=tuple(args.text),
-                  profile=args.profile,
+                  reboots=tuple(args.reboot), power_ons=tuple(args.power_on),
+                  links=tuple(args.link), profile=args.profile,
                   on_ground=args.on_ground, guided_slew=not args.no_guided_slew)
 
 

@@ -1,9 +1,12 @@
 """Faults a test can inject into the fake aircraft, on a schedule of simulation time.
 
 Link drops (`Fault`), a pilot's or failsafe's mode switch (`ModeSwitch`), commands refused
-(`Reject`, applied by the vehicle as commands arrive) and messages the autopilot reports
-(`Text`, a STATUSTEXT such as ArduPilot's "GPS Glitch" at MAV_SEVERITY_CRITICAL). `Schedule`
-applies the timed ones after every physics step.
+(`Reject`, applied by the vehicle as commands arrive), messages the autopilot reports (`Text`,
+a STATUSTEXT such as ArduPilot's "GPS Glitch" at MAV_SEVERITY_CRITICAL), an autopilot reboot
+(`Reboot`: silent while it restarts, then its time_boot_ms from 0, its streams back to the
+heartbeat alone and its ground station forgotten, as ArduPlane after a reset) and a late
+power-on (`PowerOn`: nothing heard of it before). `Schedule` applies the timed ones after every
+physics step. Times are seconds of the fakes' simulation time since they started.
 """
 
 from __future__ import annotations
@@ -54,33 +57,66 @@ class Text:
     text: str
 
 
+@dataclass(frozen=True)
+class Reboot:
+    """At sim time `at` vehicle sysid's autopilot resets: silent for `down` seconds, then it
+    boots (time_boot_ms from 0, streams back to the heartbeat) in Plane mode `mode`, or in the
+    mode it flew (ArduPilot's in-flight watchdog recovery) when `mode` is None."""
+
+    sysid: int
+    at: float
+    mode: int | None = None
+    down: float = 2.0
+
+
+@dataclass(frozen=True)
+class PowerOn:
+    """Vehicle sysid is powered on at sim time `at`: nothing is heard of it before, and its
+    time_boot_ms starts then."""
+
+    sysid: int
+    at: float
+
+
 class Schedule:
     """The timed faults of a run; `apply(server)` after each physics step carries out what has
     come due (and keeps each vehicle's silence as its faults say)."""
 
-    def __init__(self, faults=(), switches=(), texts=()) -> None:
-        self.faults = tuple(faults)
+    def __init__(self, faults=(), switches=(), texts=(), reboots=(), power_ons=()) -> None:
+        # (sysid, from, until): the vehicle is silent (no packet either way) from..until
+        self.quiet = ([(f.sysid, f.silent_at, f.back_at) for f in faults]
+                      + [(r.sysid, r.at, r.at + r.down) for r in reboots]
+                      + [(p.sysid, -math.inf, p.at) for p in power_ons])
         self._events = sorted([(sw.at, "mode", sw) for sw in switches]
-                              + [(tx.at, "text", tx) for tx in texts], key=lambda e: e[0])
+                              + [(tx.at, "text", tx) for tx in texts]
+                              + [(r.at + r.down, "boot", r) for r in reboots]
+                              + [(p.at, "boot", p) for p in power_ons], key=lambda e: e[0])
 
     def apply(self, srv) -> None:
         """Carry out on `srv` (a fakes.server.Server) every fault due at its time."""
-        for f in self.faults:
-            i = f.sysid - 1
-            if not 0 <= i < srv.fleet.n:
-                continue
-            silent = f.silent_at <= srv.t < f.back_at
-            if silent != srv.silent[i]:
-                srv.silent[i] = silent
-                log.info("sysid %d %s at t=%.2f s", f.sysid, "silent" if silent else "back", srv.t)
-        while self._events and srv.t >= self._events[0][0]:
+        t = srv.t
+        if self.quiet:
+            silent = srv.silent.copy()
+            silent[:] = False
+            for sysid, start, end in self.quiet:
+                if 1 <= sysid <= srv.fleet.n and start <= t < end:
+                    silent[sysid - 1] = True
+            for i in (silent != srv.silent).nonzero()[0]:
+                log.info("sysid %d %s at t=%.2f s", i + 1, "silent" if silent[i] else "back", t)
+            srv.silent[:] = silent
+        while self._events and t >= self._events[0][0]:
             _, kind, item = self._events.pop(0)
             if not 1 <= item.sysid <= len(srv.vehicles):
                 continue
             vehicle = srv.vehicles[item.sysid - 1]
             if kind == "mode":
-                log.info("sysid %d switched to mode %d at t=%.2f s", item.sysid, item.mode, srv.t)
+                log.info("sysid %d switched to mode %d at t=%.2f s", item.sysid, item.mode, t)
                 vehicle.set_mode(item.mode)
+            elif kind == "boot":
+                log.info("sysid %d boots at t=%.2f s", item.sysid, t)
+                srv.boot(item.sysid - 1, heartbeat_only=isinstance(item, Reboot))
+                if getattr(item, "mode", None) is not None:
+                    vehicle.set_mode(item.mode)
             else:
                 vehicle.text(item.severity, item.text)
 

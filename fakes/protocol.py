@@ -167,7 +167,8 @@ class Vehicle:
 
     def on_TIMESYNC(self, msg) -> None:
         if msg.tc1 == 0:
-            self.send(self.mav.timesync_encode(max(int(self.srv.t * 1e9), 1), msg.ts1))
+            self.send(self.mav.timesync_encode(max(int(self.srv.uptime(self.i) * 1e9), 1),
+                                               msg.ts1))
 
     def on_REQUEST_DATA_STREAM(self, msg) -> None:
         ids = (T.DATA_STREAMS.get(msg.req_stream_id, ()) if msg.req_stream_id else

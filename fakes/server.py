@@ -24,7 +24,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from fakes import aircraft as A
 from fakes import telemetry as T
-from fakes.faults import Fault, ModeSwitch, Reject, Schedule, Text
+from fakes.faults import Fault, ModeSwitch, PowerOn, Reboot, Reject, Schedule, Text
+from fakes.impair import Links, LinkSpec
 from fakes.protocol import Vehicle
 
 log = logging.getLogger("fakes")
@@ -56,6 +57,9 @@ class Config:
     rejects: tuple[Reject, ...] = field(default_factory=tuple)
     switches: tuple[ModeSwitch, ...] = field(default_factory=tuple)
     texts: tuple[Text, ...] = field(default_factory=tuple)
+    reboots: tuple[Reboot, ...] = field(default_factory=tuple)
+    power_ons: tuple[PowerOn, ...] = field(default_factory=tuple)
+    links: tuple[LinkSpec, ...] = field(default_factory=tuple)
     profile: str = "ardupilot"
     on_ground: bool = False
     guided_slew: bool = True
@@ -87,7 +91,10 @@ class Server:
 
             self.field = from_description(cfg.field_spec)
         self.vehicles = [Vehicle(self, i, cfg.gcs) for i in range(self.fleet.n)]
-        self.schedule = Schedule(cfg.faults, cfg.switches, cfg.texts)
+        self.schedule = Schedule(cfg.faults, cfg.switches, cfg.texts, cfg.reboots,
+                                 cfg.power_ons)
+        self.links = Links(cfg.links, self.fleet.n, np.random.default_rng(cfg.seed + 7919))
+        self.boot_time = np.zeros(self.fleet.n)  # sim time each autopilot booted
         self.sockets: list[socket.socket] = []
         self.selector = selectors.DefaultSelector()
         self.parser = mavlink.MAVLink(None)
@@ -104,8 +111,23 @@ class Server:
 
     @property
     def t(self) -> float:
-        """Simulation time, seconds since start (time_boot_ms / 1000)."""
+        """Simulation time, seconds since the fakes started."""
         return self.fleet.t
+
+    def uptime(self, i: int) -> float:
+        """Seconds since vehicle i's autopilot booted (its time_boot_ms / 1000)."""
+        return self.fleet.t - self.boot_time[i]
+
+    def boot(self, i: int, heartbeat_only: bool) -> None:
+        """Vehicle i's autopilot boots now: its clock restarts, it forgets its ground station
+        (unless --gcs fixes it) and, after a reset, streams only its heartbeat until asked."""
+        v = self.vehicles[i]
+        self.boot_time[i] = self.t
+        v.peer = self.cfg.gcs
+        if heartbeat_only:
+            for msgid in list(v.intervals):
+                self.set_interval(v, msgid, T.DEFAULT_INTERVAL_S[T.HEARTBEAT]
+                                  if msgid == T.HEARTBEAT else None)
 
     # --- sockets -------------------------------------------------------------------------
     def open(self) -> None:
@@ -132,8 +154,12 @@ class Server:
             return
         buf = msg.pack(v.mav)
         v.mav.seq = (v.mav.seq + 1) & 0xFF
+        for data in self.links.pass_through(self.t, v.i, "down", buf, v.peer):
+            self._sendto(v, data, v.peer)
+
+    def _sendto(self, v: Vehicle, data: bytes, peer) -> None:
         try:
-            self.sockets[v.i].sendto(buf, v.peer)
+            self.sockets[v.i].sendto(data, peer)
             self.sent += 1
         except OSError as exc:  # a full buffer or an unreachable peer drops the packet, as UDP
             if exc.errno not in (errno.EAGAIN, errno.ENOBUFS, errno.ECONNREFUSED, None):
@@ -152,8 +178,23 @@ class Server:
                 continue
             if self.silent[v.i]:
                 continue
-            for msg in self.parse(data):
-                self.route(v, msg, addr)
+            for datagram in self.links.pass_through(self.t, v.i, "up", data, addr):
+                self._deliver(v, datagram, addr)
+
+    def _deliver(self, v: Vehicle, data: bytes, addr) -> None:
+        for msg in self.parse(data):
+            self.route(v, msg, addr)
+
+    def deliver_due(self) -> None:
+        """Hand on the datagrams the impaired links held that are due now (not while their
+        vehicle is silent: a radio that is down drops what was in flight)."""
+        for way, i, data, addr in self.links.due(self.t):
+            if self.silent[i]:
+                continue
+            if way == "down":
+                self._sendto(self.vehicles[i], data, addr)
+            else:
+                self._deliver(self.vehicles[i], data, addr)
 
     def parse(self, data: bytes) -> list:
         p = self.parser
@@ -249,6 +290,7 @@ class Server:
         self.snap = None
         self.schedule.apply(self)
         self.emit_due()
+        self.deliver_due()
 
     def run(self) -> None:
         """Serve until stop(): keep simulation time at speedup x wall time, answer packets."""

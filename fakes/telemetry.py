@@ -102,7 +102,8 @@ class Snapshot:
 
 def build(msgid: int, mav, i: int, s: Snapshot, srv):
     """One message of type msgid for vehicle i, or None when the vehicle has nothing to say."""
-    ms = int(round(srv.t * 1000))
+    uptime = srv.uptime(i)
+    ms = int(round(uptime * 1000))
     if msgid == GLOBAL_POSITION_INT:
         return mav.global_position_int_encode(ms, s.lat[i], s.lon[i], s.alt_mm[i], s.rel_mm[i],
                                               s.vx[i], s.vy[i], s.vz[i], s.hdg[i])
@@ -117,7 +118,7 @@ def build(msgid: int, mav, i: int, s: Snapshot, srv):
                                      0, 0, 0, 0, 0, 0)
     if msgid == GPS_RAW_INT:
         gs = int(round(s.groundspeed[i] * 100))
-        return mav.gps_raw_int_encode(int(round(srv.t * 1e6)), 3, s.lat[i], s.lon[i], s.alt_mm[i],
+        return mav.gps_raw_int_encode(int(round(uptime * 1e6)), 3, s.lat[i], s.lon[i], s.alt_mm[i],
                                       121, 200, gs, s.cog[i], 10)
     if msgid == LOCAL_POSITION_NED:
         return mav.local_position_ned_encode(ms, s.north[i], s.east[i], -s.up[i],
@@ -136,7 +137,7 @@ def build(msgid: int, mav, i: int, s: Snapshot, srv):
         lat, lon, alt = srv.home
         return mav.home_position_encode(int(round(lat * 1e7)), int(round(lon * 1e7)),
                                         int(round(alt * 1000)), 0.0, 0.0, 0.0, [1.0, 0, 0, 0],
-                                        0.0, 0.0, 0.0, int(round(srv.t * 1e6)))
+                                        0.0, 0.0, 0.0, int(round(uptime * 1e6)))
     if msgid == AUTOPILOT_VERSION:
         return mav.autopilot_version_encode(CAPABILITIES, FLIGHT_SW_VERSION, 0, 0, 0,
                                             [0] * 8, [0] * 8, [0] * 8, 0x1209, 0x5740 + i,

@@ -14,12 +14,10 @@ from pathlib import Path
 from typing import Any
 
 from fleet.errors import MissionError
-from fleet.link.commands import command_number
+from fleet.mission.fault_tables import TABLES, read_tables
 from fleet.mission.spec import (
     ControlSpec,
-    FaultSpec,
     Mission,
-    RejectSpec,
     RunSpec,
     SensorSpec,
     SimSpec,
@@ -123,55 +121,9 @@ class _Checker:
             if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
                 raise self.fail(key, f"expected a list of connection strings, got {value!r}")
             return tuple(value)
-        if (section, name) == ("vehicles", "faults"):
-            return self.faults(key, value)
-        if (section, name) == ("vehicles", "rejects"):
-            return self.rejects(key, value)
+        if section == "vehicles" and name in TABLES:
+            return read_tables(self.fail, key, name, value)
         raise self.fail(key, f"unsupported list {value!r}")
-
-    def vehicle_tables(self, key: str, value: Any, keys: tuple[str, ...]):
-        """Yield (key of the item, item, vehicle id) for a list of tables naming a vehicle."""
-        if not isinstance(value, list):
-            raise self.fail(key, f"expected a list of tables {{{', '.join(keys)}}}")
-        for i, item in enumerate(value):
-            k = f"{key}[{i}]"
-            if not isinstance(item, dict):
-                raise self.fail(k, f"expected a table, got {item!r}")
-            unknown = set(item) - set(keys)
-            if unknown:
-                raise self.fail(k, f"unknown key '{sorted(unknown)[0]}'")
-            vid = item.get("vehicle")
-            if isinstance(vid, bool) or not isinstance(vid, int) or vid < 1:
-                raise self.fail(f"{k}.vehicle", f"expected a system id >= 1, got {vid!r}")
-            yield k, item, vid
-
-    def faults(self, key: str, value: Any) -> tuple[FaultSpec, ...]:
-        out = []
-        for k, item, vid in self.vehicle_tables(key, value, ("vehicle", "silent_at", "back_at")):
-            silent, back = item.get("silent_at"), item.get("back_at", math.inf)
-            for name, v in (("silent_at", silent), ("back_at", back)):
-                if isinstance(v, bool) or not isinstance(v, _NUMBER) or v < 0:
-                    raise self.fail(f"{k}.{name}", f"expected seconds >= 0, got {v!r}")
-            if back <= silent:
-                raise self.fail(f"{k}.back_at", f"must be after silent_at ({silent}), got {back}")
-            out.append(FaultSpec(vid, float(silent), float(back)))
-        return tuple(out)
-
-    def rejects(self, key: str, value: Any) -> tuple[RejectSpec, ...]:
-        out = []
-        for k, item, vid in self.vehicle_tables(key, value, ("vehicle", "command", "count")):
-            command, count = item.get("command"), item.get("count", 1)
-            if isinstance(command, int) and not isinstance(command, bool):
-                command = str(command)
-            known = isinstance(command, str) and (command.isdigit()
-                                                  or command_number(command) is not None)
-            if not known:
-                raise self.fail(f"{k}.command", f"expected a MAV_CMD name or number, got "
-                                                f"{command!r}")
-            if isinstance(count, bool) or not isinstance(count, int) or count < 1:
-                raise self.fail(f"{k}.count", f"expected an integer >= 1, got {count!r}")
-            out.append(RejectSpec(vid, command.upper(), count))
-        return tuple(out)
 
     def section(self, cls, section: str, table: Any):
         if not isinstance(table, dict):
@@ -259,8 +211,8 @@ def _cross_check(m: Mission, check: _Checker) -> None:
     if s.count > MAX_VEHICLES:
         raise check.fail("[swarm] count", f"at most {MAX_VEHICLES} vehicles (MAVLink system ids "
                                           f"1..255, 255 is the station's), got {s.count}")
-    for key, items in (("faults", m.vehicles.faults), ("rejects", m.vehicles.rejects)):
-        for item in items:
+    for key in TABLES:
+        for item in getattr(m.vehicles, key):
             if item.vehicle > s.count:
                 raise check.fail(f"[vehicles] {key}",
                                  f"vehicle {item.vehicle} does not exist (count is {s.count})")

@@ -160,6 +160,15 @@ def fakes_config(mission: Mission, base_port: int | None = None) -> FakesConfig:
         args += ["--fault", f"{fault.vehicle}:{fault.silent_at:g}:{back}"]
     for reject in v.rejects:
         args += ["--reject", f"{reject.vehicle}:{reject.command}:{reject.count}"]
+    for imp in v.impairments:
+        who = "all" if imp.vehicle == 0 else str(imp.vehicle)
+        settings = ",".join(f"{k}={getattr(imp, k):g}"
+                            for k in ("loss", "latency", "jitter", "duplicate", "reorder"))
+        args += ["--link", f"{who}:{imp.direction}:{settings}"]
+    for r in v.reboots:
+        args += ["--reboot", f"{r.vehicle}:{r.at:g}:{r.mode.upper()}:{r.down:g}"]
+    for p in v.power_on:
+        args += ["--power-on", f"{p.vehicle}:{p.at:g}"]
     if v.on_ground:
         args.append("--on-ground")
     endpoints = tuple(f"udpout:127.0.0.1:{port + 10 * i}" for i in range(len(positions)))

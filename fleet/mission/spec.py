@@ -95,6 +95,43 @@ class RejectSpec:
 
 
 @dataclass(frozen=True)
+class ImpairmentSpec:
+    """A fake's radio link drops, delays, duplicates or reorders datagrams (fakes --link).
+
+    vehicle: its system id, 0 for every vehicle. direction: "down" (to the station), "up"
+    (from it) or "both". loss, duplicate, reorder: probabilities in [0, 1). latency, jitter:
+    seconds of vehicle time (a delay of latency plus up to jitter)."""
+
+    vehicle: int = 0
+    direction: str = "both"
+    loss: float = 0.0
+    latency: float = 0.0
+    jitter: float = 0.0
+    duplicate: float = 0.0
+    reorder: float = 0.0
+
+
+@dataclass(frozen=True)
+class RebootSpec:
+    """A fake's autopilot resets at `at` (seconds of the fakes' time): silent `down` seconds,
+    then it boots (time_boot_ms from 0, only its heartbeat streamed) in `mode` ("" for the
+    mode it flew, as ArduPilot's in-flight watchdog recovery)."""
+
+    vehicle: int
+    at: float
+    mode: str = ""
+    down: float = 2.0
+
+
+@dataclass(frozen=True)
+class PowerOnSpec:
+    """A fake is powered on only at `at` (seconds of the fakes' time): a late joiner."""
+
+    vehicle: int
+    at: float
+
+
+@dataclass(frozen=True)
 class VehiclesSpec:
     """Which aircraft fly the mission.
 
@@ -105,7 +142,9 @@ class VehiclesSpec:
     altitude: first altitude layer, metres above home; altitude_step: metres between layers.
     home: [lat deg, lon deg, alt m] of the mission origin. on_ground: fakes start on the ground.
     wait: seconds (wall) to wait for vehicles before going on with those present (>= 3).
-    faults: scheduled link faults of fakes. rejects: commands fakes refuse (fault injection).
+    faults: scheduled link faults of fakes. rejects: commands fakes refuse. impairments: lossy,
+    slow or disordered links of fakes. reboots, power_on: autopilot resets and late power-ons
+    (fault injection, see fleet.mission.fault_tables).
     """
 
     kind: str = "fake"
@@ -122,6 +161,9 @@ class VehiclesSpec:
     wait: float = 20.0
     faults: tuple[FaultSpec, ...] = ()
     rejects: tuple[RejectSpec, ...] = ()
+    impairments: tuple[ImpairmentSpec, ...] = ()
+    reboots: tuple[RebootSpec, ...] = ()
+    power_on: tuple[PowerOnSpec, ...] = ()
 
 
 @dataclass(frozen=True)

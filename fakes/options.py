@@ -1,0 +1,110 @@
+"""The fakes' command-line values for faults: each parser turns one flag's text into its fault,
+or raises argparse.ArgumentTypeError naming the form it wants."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from fakes import aircraft as A
+from fakes.faults import Fault, ModeSwitch, PowerOn, Reboot, Reject, Text
+from fakes.impair import Impairment, LinkSpec
+
+_NAMES = {name: number for number, name in A.MODE_NAMES.items()}
+
+
+def fault(text: str) -> Fault:
+    parts = text.split(":")
+    try:
+        sysid, silent = int(parts[0]), float(parts[1])
+        back = math.inf if parts[2].lower() == "never" else float(parts[2])
+    except (IndexError, ValueError):
+        raise argparse.ArgumentTypeError(
+            f"--fault wants SYSID:SILENT_AT:BACK_AT (BACK_AT may be 'never'), got {text!r}"
+        ) from None
+    return Fault(sysid, silent, back)
+
+
+def reject(text: str) -> Reject:
+    parts = text.split(":")
+    try:
+        sysid, name, count = int(parts[0]), parts[1], int(parts[2]) if len(parts) > 2 else 1
+        command = int(name) if name.isdigit() else getattr(mavlink, "MAV_CMD_" + name.upper())
+    except (IndexError, ValueError, AttributeError):
+        raise argparse.ArgumentTypeError(
+            f"--reject wants SYSID:COMMAND[:COUNT] (COMMAND a MAV_CMD number or name such as "
+            f"DO_SET_MODE), got {text!r}"
+        ) from None
+    return Reject(sysid, command, count)
+
+
+def switch(text: str) -> ModeSwitch:
+    parts = text.split(":")
+    try:
+        sysid, at, mode = int(parts[0]), float(parts[1]), _NAMES[parts[2].upper()]
+    except (IndexError, ValueError, KeyError):
+        raise argparse.ArgumentTypeError(
+            f"--mode-at wants SYSID:SIM_SECONDS:MODE (MODE one of {', '.join(_NAMES)}), "
+            f"got {text!r}") from None
+    return ModeSwitch(sysid, at, mode)
+
+
+def text(text: str) -> Text:
+    parts = text.split(":", 3)
+    try:
+        sysid, at, level, message = int(parts[0]), float(parts[1]), parts[2], parts[3]
+        severity = int(level) if level.isdigit() else getattr(mavlink,
+                                                               "MAV_SEVERITY_" + level.upper())
+        if not 0 <= severity <= 7 or not message:
+            raise ValueError
+    except (IndexError, ValueError, AttributeError):
+        raise argparse.ArgumentTypeError(
+            f"--text wants SYSID:SIM_SECONDS:SEVERITY:TEXT (SEVERITY 0-7 or a name such as "
+            f"CRITICAL), got {text!r}") from None
+    return Text(sysid, at, severity, message)
+
+
+def reboot(text: str) -> Reboot:
+    parts = text.split(":")
+    try:
+        sysid, at = int(parts[0]), float(parts[1])
+        mode = _NAMES[parts[2].upper()] if len(parts) > 2 and parts[2] else None
+        down = float(parts[3]) if len(parts) > 3 else 2.0
+        if len(parts) > 4 or down < 0:
+            raise ValueError
+    except (IndexError, ValueError, KeyError):
+        raise argparse.ArgumentTypeError(
+            f"--reboot wants SYSID:SIM_SECONDS[:MODE[:DOWN]] (MODE one of {', '.join(_NAMES)}, "
+            f"DOWN seconds >= 0), got {text!r}") from None
+    return Reboot(sysid, at, mode, down)
+
+
+def power_on(text: str) -> PowerOn:
+    try:
+        sysid, at = text.split(":")
+        return PowerOn(int(sysid), float(at))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--power-on wants SYSID:SIM_SECONDS, got {text!r}") from None
+
+
+def link(text: str) -> LinkSpec:
+    parts = text.split(":")
+    try:
+        who, way, settings = parts
+        sysid = 0 if who == "all" else int(who)
+        if way not in ("down", "up", "both") or sysid < 0:
+            raise ValueError
+        values = {k: float(v) for k, v in (item.split("=") for item in settings.split(","))}
+        imp = Impairment(**values)
+        probabilities = (imp.loss, imp.duplicate, imp.reorder)
+        if not all(0 <= p < 1 for p in probabilities) or imp.latency < 0 or imp.jitter < 0:
+            raise ValueError
+    except (ValueError, TypeError):
+        raise argparse.ArgumentTypeError(
+            f"--link wants SYSID|all:down|up|both:KEY=VALUE,... with KEY one of loss, "
+            f"duplicate, reorder (0 <= p < 1), latency, jitter (seconds >= 0), got {text!r}"
+        ) from None
+    return LinkSpec(sysid, way, imp)
