@@ -83,6 +83,8 @@ class EventKind(enum.Enum):
     JOINED = "joined"  # a vehicle's first heartbeat
     LOST = "lost"  # no heartbeat for the loss timeout
     BACK = "back"  # heard again after a loss
+    REBOOTED = "rebooted"  # its time_boot_ms restarted: the autopilot reset
+    ADMISSION = "admission"  # a step of a vehicle's (re)admission to the swarm
     MODE = "mode"  # its heartbeat reports another flight mode
     ARMING = "arming"  # armed or disarmed
     STATUSTEXT = "statustext"  # the vehicle's own message

@@ -105,9 +105,9 @@ def test_dropout_loses_two_keeps_seeking_and_takes_one_back(tmp_path):
     assert set(lost) == {2, 4} and set(back) == {2}
     t_pos, ids = rec.class_ids(bp.VEHICLES)
     silence = {int(m.group(1)): float(m.group(2)) for x in texts
-               if (m := re.search(r"vehicle (\d+) lost: no heartbeat for ([\d.]+) s", x))}
+               if (m := re.search(r"vehicle (\d+) lost: nothing heard for ([\d.]+) s", x))}
     for sysid, t_lost in lost.items():
-        # Declared as soon as 3 s of vehicle time pass without a heartbeat (checked at the
+        # Declared as soon as 3 s of vehicle time pass without any packet (checked at the
         # link's housekeeping period), not later.
         assert 3.0 <= silence[sysid] < 3.5
         last_seen = max(t for t, i in zip(t_pos, ids, strict=True) if sysid in i and t < t_lost)
@@ -176,7 +176,7 @@ def test_vehicles_on_the_ground_take_off_then_seek_with_their_own_sensors(tmp_pa
                            vehicles={"on_ground": True}, sensor={"source": "vehicle"})
     run = fleet_run(mission, tmp_path / "runs", "--base-port", str(free_base_port(5)))
     assert run.returncode == 0, run.stdout + run.stderr
-    assert "taking off: vehicles [1, 2, 3, 4, 5]" in run.stderr
+    assert all(f"vehicle {i} is on the ground: taking off" in run.stderr for i in range(1, 6))
     rec = RrdRecording(run.folder / "session.rrd")
     _, texts, _ = rec.text_log()
     assert sum("mode MANUAL -> TAKEOFF" in x for x in texts) == 5

@@ -206,10 +206,19 @@ class Link:
         if s is None:
             return
         s.packets += 1
+        s.seen = seen  # liveness from all traffic
+        if not s.alive:
+            self._events.append(self.roster.back(seen, s))
         if p.values is not None:
             reported = self._updater.apply_fields(s, msgid, p.values, seen, wall)
             if reported is not None:
-                self.clock.observe(p.sysid, reported, wall)
+                self._observe(s, reported, seen, wall)
+
+    def _observe(self, s: VehicleState, reported: float, seen: float, wall: float) -> None:
+        """Feed the clock the vehicle time `reported` (s) of vehicle `s`; say so if it rebooted."""
+        self.clock.observe(s.sysid, reported, wall)
+        if s.rebooted:
+            self._events.append(self.roster.rebooted(seen, s))
 
     def _handle(self, ep: Endpoint, addr: Address, msg, seen: float, wall: float) -> None:
         """A pymavlink message: what the fast path does not take (see fleet.link.codec)."""
@@ -228,7 +237,7 @@ class Link:
         else:
             reported = self._updater.apply(s, msg, seen, wall)
             if reported is not None:
-                self.clock.observe(s.sysid, reported, wall)
+                self._observe(s, reported, seen, wall)
 
     def _heartbeat(self, ep: Endpoint, addr: Address, sysid: int, compid: int, kind: int,
                    autopilot: int, base_mode: int, custom_mode: int, seen: float) -> None:
@@ -285,6 +294,11 @@ class Link:
         """Where vehicle `sysid` is reached (the endpoint and address of its heartbeats), or
         None before its first heartbeat."""
         return self._routes.get(sysid)
+
+    def silent_endpoints(self) -> list[str]:
+        """The connection strings of the endpoints no vehicle has been heard on."""
+        heard = {id(route.endpoint) for route in self._routes.values()}
+        return [ep.spec for ep in self.endpoints if id(ep) not in heard]
 
     def bad_packets(self, sysid: int) -> int:
         """Bad packets dropped from the source address this vehicle is heard on."""

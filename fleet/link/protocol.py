@@ -3,11 +3,13 @@ heartbeat means.
 
 `Roster` holds what is known of each vehicle heard (`fleet.link.state.VehicleState`) and applies
 the heartbeat state machine to it: a vehicle joins with its first heartbeat, its mode and arming
-follow its heartbeats, it is lost after LOST_AFTER seconds of vehicle time without one and back
-with the next. Only the component of its first heartbeat speaks for a vehicle, and ground
-stations (MAV_TYPE_GCS) and heartbeats without an autopilot are not vehicles. The live link
-feeds it packets as they arrive; replay feeds it the packets of a tlog, and both get the same
-events.
+follow its heartbeats. Liveness comes from all its traffic, not from heartbeats alone: it is
+lost after LOST_AFTER seconds of vehicle time without any packet (its positions stream at
+20 Hz or more, so a 3 s silence is unambiguous on a lossy radio where three heartbeats in a row
+may be lost), and back with the next. A restart of its time_boot_ms is a reboot. Only the
+component of its first heartbeat speaks for a vehicle, and ground stations (MAV_TYPE_GCS) and
+heartbeats without an autopilot are not vehicles. The live link feeds it packets as they
+arrive; replay feeds it the packets of a tlog, and both get the same events.
 """
 
 from __future__ import annotations
@@ -123,10 +125,23 @@ class Roster:
                 events.append(Event(t, EventKind.ARMING, "info",
                                     f"vehicle {sysid} {'armed' if armed else 'disarmed'}", sysid))
         s.packets += 1
-        s.seen_heartbeat = t
+        s.seen_heartbeat = s.seen = t
         s.alive = True
         s.mode, s.custom_mode, s.armed = mode, custom_mode, armed
         return s, events
+
+    def back(self, t: float, s: VehicleState) -> Event:
+        """A lost vehicle is heard again at mission time `t` (s), by a packet other than its
+        heartbeat: alive from now, in the mode of its last heartbeat."""
+        s.alive = True
+        s.seen = t
+        return Event(t, EventKind.BACK, "info", f"vehicle {s.sysid} back ({s.mode})", s.sysid)
+
+    def rebooted(self, t: float, s: VehicleState) -> Event:
+        """The event of a vehicle whose time_boot_ms restarted (the updater flagged it)."""
+        s.rebooted = False
+        return Event(t, EventKind.REBOOTED, "warn", f"vehicle {s.sysid} rebooted (its "
+                     "time_boot_ms restarted)", s.sysid)
 
     def receive(self, t: float, msg, where: str | None = None,
                 ) -> tuple[VehicleState | None, list[Event]]:
@@ -143,16 +158,18 @@ class Roster:
         if s is None:
             return None, []
         s.packets += 1
+        events = [self.back(t, s)] if not s.alive else []
+        s.seen = t
         if msg.get_type() == "STATUSTEXT":
-            return s, [statustext_event(t, sysid, msg.severity, msg.text)]
-        return s, []
+            events.append(statustext_event(t, sysid, msg.severity, msg.text))
+        return s, events
 
     def expire(self, t: float) -> list[Event]:
-        """Mark lost every vehicle without a heartbeat for LOST_AFTER s at mission time `t`."""
+        """Mark lost every vehicle not heard at all for LOST_AFTER s at mission time `t`."""
         events = []
         for s in self.states.values():
-            if s.alive and t - s.seen_heartbeat > LOST_AFTER:
+            if s.alive and t - s.seen > LOST_AFTER:
                 s.alive = False
-                events.append(Event(t, EventKind.LOST, "warn", f"vehicle {s.sysid} lost: no "
-                                    f"heartbeat for {t - s.seen_heartbeat:.1f} s", s.sysid))
+                events.append(Event(t, EventKind.LOST, "warn", f"vehicle {s.sysid} lost: "
+                                    f"nothing heard for {t - s.seen:.1f} s", s.sysid))
         return events

@@ -48,7 +48,9 @@ class VehicleState:
         seen_position, seen_field: mission-clock time they arrived, seconds.
         wall_position: monotonic wall time the position arrived, seconds.
         seen_heartbeat: mission-clock time of the last heartbeat, seconds.
-        alive: a heartbeat within the last 3 s of vehicle time.
+        seen: mission-clock time of its last packet of any kind, seconds.
+        alive: anything heard from it within the last 3 s of vehicle time.
+        rebooted: its time_boot_ms restarted since the link last said so.
         packets: good packets received from it.
     """
 
@@ -74,7 +76,9 @@ class VehicleState:
     seen_field: float = NAN
     wall_position: float = NAN
     seen_heartbeat: float = NAN
+    seen: float = NAN
     alive: bool = False
+    rebooted: bool = False
     packets: int = 0
 
     @property
@@ -232,6 +236,7 @@ class StateUpdater:
         t = t_ms * 1e-3
         if t < s.t_position - 1.0:  # the vehicle rebooted: its clock restarted
             s.t_heading = NAN
+            s.rebooted = True
         s.t_position, s.seen_position, s.wall_position = t, seen, wall
         if hdg != 65535 and not t < s.t_heading:
             s.yaw = math.radians(hdg * 1e-2)

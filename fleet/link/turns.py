@@ -23,6 +23,10 @@ from fleet.link.state import VehicleState, best_speeds
 
 MASK_ARDUPILOT = 198  # ArduPlane: roll from q only (see Turns.send)
 MASK_RATE = 195  # body_yaw_rate only, attitude ignored
+# Both masks set ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE, so the autopilot ignores `thrust`:
+# the station marks there, for its own telemetry log, a vehicle flying back into the formation
+# rather than in the swarm's sums (replay tells the two apart by it).
+REJOINING_MARK = 1.0
 PROFILES = ("ardupilot", "rate")
 _SAT = mavlink.MAVLink_set_attitude_target_message
 
@@ -52,7 +56,8 @@ class Turns:
         self.link = link
         self.config = config
 
-    def send(self, ids: Sequence[int], omega, speeds=None, t: float | None = None) -> np.ndarray:
+    def send(self, ids: Sequence[int], omega, speeds=None, t: float | None = None,
+             rejoining=None) -> np.ndarray:
         """Command counter-clockwise turn rates omega (N,) rad/s to vehicles ids (N,).
 
         `t` (mission-clock seconds, default now) stamps the messages' time_boot_ms: the
@@ -66,6 +71,8 @@ class Turns:
         estimate; where neither is known (<= 0), the configured cruise speed.
         profile "rate": body_yaw_rate = r with type_mask 195 (attitude ignored); PX4-style,
         never for ArduPlane, which would take yaw from q.
+        `rejoining` (N,) bool marks the vehicles flying back into the formation (REJOINING_MARK
+        in the ignored thrust field).
 
         Returns:
             (N,) the bank angles sent (rad) for "ardupilot", the yaw rates (rad/s) for "rate".
@@ -87,16 +94,18 @@ class Turns:
             out = r
             qw, qx = [1.0] * n, [0.0] * n
             mask, yaw_rates = MASK_RATE, r.tolist()
-        self._transmit(ids, t_ms, mask, qw, qx, yaw_rates)
+        marks = [0.0] * n if rejoining is None else [REJOINING_MARK if r else 0.0
+                                                     for r in np.asarray(rejoining).tolist()]
+        self._transmit(ids, t_ms, mask, qw, qx, yaw_rates, marks)
         return np.asarray(out, dtype=float)
 
-    def _transmit(self, ids, t_ms: int, mask: int, qw, qx, yaw_rates) -> None:
+    def _transmit(self, ids, t_ms: int, mask: int, qw, qx, yaw_rates, marks) -> None:
         # Packed by hand, the same bytes as pymavlink's pack at a third of its cost: this loop
         # runs over every vehicle at every control tick. The burst shares one tlog stamp.
         link, states = self.link, self.link.states
         stamp = time.time()
         pack = _SAT.unpacker.pack
-        for sysid, w, x, yr in zip(ids, qw, qx, yaw_rates, strict=True):
+        for sysid, w, x, yr, mark in zip(ids, qw, qx, yaw_rates, marks, strict=True):
             route = link.route(sysid)
             if route is None:
                 continue
@@ -104,9 +113,9 @@ class Turns:
             s = states.get(sysid)
             comp = s.component if s is not None else 1
             if ep.signs:  # a signed packet is pymavlink's to pack
-                data = _SAT(t_ms, sysid, comp, mask, [w, x, 0.0, 0.0], 0.0, 0.0, yr, 0.0
+                data = _SAT(t_ms, sysid, comp, mask, [w, x, 0.0, 0.0], 0.0, 0.0, yr, mark
                             ).pack(ep.packer)
             else:
-                data = ep.encode(_SAT, pack(t_ms, w, x, 0.0, 0.0, 0.0, 0.0, yr, 0.0, sysid, comp,
-                                            mask))
+                data = ep.encode(_SAT, pack(t_ms, w, x, 0.0, 0.0, 0.0, 0.0, yr, mark, sysid,
+                                            comp, mask))
             link.transmit(route, data, stamp)

@@ -32,7 +32,7 @@ from fleet.link.protocol import (
     Roster,
 )
 from fleet.link.state import StateUpdater, VehicleState, best_speeds, link_frame, telemetry
-from fleet.link.turns import MASK_ARDUPILOT
+from fleet.link.turns import MASK_ARDUPILOT, REJOINING_MARK
 from fleet.records import ControlFrame, Event
 
 SAMPLE_PERIOD = 0.1  # s of vehicle time between frames of a log without command bursts
@@ -159,6 +159,8 @@ class Replayer:
         reported = self._updater.apply(s, msg, now, self._wall)
         if reported is not None:
             self.clock.observe(src, reported, self._wall)
+            if s.rebooted:
+                self._events([self.roster.rebooted(now, s)])
 
     def _command(self, msg) -> None:
         if self._burst and (msg.time_boot_ms != self._burst[0].time_boot_ms
@@ -250,7 +252,9 @@ class Replayer:
             self._start(now, wall, bursts=True)
         self._follow_station(now, burst[0].time_boot_ms * 1e-3)
         t = self._since(now)
-        sent = [(m, self.states.get(m.target_system)) for m in burst]
+        # The swarm's sums only: a vehicle flying back into the formation is marked apart.
+        sent = [(m, self.states.get(m.target_system)) for m in burst
+                if m.thrust != REJOINING_MARK]
         sent = [(m, s) for m, s in sent if s is not None and np.isfinite(s.position[0])]
         if not sent:
             return

@@ -21,6 +21,9 @@ class StationConfig:
     vehicle_sensor: the readings are the aircraft's own NAMED_VALUE_FLOAT "FIELD" (else the
         field model at the reported positions).
     speed: m/s, the cruise speed u_r, for the straight-line bound of the summary.
+    formation_margin: metres, 2 u_r / k_gamma: how far outside the members' spread a
+        rejoining vehicle may be to enter the sums (fleet.core.formation).
+    end_grace: s of vehicle time the end mode is retried for a vehicle that is lost.
     """
 
     name: str
@@ -35,6 +38,8 @@ class StationConfig:
     altitude_step: float
     vehicle_sensor: bool
     speed: float
+    formation_margin: float = 60.0
+    end_grace: float = 15.0
 
     @classmethod
     def from_mission(cls, mission: Mission, expected: int | None = None) -> StationConfig:
@@ -46,6 +51,7 @@ class StationConfig:
             wait=v.wait, expected=expected or mission.swarm.count, altitude=v.altitude,
             altitude_step=v.altitude_step, vehicle_sensor=mission.sensor.source == "vehicle",
             speed=mission.control.speed,
+            formation_margin=2.0 * mission.control.speed / mission.control.k_gamma,
         )
 
     def stream_rates(self) -> dict[str, float]:

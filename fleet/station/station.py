@@ -1,10 +1,13 @@
-"""The mission sequence: connect, take off if needed, GUIDED, altitude layers, seek, end.
+"""The mission sequence: wait for the vehicles, admit them, seek, end.
 
 The station wires the link (MAVLink), the sensor model, the controller (the paper's law) and the
-recorder, and keeps one `fleet.station.vehicle.Vehicle` per aircraft. It runs on the vehicles'
-clock: the control rate, hold times and the mission duration are seconds of vehicle time, so a
-fake at --speedup 20 and SITL at --speedup 1 fly the same mission. A fault in one vehicle (lost
-link, rejected command) never stops the others.
+recorder, and keeps one `fleet.station.vehicle.Vehicle` per aircraft. Every vehicle goes through
+admission (`fleet.station.admission`) when it first appears and again whenever it reappears,
+reboots or stops sending positions; it joins the sums once inside the formation
+(`fleet.station.formation`). It runs on the vehicles' clock: the control rate, hold times and
+the mission duration are seconds of vehicle time, so a fake at --speedup 20 and SITL at
+--speedup 1 fly the same mission. A fault in one vehicle (lost link, rejected command) never
+stops the others.
 """
 
 from __future__ import annotations
@@ -14,26 +17,23 @@ import math
 import time
 from collections.abc import Callable
 
-import numpy as np
-
 from fleet.core.controller import SwarmController
 from fleet.core.sensor import Sensor
 from fleet.errors import CommandRejected, LinkError
 from fleet.link.actions import Action
 from fleet.link.link import Link
-from fleet.link.protocol import STALE_AFTER, PlaneMode
-from fleet.link.state import Telemetry, link_frame
+from fleet.link.protocol import PlaneMode
+from fleet.link.state import link_frame
 from fleet.link.turns import TurnConfig, Turns
 from fleet.records import Event, EventKind
+from fleet.station.admission import Admission
 from fleet.station.config import StationConfig
+from fleet.station.ending import end_mission
 from fleet.station.summary import Summary, TickStat
-from fleet.station.vehicle import Phase, Vehicle
+from fleet.station.swarm import Swarm
+from fleet.station.vehicle import ADMITTING, Phase, Vehicle
 
 log = logging.getLogger(__name__)
-
-TAKEOFF_MIN = 10.0  # m above home: under this a vehicle counts as on the ground
-CLIMB_WINDOW = 2.0  # s of vehicle time over which a finished climb holds its altitude
-TAKEOFF_DEADLINE = 180.0  # s of vehicle time for the whole take-off
 
 
 class Station:
@@ -63,15 +63,16 @@ class Station:
         self.config = config
         self.link = link
         self.action = Action(link)
-        self.turns = Turns(link, turns)
         self.controller = controller
-        self.sensor = sensor
         self.recorder = recorder
         self.on_event = on_event
         self.watchdog = watchdog
         self.on_phase = on_phase
         self.vehicles: dict[int, Vehicle] = {}
+        self.admission = Admission(self.action, link.states, config, self._emit)
+        self.swarm = Swarm(self, Turns(link, turns), sensor)
         self._rejected = 0
+        self.ending = False  # the end mode is being sent: no admission goes on
         self._t0: float | None = None  # link-clock time of the first tick (t = 0)
         self._early: list[Event] = []  # events before t = 0, for the recorder
         self._wall0 = time.monotonic()
@@ -79,6 +80,7 @@ class Station:
         self.tick_stats: list[TickStat] = []
         self.last_frame = None
         self._first_distance: float | None = None
+        self._unconfirmed: dict[int, str] = {}
 
     # ---- events ----------------------------------------------------------------------------
 
@@ -87,12 +89,6 @@ class Station:
         first control tick: before it events are printed without a time and recorded, once
         t = 0 is known, at negative times (as a replay of the tlog does)."""
         for e in events:
-            if e.kind is EventKind.LOST:
-                self._vehicle(e.vehicle).lost()
-            elif e.kind in (EventKind.BACK, EventKind.JOINED):
-                self._vehicle(e.vehicle).heard()
-            elif e.kind is EventKind.REJECTED:
-                self._rejected += 1
             seeking = self._t0 is not None
             if self.on_event is not None:
                 self.on_event(e.at(e.t_vehicle - self._t0 if seeking else math.nan))
@@ -101,8 +97,27 @@ class Station:
                     self.recorder.log_event(e.at(e.t_vehicle - self._t0))
                 else:
                     self._early.append(e)
+            self._react(e)  # after: the events it causes follow it
 
-    def _note(self, kind: EventKind, level: str, text: str, sysid: int | None = None) -> None:
+    def _react(self, e: Event) -> None:
+        """What an event means for the vehicles' lifecycles and the counts."""
+        if e.kind is EventKind.REJECTED:
+            self._rejected += 1
+        if e.vehicle is None or e.kind not in (EventKind.JOINED, EventKind.LOST,
+                                               EventKind.BACK, EventKind.REBOOTED):
+            return
+        v = self.vehicle(e.vehicle)
+        if e.kind is EventKind.LOST:
+            v.lost()
+        elif e.kind is EventKind.BACK:
+            v.heard_again()
+            self.admission.begin(v, e.t_vehicle, "is back")
+        elif e.kind is EventKind.JOINED:
+            self.admission.begin(v, e.t_vehicle, "joined")
+        elif not v.admitting:  # rebooted: its streams and perhaps its mode are gone
+            self.admission.begin(v, e.t_vehicle, "rebooted")
+
+    def note(self, kind: EventKind, level: str, text: str, sysid: int | None = None) -> None:
         """Emit one event of the station's own, now."""
         self._emit([Event(self.link.clock.now(), kind, level, text, sysid)])
 
@@ -120,8 +135,25 @@ class Station:
         self._early = []
 
     def poll(self, timeout: float) -> None:
-        """Let the link read and keep house for up to `timeout` wall seconds; apply its events."""
+        """Let the link read and keep house for up to `timeout` wall seconds, apply its events
+        and move every admission on."""
         self._emit(self.link.poll(timeout))
+        if self.ending:
+            return
+        now = self.link.clock.now()
+        for v in list(self.vehicles.values()):
+            self.admission.progress(v, now)
+
+    def vehicle(self, sysid: int) -> Vehicle:
+        """The record of `sysid`, made on first sight: vehicle i of the expected ones flies
+        layer i - 1, others the layers above them in the order they appear."""
+        v = self.vehicles.get(sysid)
+        if v is None:
+            cfg = self.config
+            extra = sum(1 for i in self.vehicles if not 1 <= i <= cfg.expected)
+            index = sysid - 1 if 1 <= sysid <= cfg.expected else cfg.expected + extra
+            v = self.vehicles[sysid] = Vehicle(sysid, cfg.layer(index))
+        return v
 
     # ---- the sequence ----------------------------------------------------------------------
 
@@ -129,30 +161,11 @@ class Station:
         """Fly the whole mission; returns the summary. Raises LinkError when fewer than three
         vehicles answer before the deadline, CommandRejected when fewer than three accept
         GUIDED; the vehicles are sent the end mode however the run ends."""
-        cfg = self.config
-        ids = self.link.wait_for_vehicles(cfg.expected, timeout=cfg.wait)
-        for i, sysid in enumerate(sorted(set(ids) | set(range(1, cfg.expected + 1)))):
-            self.vehicles[sysid] = Vehicle(sysid, cfg.layer(i))
-        self.poll(0.0)
-        self._check_watchdog()
-        if len(ids) < 3:
-            raise LinkError(
-                f"only {len(ids)} of {cfg.expected} vehicles answered within {cfg.wait:g} s "
-                f"(endpoints: {', '.join(ep.spec for ep in self.link.endpoints)}); "
-                "at least 3 are needed"
-            )
-        if len(ids) < cfg.expected:
-            self._note(EventKind.SETUP, "warn",
-                       f"going on with {len(ids)} of {cfg.expected} vehicles {ids}")
+        self._wait_for_vehicles()
         try:
-            self._request_streams(ids)
-            self._take_off(ids)
-            now = self.link.clock.now()
-            for sysid in ids:
-                self._engage(self.vehicles[sysid], now)
             self._settle()
-            guided = [i for i in self.link.ids() if self.link.states[i].custom_mode
-                      == PlaneMode.GUIDED]
+            guided = [i for i in self.link.ids()
+                      if self.link.states[i].custom_mode == PlaneMode.GUIDED]
             if len(guided) < 3:
                 raise CommandRejected(
                     f"only {len(guided)} vehicles {guided} accepted GUIDED; at least 3 are "
@@ -163,137 +176,52 @@ class Station:
             what = "interrupted" if isinstance(exc, KeyboardInterrupt) else f"stopped: {exc}"
             if self._t0 is None:
                 self._start_clock(self.link.clock.now())
-            self._note(EventKind.STOPPED, "warn", what)
-            self._end()
+            self.note(EventKind.STOPPED, "warn", what)
+            self._unconfirmed = end_mission(self, patient=not isinstance(exc, KeyboardInterrupt))
             raise
-        self._end()
+        self._unconfirmed = end_mission(self)
         return self._summary(reason)
 
-    def _request_streams(self, ids: list[int]) -> None:
-        for sysid in ids:
-            self.vehicles[sysid].phase = Phase.STREAMS
-        handles = self.action.request_streams(self.config.stream_rates(), ids)
-        self.link.wait(handles, raise_errors=False)
-        for h in handles:
-            if not h.ok:
-                self._note(EventKind.SETUP, "warn", f"vehicle {h.sysid}: stream request "
-                           f"{h.params[0]:.0f} not accepted ({h.error}); using its default "
-                           "rates", h.sysid)
-
-    def _take_off(self, ids: list[int]) -> None:
-        """Take off the vehicles on the ground as a plain ArduPlane does: TAKEOFF mode, arm,
-        climb to TKOFF_ALT. Done when every one is above TAKEOFF_MIN and has stopped climbing
-        (its altitude changed by under 1 m over CLIMB_WINDOW s), or after TAKEOFF_DEADLINE."""
-        states = self.link.states
-        grounded = [i for i in ids if not states[i].armed or states[i].altitude < TAKEOFF_MIN]
-        if not grounded:
-            return
-        self._note(EventKind.SETUP, "info", f"taking off: vehicles {grounded}")
-        for step in (lambda s: self.action.set_mode(s, PlaneMode.TAKEOFF, wait=False),
-                     lambda s: self.action.arm(s, wait=False)):
-            self.link.wait([step(i) for i in grounded], raise_errors=False)
-        history: dict[int, list[tuple[float, float]]] = {i: [] for i in grounded}
-        deadline = self.link.clock.now() + TAKEOFF_DEADLINE
-        while self.link.clock.now() < deadline:
+    def _wait_for_vehicles(self) -> None:
+        """Poll until the expected vehicles are heard or `wait` wall seconds pass, each one's
+        admission starting as it joins; then name the endpoints that never answered. Raises
+        LinkError with fewer than three."""
+        cfg = self.config
+        deadline = time.monotonic() + cfg.wait
+        while len(self.link.ids()) < cfg.expected and time.monotonic() < deadline:
             self.poll(0.05)
-            now = self.link.clock.now()
-            done = True
-            for i in grounded:
-                h = history[i]
-                h.append((now, states[i].altitude))
-                while h and h[0][0] < now - CLIMB_WINDOW:
-                    h.pop(0)
-                alts = [a for _, a in h]
-                climbing = now - h[0][0] < 0.9 * CLIMB_WINDOW or max(alts) - min(alts) > 1.0
-                if states[i].alive and (states[i].altitude < TAKEOFF_MIN or climbing):
-                    done = False
-            if done:
-                return
-        self._note(EventKind.SETUP, "warn",
-                   f"take-off not finished within {TAKEOFF_DEADLINE:g} s; going on")
-
-    def _vehicle(self, sysid: int) -> Vehicle:
-        """The record of `sysid`; a vehicle first heard after the start gets the next layer."""
-        v = self.vehicles.get(sysid)
-        if v is None:
-            v = self.vehicles[sysid] = Vehicle(sysid, self.config.layer(len(self.vehicles)))
-        return v
-
-    def _engage(self, v: Vehicle, now: float) -> None:
-        """Ask a vehicle for GUIDED (then its altitude layer) without blocking the others."""
-        if v.may_engage(now):
-            v.begin(Phase.MODE, self.action.set_mode(v.sysid, PlaneMode.GUIDED, wait=False))
-
-    def _progress(self, now: float) -> None:
-        """Move every vehicle whose step's command is resolved on to its next step."""
-        for v in self.vehicles.values():
-            if v.step is None or not v.step.done:
-                continue
-            phase = v.phase
-            retry = v.finish_step(now)
-            if retry is not None:
-                self._emit([retry])
-            elif phase is Phase.MODE:
-                v.begin(Phase.LAYER, self.action.change_altitude(v.sysid, v.layer, wait=False))
-            elif phase is Phase.LAYER:
-                v.phase = Phase.SEEKING
+            self._check_watchdog()
+        self.poll(0.0)
+        self._check_watchdog()
+        ids = self.link.ids()
+        silent = self.link.silent_endpoints()
+        if len(ids) < 3:
+            raise LinkError(
+                f"only {len(ids)} of {cfg.expected} vehicles answered within {cfg.wait:g} s "
+                f"(endpoints: {', '.join(ep.spec for ep in self.link.endpoints)}); "
+                "at least 3 are needed")
+        if len(ids) < cfg.expected:
+            quiet = f"; no answer on {', '.join(silent)}" if silent else ""
+            self.note(EventKind.SETUP, "warn",
+                      f"going on with {len(ids)} of {cfg.expected} vehicles {ids}{quiet}")
 
     def _settle(self) -> None:
-        """Poll until the GUIDED and altitude commands sent so far are resolved (each command
-        ends after its retries, so this is bounded), then for the heartbeats that show GUIDED
+        """Poll until every admission has come through or waits for a retry (each command
+        ends after its tries, so this is bounded), then for the heartbeats that show GUIDED
         (they follow the ACK; at most 3 s)."""
-        while any(v.step is not None for v in self.vehicles.values()):
+        def busy(v: Vehicle, now: float) -> bool:
+            return v.phase in ADMITTING and (v.steps or v.phase is Phase.CLIMB
+                                             or v.retry_at <= now)
+
+        while any(busy(v, self.link.clock.now()) for v in self.vehicles.values()):
             self.poll(0.02)
-            self._progress(self.link.clock.now())
+            self._check_watchdog()
         deadline = self.link.clock.now() + 3.0
         while self.link.clock.now() < deadline and any(
             self.link.states[i].custom_mode != PlaneMode.GUIDED for i in self.link.ids()
-            if not self._vehicle(i).refused
+            if not self.vehicle(i).refused
         ):
             self.poll(0.02)
-
-    def _controlled(self, now: float) -> tuple[Telemetry, np.ndarray]:
-        """The telemetry snapshot and which of its vehicles fly this tick: alive, in GUIDED,
-        with fresh positions. Engages those that joined late, came back, or wait for a retry;
-        respects a pilot's or a failsafe's switch out of GUIDED."""
-        snap = self.link.telemetry()
-        guided = snap.modes == PlaneMode.GUIDED
-        fresh = (snap.age < STALE_AFTER) & np.all(np.isfinite(snap.positions), axis=1)
-        fresh &= np.isfinite(snap.headings)
-        for sysid, ok in zip(snap.ids.tolist(), guided.tolist(), strict=True):
-            v = self._vehicle(sysid)
-            if ok:
-                v.in_guided()
-                continue
-            released = v.left_guided(now, self.link.states[sysid].mode)
-            if released is not None:
-                self._emit([released])
-            else:
-                self._engage(v, now)
-        return snap, guided & fresh & snap.alive
-
-    def _readings(self, snap: Telemetry, keep: np.ndarray, now: float) -> np.ndarray:
-        """Field readings of the kept vehicles; NaN (so the vehicle leaves the sums) for a
-        vehicle reading older than STALE_AFTER, or a position outside a grid field's extent."""
-        if self.config.vehicle_sensor:
-            seen = np.array([self.link.states[int(i)].seen_field for i in snap.ids[keep]])
-            values = snap.values[keep].copy()
-            values[~(now - seen < STALE_AFTER)] = np.nan
-            return values
-        positions, field = snap.positions[keep], self.sensor.field
-        if field.extent is None or getattr(field, "fill", None) is not None:
-            return self.sensor.read(positions)
-        inside = field.contains(positions)
-        values = np.full(len(positions), np.nan)
-        values[inside] = self.sensor.read(positions[inside])
-        for sysid, ok in zip(snap.ids[keep].tolist(), inside.tolist(), strict=True):
-            v = self._vehicle(sysid)
-            if not ok and not v.outside:
-                self._note(EventKind.OUTSIDE, "warn", f"vehicle {sysid} is outside the field's "
-                           f"extent {list(field.extent)}: out of the sums until it is back",
-                           sysid)
-            v.outside = not ok
-        return values
 
     def _seek(self) -> str:
         """The control loop, one tick every 1/rate_hz of vehicle time until the centroid held
@@ -328,22 +256,11 @@ class Station:
         self.poll(0.0)
         self._check_watchdog()
         wall_tick = time.monotonic()
-        self._progress(now)
         if self._t0 is None:
             self._start_clock(now)  # t = 0 is the first tick, as a replay's first burst
         t = now - self._t0
-        snap, keep = self._controlled(now)
-        values = self._readings(snap, keep, now)
-        usable = np.isfinite(values)
-        ids = snap.ids[keep][usable]
-        frame, events = self.controller.tick(
-            t, time.monotonic() - self._wall0, ids, snap.positions[keep][usable],
-            snap.headings[keep][usable], snap.altitudes[keep][usable], values[usable],
-        )
-        if len(ids):
-            self.turns.send(ids, frame.omega, speeds=snap.speeds[keep][usable], t=now)
-        newest = max((self.link.states[int(i)].wall_position for i in ids), default=math.nan)
-        self.tick_stats.append(TickStat(t, wall_tick, newest, time.monotonic(), len(ids)))
+        frame, events, newest = self.swarm.tick(now, t, time.monotonic() - self._wall0)
+        self.tick_stats.append(TickStat(t, wall_tick, newest, time.monotonic(), len(frame.ids)))
         self.ticks += 1
         self.last_frame = frame
         if self._first_distance is None and math.isfinite(frame.distance_to_source):
@@ -356,13 +273,6 @@ class Station:
                 self.recorder.log_links(link_frame(states, t))
         return t
 
-    def _end(self) -> None:
-        mode = self.config.end_mode
-        handles = [self.action.set_mode(i, mode, wait=False) for i in self.link.ids()]
-        self.link.wait(handles, raise_errors=False)
-        self.poll(0.0)
-        self._note(EventKind.END, "info", f"mission over: vehicles to {mode}")
-
     def _summary(self, reason: str) -> Summary:
         cfg, frame, ctl = self.config, self.last_frame, self.controller
         bound = None
@@ -370,11 +280,17 @@ class Station:
             bound = max(self._first_distance - cfg.epsilon, 0.0) / cfg.speed
         # Arrived: within epsilon for `hold` seconds, or (hold = 0) within epsilon at all.
         converged = ctl.holding_done if cfg.hold > 0 else ctl.arrived_at is not None
+        flown = {i: round(v.seeking_time, 1) for i, v in sorted(self.vehicles.items())
+                 if v.seeking_time > 0}
+        final = {i: cfg.end_mode if i not in self._unconfirmed else v.phase.value
+                 for i, v in sorted(self.vehicles.items()) if i in self.link.states}
         return Summary(
             mission=cfg.name, converged=converged, time_to_source=ctl.arrived_at,
             final_distance=frame.distance_to_source if frame is not None else math.nan,
             duration=frame.t_vehicle if frame is not None else 0.0, reason=reason,
-            vehicles=self.link.ids(alive_only=False), ticks=self.ticks,
+            vehicles=list(flown), ticks=self.ticks,
             lost={i: v.losses for i, v in sorted(self.vehicles.items()) if v.losses},
-            rejected=self._rejected, straight_line_bound=bound,
+            rejected=self._rejected, straight_line_bound=bound, seeking=flown,
+            final=final,
+            end_mode=cfg.end_mode, unconfirmed=dict(self._unconfirmed),
         )

@@ -26,9 +26,13 @@ class TickStat:
 class Summary:
     """What a run achieved. Times are seconds of vehicle time since seeking began.
 
-    vehicles: every vehicle heard. lost: system id -> how often its link was lost.
-    rejected: commands the vehicles refused or never acknowledged.
+    vehicles: the vehicles that flew in the swarm's sums. lost: system id -> how often its
+    link was lost. rejected: commands the vehicles refused or never acknowledged.
     straight_line_bound: (d0 - epsilon) / u_r, no faster swarm exists.
+    seeking: system id -> seconds it flew in the sums. final: system id -> its state at the end
+    (the end mode when confirmed in it, else how far its lifecycle had come). end_mode: the
+    mode the vehicles were sent at the end. unconfirmed: system id -> why it is not confirmed
+    in the end mode ("lost", "refused", "no answer").
     """
 
     mission: str
@@ -42,6 +46,10 @@ class Summary:
     lost: dict[int, int] = field(default_factory=dict)
     rejected: int = 0
     straight_line_bound: float | None = None
+    seeking: dict[int, float] = field(default_factory=dict)
+    final: dict[int, str] = field(default_factory=dict)
+    end_mode: str = "LOITER"
+    unconfirmed: dict[int, str] = field(default_factory=dict)
 
     def lines(self) -> list[str]:
         """The summary as the few lines `fleet run` prints."""
@@ -56,10 +64,17 @@ class Summary:
             out.append(f"time to source: {self.time_to_source:.1f} s{bound}")
         if math.isfinite(self.final_distance):
             out.append(f"final distance of the centroid to the source: {self.final_distance:.1f} m")
+        if self.final:
+            out.append("vehicles: " + "; ".join(
+                f"v{i}: {self.seeking.get(i, 0.0):.1f} s seeking, {state}"
+                for i, state in self.final.items()))
         if self.lost:
             out.append("links lost: " + ", ".join(f"v{k} x{v}" for k, v in self.lost.items()))
         if self.rejected:
             out.append(f"rejected commands: {self.rejected}")
+        if self.unconfirmed:
+            out.append(f"not confirmed in {self.end_mode}: "
+                       + ", ".join(f"v{i} ({why})" for i, why in self.unconfirmed.items()))
         return out
 
     def as_dict(self) -> dict:

@@ -1,25 +1,29 @@
 """One aircraft's progress through the mission, as one small state machine.
 
-    JOINED --streams--> STREAMS --GUIDED--> MODE --accepted--> LAYER --done--> SEEKING
-       any --link lost--> LOST --heard again--> JOINED
-       MODE, LAYER, SEEKING --a pilot or failsafe leaves GUIDED--> RELEASED
-       RELEASED --its link lost and back--> JOINED
+    JOINED ─admit─> STREAMS ─> [TAKEOFF ─> ARM ─> CLIMB] ─> MODE ─> LAYER ─> REJOINING ─> SEEKING
+    any ─link lost─> LOST ─heard again─> admission
+    LAYER, REJOINING, SEEKING ─a pilot or failsafe leaves GUIDED─> RELEASED ─back in GUIDED─>
+        REJOINING
 
-A refused step (its command rejected or never acknowledged) is tried again RETRY_AFTER seconds
-later. Whether a vehicle is in the sums of a tick is the station's decision (alive, in GUIDED,
-fresh readings); the phase says how far its set-up has come.
+Admission (`fleet.station.admission`) takes a vehicle from STREAMS to REJOINING whenever it
+appears, reappears after a loss, reboots, or stops sending positions while it is heard: its
+telemetry streams, a take-off if it is on the ground, GUIDED (not for a vehicle a pilot took
+out), its altitude layer. A refused or unacknowledged step is retried with a growing back-off
+for as long as the vehicle is alive, and every retry is an event. REJOINING vehicles fly toward
+the swarm and enter its sums once inside the formation (`fleet.station.formation`).
 """
 
 from __future__ import annotations
 
 import enum
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from fleet.link.commands import CommandHandle
-from fleet.records import Event, EventKind
 
-RETRY_AFTER = 2.0  # s of vehicle time between attempts at a refused step
+RETRY_FIRST = 2.0  # s of vehicle time before the first retry of a refused step
+RETRY_GROWTH = 1.5  # each further retry waits this much longer ...
+RETRY_MAX = 8.0  # ... up to this, s
 
 
 class Phase(enum.Enum):
@@ -27,11 +31,25 @@ class Phase(enum.Enum):
 
     JOINED = "joined"  # heard; nothing asked of it yet
     STREAMS = "streams"  # its telemetry streams asked for
+    TAKEOFF = "takeoff"  # on the ground: TAKEOFF mode asked for
+    ARM = "arm"  # in TAKEOFF: arming asked for
+    CLIMB = "climb"  # climbing out to its take-off altitude
     MODE = "mode"  # GUIDED asked for
     LAYER = "layer"  # in GUIDED; its altitude layer asked for
-    SEEKING = "seeking"  # set up: it flies in the swarm
+    REJOINING = "rejoining"  # set up; flying back into the formation
+    SEEKING = "seeking"  # in the swarm's sums
     RELEASED = "released"  # a pilot or a failsafe took it out of GUIDED: left alone
     LOST = "lost"  # its link is lost
+
+
+ADMITTING = frozenset({Phase.STREAMS, Phase.TAKEOFF, Phase.ARM, Phase.CLIMB, Phase.MODE,
+                       Phase.LAYER})
+FLYING = frozenset({Phase.LAYER, Phase.REJOINING, Phase.SEEKING})  # in GUIDED, ours
+
+
+def backoff(attempt: int) -> float:
+    """Seconds of vehicle time before retry number `attempt` (0 first) of a refused step."""
+    return min(RETRY_FIRST * RETRY_GROWTH ** attempt, RETRY_MAX)
 
 
 @dataclass
@@ -40,68 +58,76 @@ class Vehicle:
 
     Attributes:
         sysid: its system id.  layer: metres above home of its altitude layer.
-        phase: how far its set-up has come.  step: the command of the current step, in flight.
-        retry_at: vehicle time (s) from which a refused step is tried again.
-        refused: a step of it has been refused at least once.
-        guided: seen in GUIDED since the station engaged it.
+        phase: how far its set-up has come.  steps: the commands of the current step, in flight.
+        retry_at: vehicle time (s) from which a refused step is tried again; attempts: retries
+            of the current step so far.  refused: a step of it has ever been refused.
+        pilot: a pilot or a failsafe took it out of GUIDED (admission leaves its mode alone).
+        guided: seen in GUIDED since its admission asked for it.
         outside: outside a grid field's extent (out of the sums, reported once).
-        losses: how often its link was lost.
+        losses: how often its link was lost.  admissions: how often it was (re)admitted.
+        admitted_at: vehicle time (s) its latest admission began.
+        seeking_time: seconds of vehicle time it spent in the swarm's sums.
+        climb: (time, altitude) samples of its take-off climb, the last CLIMB_WINDOW s;
+            climb_since: vehicle time (s) the climb began.
     """
 
     sysid: int
     layer: float
     phase: Phase = Phase.JOINED
-    step: CommandHandle | None = None
+    steps: list[CommandHandle] = field(default_factory=list)
     retry_at: float = -math.inf
+    attempts: int = 0
     refused: bool = False
+    pilot: bool = False
     guided: bool = False
     outside: bool = False
     losses: int = 0
+    admissions: int = 0
+    admitted_at: float = math.nan
+    seeking_time: float = 0.0
+    climb: list[tuple[float, float]] = field(default_factory=list)
+    climb_since: float = math.nan
 
-    def may_engage(self, now: float) -> bool:
-        """Whether GUIDED may be asked for at vehicle time `now`: nothing in flight, no retry
-        pending, not released by a pilot."""
-        return self.step is None and now >= self.retry_at and self.phase is not Phase.RELEASED
+    @property
+    def admitting(self) -> bool:
+        """Its admission is under way."""
+        return self.phase in ADMITTING
 
-    def begin(self, phase: Phase, step: CommandHandle) -> None:
-        """Enter `phase`, whose command `step` is in flight."""
-        self.phase, self.step = phase, step
+    def enter(self, phase: Phase, steps: list[CommandHandle] = ()) -> None:
+        """Move on to `phase`, whose commands `steps` are in flight (a fresh step)."""
+        self.phase, self.steps, self.attempts = phase, list(steps), 0
 
-    def finish_step(self, now: float) -> Event | None:
-        """The current step's command is resolved: a refused one is retried RETRY_AFTER
-        seconds after `now` (the event says so); an accepted one leaves the step done."""
-        step, self.step = self.step, None
-        if step.ok:
-            return None
+    def retry(self, now: float) -> float:
+        """The current step failed at vehicle time `now`: wait before it is tried again;
+        returns the wait in seconds."""
+        wait = backoff(self.attempts)
+        self.attempts += 1
         self.refused = True
-        self.retry_at = now + RETRY_AFTER
-        return Event(now, EventKind.RETRY, "warn", f"vehicle {self.sysid}: will retry "
-                     f"{step.name} in {RETRY_AFTER:g} s", self.sysid)
+        self.steps = []
+        self.retry_at = now + wait
+        return wait
 
     def in_guided(self) -> None:
-        """Its heartbeat reports GUIDED: back in the swarm if a pilot had taken it out, or if it
-        came back from a loss already in GUIDED."""
+        """Its heartbeat reports GUIDED: a vehicle a pilot had taken out flies again, back
+        into the formation."""
         self.guided = True
-        if self.phase in (Phase.RELEASED, Phase.JOINED):
-            self.phase = Phase.SEEKING
+        if self.phase is Phase.RELEASED:
+            self.pilot = False
+            self.phase = Phase.REJOINING
 
-    def left_guided(self, now: float, mode: str) -> Event | None:
-        """Its heartbeat reports `mode`, not GUIDED. After the station had it in GUIDED, and
-        with no command of ours in flight, a pilot or a failsafe did this: respect it."""
-        if not self.guided or self.step is not None:
-            return None
+    def release(self) -> None:
+        """A pilot or a failsafe took it out of GUIDED: respect that."""
         self.guided = False
+        self.pilot = True
         self.phase = Phase.RELEASED
-        return Event(now, EventKind.RELEASED, "warn", f"vehicle {self.sysid} left GUIDED (now "
-                     f"{mode}): out of the swarm", self.sysid)
+        self.steps = []
 
     def lost(self) -> None:
-        """Its link is lost."""
+        """Its link is lost: whatever was in flight is forgotten."""
         self.losses += 1
         self.phase = Phase.LOST
+        self.steps = []
 
-    def heard(self) -> None:
-        """It joined, or is heard again after a loss: it starts over (a pilot's release ends
-        with the link that carried it)."""
-        if self.phase in (Phase.LOST, Phase.RELEASED):
-            self.phase = Phase.JOINED
+    def heard_again(self) -> None:
+        """Heard after a loss: a pilot's release ends with the link that carried it."""
+        self.pilot = False

@@ -1,0 +1,138 @@
+"""Admission: a vehicle's way into the swarm, step by step, each step retried until it holds.
+
+STREAMS asks for every telemetry stream the station reads (MAV_CMD_SET_MESSAGE_INTERVAL); a
+stream the vehicle refuses is used at its default rate (said once), one never acknowledged is
+asked for again. A vehicle on the ground (disarmed, or under TAKEOFF_MIN) takes off as a plain
+ArduPlane does: TAKEOFF mode, arm, climb to TKOFF_ALT (done once it has stopped climbing above
+TAKEOFF_MIN, or after TAKEOFF_DEADLINE). MODE asks for GUIDED, unless a pilot took the vehicle
+out of it; LAYER gives its altitude layer (MAV_CMD_GUIDED_CHANGE_ALTITUDE, or its fallback).
+Then the vehicle is REJOINING: `fleet.station.formation` lets it into the sums.
+
+A refused or unacknowledged command is retried after `fleet.station.vehicle.backoff` seconds,
+again and again while the vehicle is alive (a lost one starts over when it is heard again);
+every retry is an event.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from fleet.link.actions import Action
+from fleet.link.protocol import PlaneMode
+from fleet.link.state import VehicleState
+from fleet.records import Event, EventKind
+from fleet.station.config import StationConfig
+from fleet.station.vehicle import Phase, Vehicle
+
+TAKEOFF_MIN = 10.0  # m above home: under this a vehicle counts as on the ground
+CLIMB_WINDOW = 2.0  # s of vehicle time over which a finished climb holds its altitude
+TAKEOFF_DEADLINE = 180.0  # s of vehicle time a take-off may take
+
+
+class Admission:
+    """Drives vehicles through their admission steps over `action`'s commands.
+
+    Args:
+        action: the link's commands.  states: system id -> the link's VehicleState.
+        config: the station's configuration (stream rates).
+        emit: receives the events of the steps.
+    """
+
+    def __init__(self, action: Action, states: dict[int, VehicleState], config: StationConfig,
+                 emit: Callable[[list[Event]], None]) -> None:
+        self.action, self.states, self.config, self.emit = action, states, config, emit
+
+    def begin(self, v: Vehicle, now: float, why: str) -> None:
+        """Start vehicle `v`'s admission at vehicle time `now` (s); `why` says what caused it."""
+        v.admissions += 1
+        v.admitted_at = now
+        v.guided = False
+        v.retry_at = now
+        v.enter(Phase.STREAMS)
+        self._event(now, v, "info", f"vehicle {v.sysid} {why}: asking for its streams")
+
+    def progress(self, v: Vehicle, now: float) -> None:
+        """Move `v` on if its step's commands are resolved, or send them when they are due."""
+        if not v.admitting:
+            return
+        if v.steps:
+            if all(h.done for h in v.steps):
+                self._resolved(v, now)
+        elif v.phase is Phase.CLIMB:
+            self._climbing(v, now)
+        elif now >= v.retry_at:
+            self._send(v)
+
+    def _send(self, v: Vehicle) -> None:
+        """The commands of `v`'s current step."""
+        sysid, act = v.sysid, self.action
+        if v.phase is Phase.STREAMS:
+            v.steps = act.request_streams(self.config.stream_rates(), [sysid])
+        elif v.phase is Phase.TAKEOFF:
+            v.steps = [act.set_mode(sysid, PlaneMode.TAKEOFF, wait=False)]
+        elif v.phase is Phase.ARM:
+            v.steps = [act.arm(sysid, wait=False)]
+        elif v.phase is Phase.MODE:
+            v.steps = [act.set_mode(sysid, PlaneMode.GUIDED, wait=False)]
+        elif v.phase is Phase.LAYER:
+            v.steps = [act.change_altitude(sysid, v.layer, wait=False)]
+
+    def _resolved(self, v: Vehicle, now: float) -> None:
+        failed = [h for h in v.steps if not h.ok]
+        if v.phase is Phase.STREAMS:
+            for h in failed:
+                if h.result is not None:  # refused: its default rate it is
+                    self._event(now, v, "warn", f"vehicle {v.sysid}: stream request "
+                                f"{h.params[0]:.0f} not accepted ({h.error}); using its "
+                                "default rate")
+            failed = [h for h in failed if h.result is None]  # unanswered: ask again
+        if failed:
+            wait = v.retry(now)
+            self.emit([Event(now, EventKind.RETRY, "warn", f"vehicle {v.sysid}: will retry "
+                             f"{failed[0].name} in {wait:g} s", v.sysid)])
+            return
+        self._next(v, now)
+
+    def _next(self, v: Vehicle, now: float) -> None:
+        """The step after `v`'s current one, started now."""
+        s = self.states.get(v.sysid)
+        if v.phase is Phase.STREAMS and s is not None and (
+                not s.armed or s.altitude < TAKEOFF_MIN):
+            v.enter(Phase.TAKEOFF)
+            self._event(now, v, "info", f"vehicle {v.sysid} is on the ground: taking off")
+        elif v.phase is Phase.TAKEOFF:
+            v.enter(Phase.ARM)
+        elif v.phase is Phase.ARM:
+            v.enter(Phase.CLIMB)
+            v.climb, v.climb_since = [], now
+        elif v.phase in (Phase.STREAMS, Phase.CLIMB) and v.pilot:
+            v.enter(Phase.RELEASED)  # its mode is the pilot's
+        elif v.phase in (Phase.STREAMS, Phase.CLIMB):
+            v.enter(Phase.MODE)
+        elif v.phase is Phase.MODE:
+            v.enter(Phase.LAYER)
+        elif v.phase is Phase.LAYER:
+            v.enter(Phase.REJOINING)
+            self._event(now, v, "info", f"vehicle {v.sysid} admitted after "
+                        f"{now - v.admitted_at:.1f} s: rejoining the swarm")
+        if v.admitting and v.phase is not Phase.CLIMB:
+            self._send(v)
+
+    def _climbing(self, v: Vehicle, now: float) -> None:
+        """Done once above TAKEOFF_MIN with the altitude steady (within 1 m) over the last
+        CLIMB_WINDOW s, or after TAKEOFF_DEADLINE."""
+        altitude = self.states[v.sysid].altitude
+        v.climb.append((now, altitude))
+        while v.climb and v.climb[0][0] < now - CLIMB_WINDOW:
+            v.climb.pop(0)
+        alts = [a for _, a in v.climb]
+        steady = now - v.climb[0][0] >= 0.9 * CLIMB_WINDOW and max(alts) - min(alts) <= 1.0
+        if altitude >= TAKEOFF_MIN and steady:
+            self._next(v, now)
+        elif now - v.climb_since > TAKEOFF_DEADLINE:
+            self._event(now, v, "warn", f"vehicle {v.sysid}: take-off not finished within "
+                        f"{TAKEOFF_DEADLINE:g} s; going on")
+            self._next(v, now)
+
+    def _event(self, now: float, v: Vehicle, level: str, text: str) -> None:
+        self.emit([Event(now, EventKind.ADMISSION, level, text, v.sysid)])

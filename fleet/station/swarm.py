@@ -1,0 +1,142 @@
+"""One control tick of the swarm: who flies in the sums, who flies back, and their commands.
+
+Every tick takes the link's telemetry snapshot and sorts the live vehicles by their lifecycle:
+SEEKING vehicles in GUIDED with fresh positions and readings are the members, summed into L_hat
+by the controller; REJOINING ones enter the sums once inside the formation
+(`fleet.core.formation`) and meanwhile fly toward the members' centroid. On the way it notices a
+pilot's (or failsafe's) switch out of GUIDED, a vehicle that stopped sending positions while it
+is heard (its streams are gone: a reboot, or a lost request) and a vehicle first heard after the
+start; the latter two go through admission again.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fleet.core import formation
+from fleet.core.sensor import Sensor
+from fleet.link.protocol import STALE_AFTER, PlaneMode
+from fleet.link.state import Telemetry
+from fleet.link.turns import Turns
+from fleet.records import ControlFrame, Event, EventKind
+from fleet.station.vehicle import FLYING, Phase
+
+WATCHED = frozenset({Phase.REJOINING, Phase.SEEKING, Phase.RELEASED})  # may go stale
+# s of vehicle time after an admission began before the vehicle's silence on positions starts
+# another (its streams may take a moment; and a vehicle that never streams is not re-admitted
+# every tick)
+READMIT_HOLD = 5.0
+
+
+class Swarm:
+    """The tick of `station` (a fleet.station.station.Station): its vehicles, link and
+    controller, the turn commands `turns`, the model `sensor`."""
+
+    def __init__(self, station, turns: Turns, sensor: Sensor) -> None:
+        self.station, self.turns, self.sensor = station, turns, sensor
+        self._last_t: float | None = None
+
+    def tick(self, now: float, t: float, wall: float) -> tuple[ControlFrame, list[Event], float]:
+        """The control tick at link-clock time `now`, mission time `t` and wall time `wall`
+        (s): sends the turn commands and returns the frame, the controller's events and the
+        monotonic arrival time of the newest position used."""
+        st = self.station
+        snap = st.link.telemetry()
+        members, joining = self._sort(snap, now)
+        back = self._rejoin(snap, members, joining)
+        values = self._readings(snap, members, now)
+        usable = np.isfinite(values)
+        keep = np.flatnonzero(members)[usable]
+        frame, events = st.controller.tick(
+            t, wall, snap.ids[keep], snap.positions[keep], snap.headings[keep],
+            snap.altitudes[keep], values[usable])
+        ids = np.concatenate([snap.ids[keep], snap.ids[back]])
+        if len(ids):
+            omega = np.concatenate([frame.omega, self._toward(snap, back, frame.centroid)])
+            rejoining = np.arange(len(ids)) >= len(keep)
+            self.turns.send(ids, omega, speeds=snap.speeds[np.concatenate([keep, back])],
+                            t=now, rejoining=rejoining)
+        period = 0.0 if self._last_t is None else t - self._last_t
+        self._last_t = t
+        for sysid in snap.ids[keep].tolist():
+            st.vehicles[sysid].seeking_time += period
+        newest = max((st.link.states[int(i)].wall_position for i in ids), default=math.nan)
+        return frame, events, newest
+
+    def _sort(self, snap: Telemetry, now: float) -> tuple[np.ndarray, np.ndarray]:
+        """(members, joining): masks over the snapshot of the SEEKING and REJOINING vehicles
+        that fly this tick (alive, in GUIDED, fresh positions and headings)."""
+        st = self.station
+        guided = snap.modes == PlaneMode.GUIDED
+        fresh = (snap.age < STALE_AFTER) & np.all(np.isfinite(snap.positions), axis=1)
+        fresh &= np.isfinite(snap.headings)
+        phases = []
+        for sysid, ok, new in zip(snap.ids.tolist(), guided.tolist(), fresh.tolist(),
+                                  strict=True):
+            v = st.vehicle(sysid)
+            if v.phase is Phase.JOINED:  # heard before it could be admitted: admit it now
+                st.admission.begin(v, now, "joined")
+            elif v.phase in WATCHED and not new and now - v.admitted_at >= READMIT_HOLD:
+                st.admission.begin(v, now, "stopped sending positions")
+            elif ok:
+                v.in_guided()
+            elif v.phase in FLYING and v.guided and not v.steps:
+                v.release()
+                st.note(EventKind.RELEASED, "warn", f"vehicle {sysid} left GUIDED (now "
+                        f"{st.link.states[sysid].mode}): out of the swarm", sysid)
+            phases.append(v.phase)
+        phases = np.array([p.value for p in phases], dtype=object)
+        flying = guided & fresh & snap.alive
+        return flying & (phases == Phase.SEEKING.value), flying & (phases == Phase.REJOINING.value)
+
+    def _rejoin(self, snap: Telemetry, members: np.ndarray, joining: np.ndarray) -> np.ndarray:
+        """Let the joining vehicles inside the formation into the sums (`members`, a mask,
+        gains them); returns the indices of those still flying back."""
+        joining = np.flatnonzero(joining)
+        if not len(joining):
+            return joining
+        st = self.station
+        formed = members.sum() >= formation.MIN_MEMBERS  # a formation to join, not the start
+        inside = formation.inside(snap.positions[members], snap.positions[joining],
+                                  st.config.formation_margin)
+        for i in joining[inside].tolist():
+            sysid = int(snap.ids[i])
+            st.vehicles[sysid].phase = Phase.SEEKING
+            members[i] = True
+            if formed:
+                st.note(EventKind.ADMISSION, "info", f"vehicle {sysid} is inside the "
+                        "formation: in the sums", sysid)
+        return joining[~inside]
+
+    def _toward(self, snap: Telemetry, back: np.ndarray, centre: np.ndarray) -> np.ndarray:
+        """Turn rates that fly the vehicles `back` toward the members' centroid `centre`."""
+        if not len(back) or not np.all(np.isfinite(centre)):
+            return np.zeros(len(back))
+        cfg = self.station.controller.config
+        return formation.toward(snap.positions[back], snap.headings[back], centre, cfg.k_gamma,
+                                cfg.max_rate)
+
+    def _readings(self, snap: Telemetry, keep: np.ndarray, now: float) -> np.ndarray:
+        """Field readings of the kept vehicles; NaN (so the vehicle leaves the sums) for a
+        vehicle reading older than STALE_AFTER, or a position outside a grid field's extent."""
+        st = self.station
+        if st.config.vehicle_sensor:
+            seen = np.array([st.link.states[int(i)].seen_field for i in snap.ids[keep]])
+            values = snap.values[keep].copy()
+            values[~(now - seen < STALE_AFTER)] = np.nan
+            return values
+        positions, field = snap.positions[keep], self.sensor.field
+        if field.extent is None or getattr(field, "fill", None) is not None:
+            return self.sensor.read(positions)
+        inside = field.contains(positions)
+        values = np.full(len(positions), np.nan)
+        values[inside] = self.sensor.read(positions[inside])
+        for sysid, ok in zip(snap.ids[keep].tolist(), inside.tolist(), strict=True):
+            v = st.vehicle(sysid)
+            if not ok and not v.outside:
+                st.note(EventKind.OUTSIDE, "warn", f"vehicle {sysid} is outside the field's "
+                        f"extent {list(field.extent)}: out of the sums until it is back", sysid)
+            v.outside = not ok
+        return values
