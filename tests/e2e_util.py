@@ -46,19 +46,23 @@ def fleet_run(mission: Path, out: Path, *extra: str, timeout: float = 240.0) -> 
     return Run(proc.returncode, proc.stdout, proc.stderr, folders[-1] if folders else None)
 
 
-def fly_against_fakes(tmp_path: Path, name: str, *fake_args: str, vehicles: int = 5,
-                      speedup: float = 10.0, **sections: dict) -> tuple[Run, Path]:
-    """Start `vehicles` fakes apart from the station (at STARTS, with `fake_args`), fly a copy
-    of the default mission against their endpoints (sections override its keys), stop the
-    fakes. Returns the run and the mission file, as SITL or real aircraft would be flown."""
-    from fakes_util import fakes
+def fly_against_fakes(tmp_path: Path, name: str, *fake_args: str, aircraft: int = 5,
+                      speedup: float = 10.0, silent: int = 0,
+                      **sections: dict) -> tuple[Run, Path]:
+    """Start `aircraft` fakes apart from the station (at STARTS, with `fake_args`), fly a copy
+    of the default mission against their endpoints and `silent` more where nobody answers
+    (sections override its keys), stop the fakes. Returns the run and the mission file, as
+    SITL or real aircraft would be flown."""
+    from fakes_util import fakes, free_base_port
 
-    starts = [f"--start={e},{n},100,45" for e, n in STARTS[:vehicles]]
-    with fakes(*starts, *fake_args, vehicles=vehicles, speedup=speedup) as (_, base):
-        endpoints = [f"udpout:127.0.0.1:{base + 10 * i}" for i in range(vehicles)]
+    starts = [f"--start={e},{n},100,45" for e, n in STARTS[:aircraft]]
+    with fakes(*starts, *fake_args, vehicles=aircraft, speedup=speedup) as (_, base):
+        endpoints = [f"udpout:127.0.0.1:{base + 10 * i}" for i in range(aircraft)]
+        quiet = free_base_port(silent) if silent else 0
+        endpoints += [f"udpout:127.0.0.1:{quiet + 10 * i}" for i in range(silent)]
         vehicles_section = {"kind": "endpoints", "endpoints": endpoints, "speedup": speedup,
                             "wait": 10.0, **sections.pop("vehicles", {})}
-        swarm = {"count": vehicles, **sections.pop("swarm", {})}
+        swarm = {"count": aircraft + silent, **sections.pop("swarm", {})}
         mission = mission_copy(MISSIONS / "gaussian-5.toml", tmp_path / f"{name}.toml",
                                swarm=swarm, vehicles=vehicles_section, **sections)
         return fleet_run(mission, tmp_path / "runs"), mission

@@ -198,7 +198,7 @@ def test_endpoints_mission_flies_separately_started_aircraft_without_guided_slew
     """The SITL path: the mission names endpoints of aircraft started elsewhere. These answer
     UNSUPPORTED to MAV_CMD_GUIDED_CHANGE_ALTITUDE (ArduPlane built without guided slew), so the
     station gives the altitude layers with MAV_CMD_DO_CHANGE_ALTITUDE instead."""
-    run, mission = fly_against_fakes(tmp_path, "sitl", "--no-guided-slew", vehicles=4)
+    run, mission = fly_against_fakes(tmp_path, "sitl", "--no-guided-slew", aircraft=4)
     assert run.returncode == 0, run.stdout + run.stderr
     assert run.stderr.count("GUIDED_CHANGE_ALTITUDE rejected with UNSUPPORTED; sending "
                             "DO_CHANGE_ALTITUDE instead") == 4
