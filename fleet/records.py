@@ -98,6 +98,7 @@ class EventKind(enum.Enum):
     SWARM = "swarm"  # too few vehicles to seek, or enough again
     HELD = "held"  # |L_hat| ~ 0: the last guiding direction is kept
     DEGENERATE = "degenerate"  # the geometry became nearly degenerate, or not any more
+    LOCK = "lock"  # a rigid orbit far from the source, broken
     ARRIVAL = "arrival"  # the centroid reached the source
     SETUP = "setup"  # a step of the mission sequence (take-off, streams, going on with fewer)
     END = "end"  # the mission is over

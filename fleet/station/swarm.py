@@ -16,6 +16,7 @@ import math
 import numpy as np
 
 from fleet.core import formation
+from fleet.core.lock import LockWatch, core_members
 from fleet.core.sensor import Sensor
 from fleet.link.protocol import STALE_AFTER, PlaneMode
 from fleet.link.state import Telemetry
@@ -36,6 +37,7 @@ class Swarm:
 
     def __init__(self, station, turns: Turns, sensor: Sensor) -> None:
         self.station, self.turns, self.sensor = station, turns, sensor
+        self.lock = LockWatch()
         self._last_t: float | None = None
 
     def tick(self, now: float, t: float, wall: float) -> tuple[ControlFrame, list[Event], float]:
@@ -52,6 +54,7 @@ class Swarm:
         frame, events = st.controller.tick(
             t, wall, snap.ids[keep], snap.positions[keep], snap.headings[keep],
             snap.altitudes[keep], values[usable])
+        self._watch_lock(frame)
         ids = np.concatenate([snap.ids[keep], snap.ids[back]])
         if len(ids):
             omega = np.concatenate([frame.omega, self._toward(snap, back, frame.centroid)])
@@ -109,6 +112,22 @@ class Swarm:
                 st.note(EventKind.ADMISSION, "info", f"vehicle {sysid} is inside the "
                         "formation: in the sums", sysid)
         return joining[~inside]
+
+    def _watch_lock(self, frame: ControlFrame) -> None:
+        """Break a rigid-orbit lock (fleet.core.lock): the vehicles outside the formation's
+        core leave the sums from the next tick and fly back in."""
+        if not frame.m_d_valid or not self.lock.update(frame.ids, frame.positions, frame.m_d,
+                                                        frame.values):
+            return
+        out = frame.ids[~core_members(frame.positions, self.station.config.formation_margin)]
+        if not len(out):
+            return
+        self.lock.reset()
+        for sysid in out.tolist():
+            self.station.vehicles[sysid].phase = Phase.REJOINING
+        self.station.note(EventKind.LOCK, "warn", "rigid orbit: the formation did not change "
+                          "over a full turn of m_d and the readings did not rise; vehicles "
+                          f"{out.tolist()} fly back into its core")
 
     def _toward(self, snap: Telemetry, back: np.ndarray, centre: np.ndarray) -> np.ndarray:
         """Turn rates that fly the vehicles `back` toward the members' centroid `centre`."""

@@ -1,0 +1,85 @@
+"""The rigid-orbit lock: a swarm circling with a fixed, stretched formation, getting nowhere.
+
+With every heading error gone (delta_i -> 0, paper Cor. A.2) the vehicles fly parallel paths:
+the offsets x_i stop changing, whatever shape they had. A formation stretched far beyond the
+field's scale (by a vehicle that came back from afar, say) estimates L_hat with an error of up
+to M D (Prop. 2.3), enough to point it along a level curve instead of up the field: the swarm
+then orbits the source far out, for ever. `LockWatch` notices it from what the station sees:
+
+    over the last full turn of the guiding direction m_d (its angle swept 2 pi), no offset ever
+    moved by more than RIGID of the spread D from where it was at the start of the turn, and the
+    mean reading rose by less than STALLED of itself (or fell).
+
+The rule that breaks it (`core_members`): the vehicles farther from the centroid than the core
+(the MIN_CORE closest ones) plus the rejoin margin leave the sums and fly back in, as a
+returning vehicle does (fleet.core.formation); the compact core keeps seeking, and the others
+rejoin it once inside. At the source itself (a swarm orbiting the peak) the rule finds nobody
+outside the core and changes nothing.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fleet.core import seeking
+
+RIGID = 0.25  # offsets moving less than this fraction of D over the turn: a rigid formation
+STALLED = 0.01  # the mean reading rising less than this fraction over the turn: no progress
+MIN_CORE = 3
+
+
+class LockWatch:
+    """Follows the swarm tick by tick and says when it is locked in a rigid orbit."""
+
+    def __init__(self) -> None:
+        self._start: tuple[np.ndarray, dict[int, np.ndarray], float] | None = None
+        self._angle = 0.0  # swept angle of m_d since the start of the window, radians
+        self._last: float | None = None  # angle of m_d at the previous tick
+        self._moved = 0.0  # the farthest any offset moved since the start of the window, m
+
+    def reset(self) -> None:
+        """Forget the window (after the lock was broken, or the swarm changed)."""
+        self._start, self._angle, self._last, self._moved = None, 0.0, None, 0.0
+
+    def update(self, ids: np.ndarray, positions: np.ndarray, m_d: np.ndarray,
+               values: np.ndarray) -> bool:
+        """One tick of the members: ids (N,), positions (N, 2) metres, the guiding direction
+        m_d (2,) and their readings (N,). True when the last full turn of m_d was a lock."""
+        if len(ids) < MIN_CORE or not np.all(np.isfinite(m_d)):
+            self.reset()
+            return False
+        centre = seeking.centroid(positions)
+        offsets = {int(i): x for i, x in zip(ids.tolist(), positions - centre, strict=True)}
+        mean = float(np.mean(values))
+        angle = math.atan2(m_d[1], m_d[0])
+        if self._start is None or set(offsets) != set(self._start[1]):
+            self.reset()
+            self._start, self._last = (centre, offsets, mean), angle
+            return False
+        _, before, mean0 = self._start
+        self._moved = max(self._moved, max(float(np.linalg.norm(offsets[i] - before[i]))
+                                           for i in offsets))
+        self._angle += math.remainder(angle - self._last, 2 * math.pi)
+        self._last = angle
+        if abs(self._angle) < 2 * math.pi:
+            return False
+        spread = max(float(np.linalg.norm(x)) for x in offsets.values())
+        locked = self._moved < RIGID * spread and mean - mean0 < STALLED * abs(mean0)
+        self.reset()  # the next window starts here
+        self._start, self._last = (centre, offsets, mean), angle
+        return locked
+
+
+def core_members(positions: np.ndarray, margin: float) -> np.ndarray:
+    """Which vehicles (N, 2) metres stay in the sums when a lock is broken: the MIN_CORE closest
+    to the centroid and every vehicle within their spread plus `margin` metres of it. (N,)
+    bool."""
+    positions = np.asarray(positions, dtype=float)
+    if len(positions) <= MIN_CORE:
+        return np.ones(len(positions), dtype=bool)
+    centre = seeking.centroid(positions)
+    distance = np.linalg.norm(positions - centre, axis=1)
+    core = np.sort(distance)[MIN_CORE - 1]
+    return distance <= core + margin
