@@ -106,7 +106,7 @@ def test_the_end_mode_waits_for_a_silent_vehicle_and_names_one_that_never_answer
     mission = mission_copy(MISSIONS / "gaussian-5.toml", tmp_path / "end.toml",
                            run={"duration": 30.0, "hold": 0.0},
                            vehicles={"faults": [{"vehicle": 2, "silent_at": 25.0,
-                                                 "back_at": 46.0},
+                                                 "back_at": 40.0},
                                                 {"vehicle": 4, "silent_at": 25.0}]})
     run = fleet_run(mission, tmp_path / "runs", "--base-port", str(free_base_port(5)))
     assert run.folder is not None, run.stderr

@@ -150,7 +150,9 @@ def test_bad_arguments_exit_2_with_one_line(args, message):
 
 
 def test_a_rejected_mode_change_is_named_and_retried(tmp_path):
-    """Vehicle 3 refuses GUIDED twice: the station names the error, retries, and flies it."""
+    """Vehicle 3 refuses GUIDED twice: the station names the error, retries, and flies it; the
+    start waits for it (two retry waits, well inside SETTLE_GRACE), so it seeks from the first
+    tick with the others."""
     mission = mission_copy(MISSIONS / "gaussian-5.toml", tmp_path / "reject.toml",
                            vehicles={"rejects": [{"vehicle": 3, "command": "DO_SET_MODE",
                                                   "count": 2}]})
@@ -163,9 +165,7 @@ def test_a_rejected_mode_change_is_named_and_retried(tmp_path):
     assert sum("DO_SET_MODE rejected with FAILED" in x for x in texts) == 2
     assert "ERROR" in levels
     t_pos, ids = rec.class_ids(bp.VEHICLES)
-    joined = min(t for t, i in zip(t_pos, ids, strict=True) if 3 in i)
-    assert all(len(i) == 4 for t, i in zip(t_pos, ids, strict=True) if t < joined)
-    assert 3.0 < joined < 8.0  # two 2 s retry waits, then GUIDED
+    assert 3 in ids[0] and len(ids[0]) == 5
     assert run.manifest["summary"]["rejected"] == 2
 
 

@@ -185,3 +185,24 @@ def test_layouts_place_vehicles_as_named():
 def test_bad_layouts_raise_mission_errors(kwargs):
     with pytest.raises(MissionError):
         layout(3, **kwargs)
+
+
+def test_outages_leave_the_sums_and_the_rejoin_gate_keeps_late_joiners_from_spoiling_them():
+    """Robot 5 of every swarm joins 40 s late from where it started: admitted at once it drags
+    the centroid estimate around (the paper's "robots may be added", unguarded); entering the
+    sums only inside the formation, the swarms converge as without it."""
+    from fleet.sim.outages import Outage, simulate_outages
+
+    field = GaussianField.isotropic(1.0, (0.0, 0.0), 10.0)
+    pos, head = swarms.random_swarms(60, 5, centroid_std=20.0, radius=(1.0, 5.0), seed=4)
+    dyn = sim.UnicycleDynamics(1.0, 1.0, heading="wrapped")
+    late = [Outage(4, 0.0, 40.0)]
+    gate = simulate_outages(field, pos, head, dyn, 150.0, late, "gate", dt=0.02)
+    immediate = simulate_outages(field, pos, head, dyn, 150.0, late, "immediate", dt=0.02)
+    clean = simulate_outages(field, pos, head, dyn, 150.0, [], "gate", dt=0.02)
+    reached = {name: np.mean(np.isfinite(r.stats.first_time[:, 1]))
+               for name, r in (("gate", gate), ("immediate", immediate), ("clean", clean))}
+    assert reached["gate"] >= reached["clean"] - 0.05
+    assert np.median(gate.stats.orbit_radius) < 0.5 * np.median(immediate.stats.orbit_radius)
+    # Out of contact a robot leaves the sums: the centroid is the others' from the start.
+    np.testing.assert_allclose(gate.centroids[:, 0], pos[:, :4].mean(axis=1))

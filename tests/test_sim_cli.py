@@ -98,3 +98,23 @@ def test_bad_missions_exit_2_with_one_line_naming_the_key(edit, needle, tmp_path
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0] and "bad.toml" in lines[0], proc.stderr
+
+
+def test_outages_add_a_row_and_their_summary(tmp_path):
+    path = tmp_path / "small.toml"
+    path.write_text(SMALL)
+    out = tmp_path / "out"
+    proc = fleet_sim(str(path), "--out", str(out), "--no-plots", "--dynamics", "unicycle",
+                     "--outage", "2:5:15", "--outage", "3:0:10", "--rejoin", "immediate")
+    assert proc.returncode == 0, proc.stderr
+    assert "outages/immediate" in proc.stdout
+    summary = json.loads((out / "summary.json").read_text())["dynamics"]["outages"]
+    assert summary["rejoin"] == "immediate" and summary["swarms"] == 12
+    assert summary["outages"][0] == {"robot": 2, "start": 5.0, "end": 15.0}
+
+
+@pytest.mark.parametrize("outage", ["9:0:5", "2:5:1", "two:1", "2"])
+def test_a_bad_outage_is_one_line_naming_it(outage):
+    proc = fleet_sim("--swarms", "3", "--outage", outage, "--no-plots")
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1
+    assert f"--outage {outage!r}" in proc.stderr

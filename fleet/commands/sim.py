@@ -33,6 +33,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--seed", type=int, help="random seed of the swarms")
     parser.add_argument("--out", type=Path, help="output folder (default runs/sim-<timestamp>)")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    parser.add_argument("--outage", action="append", default=[], metavar="ROBOT:START[:END]",
+                        help="robot ROBOT (1-based, in every swarm) out of contact from START to "
+                        "END s (END left out: lost for good; START 0: a late joiner); adds a "
+                        "row of wrapped-heading unicycles with these outages (repeatable)")
+    parser.add_argument("--rejoin", choices=("gate", "immediate"), default="gate",
+                        help="a robot back in contact enters the sums once inside the formation "
+                        "(gate, as the station) or at once (immediate)")
     parser.set_defaults(func=handler)
 
 
@@ -69,6 +76,7 @@ def experiment(args: argparse.Namespace):
     for e in epsilons:
         _positive("--epsilon", e)
     rate = control.max_turn_rate
+    outages = tuple(_outage(text, sim.robots) for text in args.outage)
     stamp = time.strftime("%Y%m%d-%H%M%S")
     return Experiment(
         name=mission.name,
@@ -87,7 +95,24 @@ def experiment(args: argparse.Namespace):
         radius=sim.radius,
         k_gamma_compare=sim.k_gamma_compare,
         out=args.out if args.out is not None else Path(mission.run.out) / f"sim-{stamp}",
+        outages=outages, rejoin=args.rejoin,
     )
+
+
+def _outage(text: str, robots: int):
+    """--outage ROBOT:START[:END] as a fleet.sim.outages.Outage; FleetError naming it."""
+    from fleet.sim.outages import Outage
+
+    parts = text.split(":")
+    try:
+        robot, start = int(parts[0]), float(parts[1])
+        end = float(parts[2]) if len(parts) > 2 else math.inf
+        if len(parts) > 3 or not 1 <= robot <= robots or not 0 <= start < end:
+            raise ValueError
+    except (IndexError, ValueError):
+        raise FleetError(f"--outage {text!r}: expected ROBOT:START[:END] with ROBOT in "
+                         f"1..{robots} and 0 <= START < END seconds") from None
+    return Outage(robot - 1, start, end)
 
 
 def handler(args: argparse.Namespace) -> int:

@@ -48,6 +48,18 @@ def inside(members: np.ndarray, candidates: np.ndarray, margin: float) -> np.nda
     return distance <= rejoin_radius(members, margin)
 
 
+def inside_all(positions: np.ndarray, members: np.ndarray, margin: float) -> np.ndarray:
+    """`inside` for many swarms at once: positions (S, N, 2) metres, members (S, N) bool; which
+    robots (S, N) are within the rejoin radius of their swarm's members (all of a swarm with
+    fewer than MIN_MEMBERS members)."""
+    weights = members.astype(float)
+    centre = seeking.centroid(positions, weights)
+    distance = np.linalg.norm(positions - np.nan_to_num(centre)[:, None, :], axis=-1)
+    spread = np.max(np.where(members, distance, 0.0), axis=-1)
+    few = members.sum(axis=-1) < MIN_MEMBERS
+    return (distance <= (spread + margin)[:, None]) | few[:, None]
+
+
 def toward(positions: np.ndarray, headings: np.ndarray, target: np.ndarray, k_gamma: float,
            max_rate: float | None = None) -> np.ndarray:
     """Turn rates (K,) rad/s that steer vehicles at positions (K, 2) metres with headings (K,)

@@ -19,45 +19,62 @@ import numpy as np
 from fleet.angles import wrap_pi
 
 
-def centroid(positions: np.ndarray) -> np.ndarray:
-    """r_c = 1/N sum r_i. positions (..., N, 2) metres -> (..., 2) metres."""
-    return np.mean(positions, axis=-2)
+def centroid(positions: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
+    """r_c = 1/N sum r_i. positions (..., N, 2) metres -> (..., 2) metres. With `weights`
+    (..., N) of 0 and 1, the centroid of the robots weighted 1 (NaN where there is none)."""
+    if weights is None:
+        return np.mean(positions, axis=-2)
+    n = np.sum(weights, axis=-1)
+    total = np.einsum("...n,...ni->...i", weights, positions)
+    return total / np.where(n > 0, n, np.nan)[..., None]
 
 
-def _offsets(positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """x_i = r_i - r_c (..., N, 2) and D = max |x_i| (...).
+def _offsets(positions: np.ndarray, weights: np.ndarray | None = None
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """x_i = r_i - r_c (..., N, 2) and D = max |x_i| (...), over the robots of `weights`.
 
     A spread below 1e-9 of the coordinates' magnitude is rounding noise, not a geometry: D is
     set to 0 there, so the swarm counts as collapsed to a point.
     """
-    rc = centroid(positions)
+    rc = centroid(positions, weights)
     x = positions - rc[..., None, :]
+    if weights is not None:
+        x = np.where(weights[..., None] > 0, np.nan_to_num(x), 0.0)
     d = np.sqrt(np.max(np.einsum("...i,...i->...", x, x), axis=-1))
     scale = np.maximum(1.0, np.max(np.abs(positions), axis=(-2, -1)))
     return x, np.where(d > 1e-9 * scale, d, 0.0)
 
 
-def _scale(n: int, d: np.ndarray) -> np.ndarray:
+def _scale(n, d: np.ndarray) -> np.ndarray:
     """1/(N D^2), 0 where D = 0 so a swarm collapsed to a point gives L = 0, not NaN."""
     d = np.asarray(d, dtype=float)
     safe = np.where(d > 0, d, 1.0)
     return np.where(d > 0, 1.0 / (n * safe * safe), 0.0)
 
 
-def ascending_direction(positions: np.ndarray, values: np.ndarray) -> np.ndarray:
+def ascending_direction(positions: np.ndarray, values: np.ndarray,
+                        weights: np.ndarray | None = None) -> np.ndarray:
     """L_hat(r_c, X) = 1/(N D^2) sum_i sigma(r_i) (r_i - r_c)   (paper eq. 4).
 
     positions: (..., N, 2) metres ENU; values: (..., N) the readings sigma(r_i).
+    weights: (..., N) of 0 and 1, or None for all: the robots in the sums (the others are
+    absent: N, r_c and D are those of the robots weighted 1).
     Returns (..., 2), field units per metre.
     """
     positions = np.asarray(positions, dtype=float)
     values = np.asarray(values, dtype=float)
-    x, d = _offsets(positions)
+    x, d = _offsets(positions, weights)
     # Since sum x_i = 0, subtracting the mean reading changes nothing mathematically, but it
     # removes the cancellation of sigma(r_c) sum x_i that would otherwise dominate for small D.
-    centred = values - np.mean(values, axis=-1, keepdims=True)
+    if weights is None:
+        n = positions.shape[-2]
+        centred = values - np.mean(values, axis=-1, keepdims=True)
+    else:
+        n = np.sum(weights, axis=-1)
+        mean = np.einsum("...n,...n->...", weights, values) / np.where(n > 0, n, 1.0)
+        centred = np.where(weights > 0, values - mean[..., None], 0.0)
     s = np.einsum("...n,...ni->...i", centred, x)
-    return s * _scale(positions.shape[-2], d)[..., None]
+    return s * _scale(n, d)[..., None]
 
 
 def exact_ascending_direction(positions: np.ndarray, grad_centroid: np.ndarray) -> np.ndarray:
@@ -73,14 +90,17 @@ def exact_ascending_direction(positions: np.ndarray, grad_centroid: np.ndarray) 
     return s * _scale(positions.shape[-2], d)[..., None]
 
 
-def reading_scale(positions: np.ndarray, values: np.ndarray) -> np.ndarray:
+def reading_scale(positions: np.ndarray, values: np.ndarray,
+                  weights: np.ndarray | None = None) -> np.ndarray:
     """1/(N D^2) sum_i |sigma(r_i)| |x_i|: the size L_hat would have if every reading pulled
-    the same way; |L_hat| far below it means the readings cancel. (..., N, 2), (..., N) -> (...)."""
+    the same way; |L_hat| far below it means the readings cancel. (..., N, 2), (..., N) -> (...).
+    `weights` as for ascending_direction."""
     positions = np.asarray(positions, dtype=float)
-    x, d = _offsets(positions)
+    x, d = _offsets(positions, weights)
     s = np.einsum("...n,...n->...", np.abs(np.asarray(values, dtype=float)),
                   np.linalg.norm(x, axis=-1))
-    return s * _scale(positions.shape[-2], d)
+    n = positions.shape[-2] if weights is None else np.sum(weights, axis=-1)
+    return s * _scale(n, d)
 
 
 def guiding_direction(

@@ -101,12 +101,12 @@ def _unicycle_rhs(field, dyn: UnicycleDynamics, pos, alpha, theta):
     else:
         delta = seeking.heading_error(alpha, m_d)
     omega = seeking.turn_rate(delta, dyn.k_gamma, dyn.max_rate)
-    vel = _swarm_major(seeking.unicycle_velocity(alpha, dyn.speed))
+    vel = swarm_major(seeking.unicycle_velocity(alpha, dyn.speed))
     v_c = seeking.centroid(vel)
     # omega_d = (L x L') / |L|^2 with L = sum sigma_i x_i; the 1/(N D^2) factor only scales L
     # along itself and drops out of the cross product.
     x = pos - seeking.centroid(pos)[..., None, :]
-    grad = _swarm_major(field.gradient(pos))
+    grad = swarm_major(field.gradient(pos))
     s_dot = np.einsum("...ni,...ni->...n", grad, vel)
     big_l = np.einsum("...n,...ni->...i", values, x)
     big_l_dot = np.einsum("...n,...ni->...i", s_dot, x) + np.einsum(
@@ -126,7 +126,7 @@ def _free_velocity(field, dyn: FreeDynamics, centre, offsets):
     return seeking.ascending_direction(pos, field.value(pos))
 
 
-def _swarm_major(a) -> np.ndarray:
+def swarm_major(a) -> np.ndarray:
     """A copy of `a` (S, ...) laid out with the swarm index fastest in memory.
 
     The arrays keep their (S, N, 2) shape; only the strides change. Reductions over robots and
@@ -137,7 +137,8 @@ def _swarm_major(a) -> np.ndarray:
     return np.ascontiguousarray(a.T).T
 
 
-def _steps(duration: float, dt: float) -> int:
+def step_count(duration: float, dt: float) -> int:
+    """How many steps of at most `dt` s cover `duration` s; ValueError unless both > 0."""
     if not (duration > 0 and dt > 0):
         raise ValueError(f"duration and dt must be positive, got {duration}, {dt}")
     return max(1, int(np.ceil(duration / dt - 1e-9)))
@@ -170,10 +171,10 @@ def simulate(
     centroid distance over the last `tail` fraction of the run. Centroids are recorded every
     `record_every` seconds, and all robots of the swarms listed in `record`.
     """
-    pos = _swarm_major(positions)
+    pos = swarm_major(positions)
     if pos.ndim != 3 or pos.shape[-1] != 2:
         raise ValueError(f"positions must have shape (S, N, 2), got {pos.shape}")
-    steps = _steps(duration, dt)
+    steps = step_count(duration, dt)
     dt = duration / steps
     every = max(1, round(record_every / dt))
     rec = np.asarray(record, dtype=int)
@@ -216,7 +217,7 @@ class _System:
         if self.unicycle:
             if headings is None:
                 raise ValueError("unicycle dynamics need headings (S, N)")
-            self.state0 = (pos, _swarm_major(headings), _initial_theta(field, pos))
+            self.state0 = (pos, swarm_major(headings), _initial_theta(field, pos))
         else:
             self.state0 = (seeking.centroid(pos),)
 

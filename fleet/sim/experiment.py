@@ -16,9 +16,11 @@ import numpy as np
 
 from fleet.sim import dynamics as sim
 from fleet.sim import swarms
+from fleet.sim.outages import Outage, simulate_outages
 from fleet.sim.stats import summarize
 
 PLOTTED = 30  # swarms drawn in the centroid figures
+OUTAGES = "outages"  # the row of the unicycles with drop-outs and late joins
 
 
 @dataclass(frozen=True)
@@ -42,7 +44,8 @@ class Experiment:
     radius: tuple[float, float]
     k_gamma_compare: tuple[float, float]
     out: Path
-
+    outages: tuple[Outage, ...] = ()
+    rejoin: str = "gate"
 
     def unicycle(self, k_gamma: float | None = None) -> sim.UnicycleDynamics:
         """The unicycle dynamics of this experiment (with another gain, for Figure 6)."""
@@ -69,6 +72,15 @@ def run(exp: Experiment) -> tuple[dict, dict, np.ndarray, np.ndarray]:
         results[dyn] = res
         summaries[dyn] = summarize(res.stats, exp.speed if dyn == "unicycle" else None)
         summaries[dyn]["seconds"] = round(time.perf_counter() - started, 2)
+    if exp.outages:
+        started = time.perf_counter()
+        wrapped = sim.UnicycleDynamics(exp.speed, exp.k_gamma, exp.max_rate, heading="wrapped")
+        res = simulate_outages(exp.field, pos, headings, wrapped, exp.duration, exp.outages,
+                               exp.rejoin, dt=exp.dt, epsilons=exp.epsilons)
+        summaries[OUTAGES] = summarize(res.stats, exp.speed)
+        summaries[OUTAGES]["seconds"] = round(time.perf_counter() - started, 2)
+        summaries[OUTAGES]["outages"] = [vars(o) | {"robot": o.robot + 1} for o in exp.outages]
+        summaries[OUTAGES]["rejoin"] = exp.rejoin
     return results, summaries, pos, headings
 
 
@@ -79,7 +91,7 @@ def _fmt(v, spec: str = ".2f") -> str:
 def table(summaries: dict, exp: Experiment) -> str:
     """The text table `fleet sim` prints: one block of rows per dynamics."""
     eps_cols = "".join(f"  <{e:g} m  stay" for e in exp.epsilons)
-    head = f"{'dynamics':<9} {'swarms':>6}{eps_cols}  ratio med  p90   orbit m  deform m (bound)"
+    head = f"{'dynamics':<17} {'swarms':>6}{eps_cols}  ratio med  p90   orbit m  deform m (bound)"
     lines = [head, "-" * len(head)]
     for dyn, s in summaries.items():
         cells = ""
@@ -88,8 +100,9 @@ def table(summaries: dict, exp: Experiment) -> str:
             cells += f"  {row['reached']:>5.1%} {row['stays']:>5.1%}"
         first = s["epsilon"][f"{exp.epsilons[0]:g}"]
         bound = f"({exp.unicycle().deformation_bound:.2f})" if dyn == "unicycle" else ""
+        dyn = f"{dyn}/{exp.rejoin}" if dyn == OUTAGES else dyn
         lines.append(
-            f"{dyn:<9} {s['swarms']:>6}{cells}  {_fmt(first.get('ratio_median')):>9}"
+            f"{dyn:<17} {s['swarms']:>6}{cells}  {_fmt(first.get('ratio_median')):>9}"
             f" {_fmt(first.get('ratio_p90')):>5}  {_fmt(s['orbit_radius']['median']):>7}"
             f"  {_fmt(s['deformation']['max']):>8} {bound}"
         )

@@ -6,7 +6,9 @@ asked for again. A vehicle on the ground (disarmed, or under TAKEOFF_MIN) takes 
 ArduPlane does: TAKEOFF mode, arm, climb to TKOFF_ALT (done once it has stopped climbing above
 TAKEOFF_MIN, or after TAKEOFF_DEADLINE). MODE asks for GUIDED, unless a pilot took the vehicle
 out of it; LAYER gives its altitude layer (MAV_CMD_GUIDED_CHANGE_ALTITUDE, or its fallback).
-Then the vehicle is REJOINING: `fleet.station.formation` lets it into the sums.
+Both are done on their ACK, or once the telemetry shows them done after the request (a
+heartbeat in GUIDED, the altitude of the layer): a lossy radio may lose the ACK of a command
+that arrived. Then the vehicle is REJOINING: `fleet.core.formation` lets it into the sums.
 
 A refused or unacknowledged command is retried after `fleet.station.vehicle.backoff` seconds,
 again and again while the vehicle is alive (a lost one starts over when it is heard again);
@@ -27,6 +29,7 @@ from fleet.station.vehicle import Phase, Vehicle
 TAKEOFF_MIN = 10.0  # m above home: under this a vehicle counts as on the ground
 CLIMB_WINDOW = 2.0  # s of vehicle time over which a finished climb holds its altitude
 TAKEOFF_DEADLINE = 180.0  # s of vehicle time a take-off may take
+LAYER_TOLERANCE = 2.0  # m: a vehicle this close to its layer's altitude holds its layer
 
 
 class Admission:
@@ -49,13 +52,16 @@ class Admission:
         v.guided = False
         v.retry_at = now
         v.enter(Phase.STREAMS)
+        v.streams = list(self.config.stream_rates())
         self._event(now, v, "info", f"vehicle {v.sysid} {why}: asking for its streams")
 
     def progress(self, v: Vehicle, now: float) -> None:
         """Move `v` on if its step's commands are resolved, or send them when they are due."""
         if not v.admitting:
             return
-        if v.steps:
+        if (v.steps or v.attempts) and self._evident(v):
+            self._next(v, now)  # the telemetry shows it done: the ACK was lost, not the command
+        elif v.steps:
             if all(h.done for h in v.steps):
                 self._resolved(v, now)
         elif v.phase is Phase.CLIMB:
@@ -63,11 +69,22 @@ class Admission:
         elif now >= v.retry_at:
             self._send(v)
 
+    def _evident(self, v: Vehicle) -> bool:
+        """Whether the telemetry shows `v`'s MODE or LAYER step done whatever its ACK: its
+        heartbeat in GUIDED, or its altitude within LAYER_TOLERANCE of its layer."""
+        s = self.states[v.sysid]
+        if v.phase is Phase.MODE:
+            return s.custom_mode == PlaneMode.GUIDED
+        if v.phase is Phase.LAYER:
+            return abs(s.altitude - v.layer) <= LAYER_TOLERANCE
+        return False
+
     def _send(self, v: Vehicle) -> None:
         """The commands of `v`'s current step."""
         sysid, act = v.sysid, self.action
         if v.phase is Phase.STREAMS:
-            v.steps = act.request_streams(self.config.stream_rates(), [sysid])
+            rates = self.config.stream_rates()
+            v.steps = act.request_streams({name: rates[name] for name in v.streams}, [sysid])
         elif v.phase is Phase.TAKEOFF:
             v.steps = [act.set_mode(sysid, PlaneMode.TAKEOFF, wait=False)]
         elif v.phase is Phase.ARM:
@@ -80,11 +97,13 @@ class Admission:
     def _resolved(self, v: Vehicle, now: float) -> None:
         failed = [h for h in v.steps if not h.ok]
         if v.phase is Phase.STREAMS:
-            for h in failed:
-                if h.result is not None:  # refused: its default rate it is
-                    self._event(now, v, "warn", f"vehicle {v.sysid}: stream request "
-                                f"{h.params[0]:.0f} not accepted ({h.error}); using its "
-                                "default rate")
+            # request_streams gives one handle per message, in the order asked for
+            for name, h in zip(list(v.streams), v.steps, strict=True):
+                if h.ok or h.result is not None:
+                    v.streams.remove(name)
+                if not h.ok and h.result is not None:  # refused: its default rate it is
+                    self._event(now, v, "warn", f"vehicle {v.sysid}: stream request for "
+                                f"{name} not accepted ({h.error}); using its default rate")
             failed = [h for h in failed if h.result is None]  # unanswered: ask again
         if failed:
             wait = v.retry(now)

@@ -35,6 +35,11 @@ from fleet.station.vehicle import ADMITTING, Phase, Vehicle
 
 log = logging.getLogger(__name__)
 
+# s of vehicle time the start waits for three admissions (their steps retried meanwhile), and
+# then for the rest
+SETTLE_LIMIT = 60.0
+SETTLE_GRACE = 10.0
+
 
 class Station:
     """Flies the mission `config` over `link` with `controller`, logging to `recorder`.
@@ -206,20 +211,26 @@ class Station:
                       f"going on with {len(ids)} of {cfg.expected} vehicles {ids}{quiet}")
 
     def _settle(self) -> None:
-        """Poll until every admission has come through or waits for a retry (each command
-        ends after its tries, so this is bounded), then for the heartbeats that show GUIDED
-        (they follow the ACK; at most 3 s)."""
-        def busy(v: Vehicle, now: float) -> bool:
-            return v.phase in ADMITTING and (v.steps or v.phase is Phase.CLIMB
-                                             or v.retry_at <= now)
-
-        while any(busy(v, self.link.clock.now()) for v in self.vehicles.values()):
+        """Poll until every admission has come through, or at least three have and the others
+        still wait SETTLE_GRACE s later (the swarm sets off together), or SETTLE_LIMIT s of
+        vehicle time pass; then for the heartbeats that show GUIDED (they follow the ACK; at
+        most 3 s)."""
+        start = self.link.clock.now()
+        three = None  # vehicle time three admissions had come through
+        while (now := self.link.clock.now()) < start + SETTLE_LIMIT:
+            pending = [v for v in self.vehicles.values() if v.phase in ADMITTING]
+            admitted = sum(v.phase in (Phase.REJOINING, Phase.SEEKING)
+                           for v in self.vehicles.values())
+            if admitted >= 3 and three is None:
+                three = now
+            if not pending or (three is not None and now - three >= SETTLE_GRACE):
+                break
             self.poll(0.02)
             self._check_watchdog()
         deadline = self.link.clock.now() + 3.0
         while self.link.clock.now() < deadline and any(
             self.link.states[i].custom_mode != PlaneMode.GUIDED for i in self.link.ids()
-            if not self.vehicle(i).refused
+            if self.vehicle(i).phase in (Phase.REJOINING, Phase.SEEKING)
         ):
             self.poll(0.02)
 

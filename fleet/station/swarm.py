@@ -25,9 +25,13 @@ from fleet.records import ControlFrame, Event, EventKind
 from fleet.station.vehicle import FLYING, Phase
 
 WATCHED = frozenset({Phase.REJOINING, Phase.SEEKING, Phase.RELEASED})  # may go stale
-# s of vehicle time after an admission began before the vehicle's silence on positions starts
-# another (its streams may take a moment; and a vehicle that never streams is not re-admitted
-# every tick)
+# A vehicle whose positions stopped READMIT_AFTER s of vehicle time before the newest packet the
+# link has from anyone, while it is still heard, lost its streams (a reboot, a lost request):
+# it goes through admission again. Measured against the link's own traffic, so a stall of the
+# station (or of a simulator) that holds back every vehicle at once re-admits nobody.
+READMIT_AFTER = 2.0
+# s of vehicle time after an admission began before another for the same silence (its streams
+# may take a moment; a vehicle that never streams is not re-admitted at every tick)
 READMIT_HOLD = 5.0
 
 
@@ -75,13 +79,15 @@ class Swarm:
         guided = snap.modes == PlaneMode.GUIDED
         fresh = (snap.age < STALE_AFTER) & np.all(np.isfinite(snap.positions), axis=1)
         fresh &= np.isfinite(snap.headings)
+        states = st.link.states
+        newest = max((states[i].seen for i in snap.ids.tolist()), default=math.nan)
         phases = []
-        for sysid, ok, new in zip(snap.ids.tolist(), guided.tolist(), fresh.tolist(),
-                                  strict=True):
+        for sysid, ok in zip(snap.ids.tolist(), guided.tolist(), strict=True):
             v = st.vehicle(sysid)
+            silent = not newest - states[sysid].seen_position < READMIT_AFTER  # NaN: none yet
             if v.phase is Phase.JOINED:  # heard before it could be admitted: admit it now
                 st.admission.begin(v, now, "joined")
-            elif v.phase in WATCHED and not new and now - v.admitted_at >= READMIT_HOLD:
+            elif v.phase in WATCHED and silent and now - v.admitted_at >= READMIT_HOLD:
                 st.admission.begin(v, now, "stopped sending positions")
             elif ok:
                 v.in_guided()

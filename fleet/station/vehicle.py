@@ -67,6 +67,7 @@ class Vehicle:
         losses: how often its link was lost.  admissions: how often it was (re)admitted.
         admitted_at: vehicle time (s) its latest admission began.
         seeking_time: seconds of vehicle time it spent in the swarm's sums.
+        streams: the messages whose stream is still to be asked for (STREAMS).
         climb: (time, altitude) samples of its take-off climb, the last CLIMB_WINDOW s;
             climb_since: vehicle time (s) the climb began.
     """
@@ -85,6 +86,7 @@ class Vehicle:
     admissions: int = 0
     admitted_at: float = math.nan
     seeking_time: float = 0.0
+    streams: list[str] = field(default_factory=list)
     climb: list[tuple[float, float]] = field(default_factory=list)
     climb_since: float = math.nan
 
