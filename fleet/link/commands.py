@@ -192,6 +192,15 @@ class CommandTracker:
         self._finish(handle, error)
         return handle
 
+    def cancel(self, sysid: int) -> None:
+        """Forget every command to vehicle `sysid` (its link is lost: nothing can answer them);
+        their handles end with a CommandRejected saying so, not reported as refused."""
+        for key in [k for k in self._queues if k[0] == sysid]:
+            for handle in self._queues.pop(key):
+                handle.done = True
+                handle.error = CommandRejected(f"vehicle {sysid}: {handle.name} cancelled: "
+                                               "its link is lost")
+
     def check_timeouts(self) -> list[CommandHandle]:
         """Retry or fail commands whose ACK is overdue; return the ones that failed."""
         now = time.monotonic()

@@ -114,6 +114,7 @@ class Station:
         v = self.vehicle(e.vehicle)
         if e.kind is EventKind.LOST:
             v.lost()
+            self.link.commands.cancel(v.sysid)  # nobody will answer them
         elif e.kind is EventKind.BACK:
             v.heard_again()
             self.admission.begin(v, e.t_vehicle, "is back")

@@ -25,10 +25,10 @@ from fleet.records import ControlFrame, Event, EventKind
 from fleet.station.vehicle import FLYING, Phase
 
 WATCHED = frozenset({Phase.REJOINING, Phase.SEEKING, Phase.RELEASED})  # may go stale
-# A vehicle whose positions stopped READMIT_AFTER s of vehicle time before the newest packet the
-# link has from anyone, while it is still heard, lost its streams (a reboot, a lost request):
-# it goes through admission again. Measured against the link's own traffic, so a stall of the
-# station (or of a simulator) that holds back every vehicle at once re-admits nobody.
+# A vehicle heard for READMIT_AFTER s of vehicle time after its last position lost its streams
+# (a reboot, a lost request): it goes through admission again. Measured against its own
+# traffic, so neither a silence of the vehicle (that is a loss) nor a stall of the station (or
+# of a simulator), which holds back all of its packets at once, re-admits it.
 READMIT_AFTER = 2.0
 # s of vehicle time after an admission began before another for the same silence (its streams
 # may take a moment; a vehicle that never streams is not re-admitted at every tick)
@@ -80,11 +80,11 @@ class Swarm:
         fresh = (snap.age < STALE_AFTER) & np.all(np.isfinite(snap.positions), axis=1)
         fresh &= np.isfinite(snap.headings)
         states = st.link.states
-        newest = max((states[i].seen for i in snap.ids.tolist()), default=math.nan)
         phases = []
         for sysid, ok in zip(snap.ids.tolist(), guided.tolist(), strict=True):
             v = st.vehicle(sysid)
-            silent = not newest - states[sysid].seen_position < READMIT_AFTER  # NaN: none yet
+            s = states[sysid]
+            silent = not s.seen - s.seen_position < READMIT_AFTER  # NaN: no position yet
             if v.phase is Phase.JOINED:  # heard before it could be admitted: admit it now
                 st.admission.begin(v, now, "joined")
             elif v.phase in WATCHED and silent and now - v.admitted_at >= READMIT_HOLD:
