@@ -133,7 +133,7 @@ class Admission:
         elif v.phase is Phase.LAYER:
             v.enter(Phase.REJOINING)
             self._event(now, v, "info", f"vehicle {v.sysid} admitted after "
-                        f"{now - v.admitted_at:.1f} s: rejoining the swarm")
+                        f"{now - v.admitted_at:.1f} s: joining the swarm")
         if v.admitting and v.phase is not Phase.CLIMB:
             self._send(v)
 
