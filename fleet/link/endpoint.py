@@ -34,14 +34,25 @@ Address = tuple[str, int] | None
 _DROPPED = frozenset({"BAD_DATA"})
 
 
-def _split(spec: str) -> tuple[str, str, int]:
+KINDS = ("udpout", "udpin", "tcp")
+
+
+def parse_endpoint(spec: str) -> tuple[str, str, int]:
+    """(kind, host, port) of a connection string; LinkError naming it when it is not one."""
     try:
         kind, host, port = spec.split(":")
-        return kind, host, int(port)
+        number = int(port)
     except ValueError:
         raise LinkError(
             f"endpoint {spec!r}: expected udpout:HOST:PORT, udpin:ADDR:PORT or tcp:HOST:PORT"
         ) from None
+    if kind not in KINDS:
+        raise LinkError(f"endpoint {spec!r}: unknown kind {kind!r} (use udpout, udpin or tcp)")
+    if not host or any(c.isspace() for c in host):
+        raise LinkError(f"endpoint {spec!r}: no host")
+    if not 1 <= number <= 65535:
+        raise LinkError(f"endpoint {spec!r}: port {number} is not in 1..65535")
+    return kind, host, number
 
 
 class Endpoint:
@@ -252,7 +263,7 @@ class Readiness:
 
 def open_endpoint(spec: str, connect_timeout: float = 3.0) -> Endpoint:
     """Open a connection string; raise LinkError naming it when it cannot be opened."""
-    kind, host, port = _split(spec)
+    kind, host, port = parse_endpoint(spec)
     try:
         if kind == "udpout":
             sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -271,6 +282,7 @@ def open_endpoint(spec: str, connect_timeout: float = 3.0) -> Endpoint:
             sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
             sock.setblocking(False)
             return Endpoint(spec, sock, (host, port), stream=True)
-    except OSError as exc:
-        raise LinkError(f"endpoint {spec!r} cannot be opened: {exc.strerror or exc}") from None
+    except (OSError, OverflowError) as exc:
+        raise LinkError(f"endpoint {spec!r} cannot be opened: "
+                        f"{getattr(exc, 'strerror', None) or exc}") from None
     raise LinkError(f"endpoint {spec!r}: unknown kind {kind!r} (use udpout, udpin or tcp)")

@@ -13,8 +13,10 @@ from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
-from fleet.errors import MissionError
+from fleet.errors import LinkError, MissionError
+from fleet.link.endpoint import parse_endpoint
 from fleet.mission.fault_tables import TABLES, read_tables
+from fleet.mission.ranges import MAX_TOP_LAYER, RANGES
 from fleet.mission.spec import (
     ControlSpec,
     Mission,
@@ -36,27 +38,6 @@ _CHOICES = {
     ("sim", "dynamics"): ("free", "unicycle", "both"),
 }
 
-_POSITIVE = {
-    ("swarm", "radius"), ("swarm", "count"), ("control", "k_gamma"), ("control", "speed"),
-    ("control", "rate_hz"),
-    ("control", "max_turn_rate"), ("run", "duration"), ("run", "epsilon"), ("vehicles", "speedup"),
-    ("vehicles", "roll_limit_deg"), ("vehicles", "wait"), ("sim", "swarms"), ("sim", "robots"),
-    ("sim", "dt"), ("sim", "centroid_std"),
-}
-
-_NON_NEGATIVE = {
-    ("run", "hold"), ("vehicles", "roll_tau"), ("vehicles", "altitude_step"),
-    ("sensor", "noise_std"), ("control", "degenerate_below"), ("swarm", "seed"),
-    ("sensor", "seed"), ("sim", "seed"),
-}
-
-# Closed ranges beyond the sign: (low, high) and what the bound means.
-_RANGES = {
-    ("vehicles", "roll_limit_deg"): (1.0, 89.0, "a bank limit in degrees"),
-    ("control", "rate_hz"): (0.5, 100.0, "control ticks per second of vehicle time"),
-    ("vehicles", "altitude"): (10.0, 10000.0, "metres above home for the first layer"),
-    ("vehicles", "speedup"): (0.01, 1000.0, "a simulation speed-up"),
-}
 MAX_VEHICLES = 254  # MAVLink system ids 1..255, 255 being the ground station
 
 
@@ -94,36 +75,63 @@ class _Checker:
             return self.sequence(section, name, value)
         raise self.fail(key, f"unsupported value {value!r}")
 
-    def numbers(self, key: str, value: Any, length: int | None = None) -> tuple[float, ...]:
+    def numbers(self, key: str, value: Any, length: int | None = None,
+                limits: tuple[float, float, str] | None = None) -> tuple[float, ...]:
         if not isinstance(value, list) or not all(
             isinstance(v, _NUMBER) and not isinstance(v, bool) for v in value
         ):
             raise self.fail(key, f"expected a list of numbers, got {value!r}")
         if length is not None and len(value) != length:
             raise self.fail(key, f"expected {length} numbers, got {len(value)}")
+        for v in value:
+            self.within(key, float(v), limits)
         return tuple(float(v) for v in value)
+
+    def within(self, key: str, value: float, limits: tuple[float, float, str] | None) -> None:
+        """MissionError naming `key` unless `value` lies in `limits` (low, high, what)."""
+        if limits is None:
+            return
+        low, high, what = limits
+        if not low <= value <= high:  # NaN fails too
+            raise self.fail(key, f"expected {what} in [{_number(low)}, {_number(high)}], got "
+                                 f"{value!r}")
 
     def sequence(self, section: str, name: str, value: Any) -> tuple:
         key = f"[{section}] {name}"
         pairs = {("swarm", "centre"), ("vehicles", "wind"), ("sim", "radius"),
                  ("sim", "k_gamma_compare")}
+        limits = RANGES.get((section, name))
         if (section, name) in pairs:
-            return self.numbers(key, value, 2)
+            return self.numbers(key, value, 2, limits)
         if (section, name) == ("vehicles", "home"):
             return self.numbers(key, value, 3)
         if (section, name) in {("swarm", "headings_deg"), ("sim", "epsilons")}:
-            return self.numbers(key, value)
+            return self.numbers(key, value, None, limits)
         if (section, name) == ("swarm", "positions"):
             if not isinstance(value, list):
                 raise self.fail(key, f"expected a list of [east, north] pairs, got {value!r}")
-            return tuple(self.numbers(f"{key}[{i}]", p, 2) for i, p in enumerate(value))
+            return tuple(self.numbers(f"{key}[{i}]", p, 2, limits) for i, p in enumerate(value))
         if (section, name) == ("vehicles", "endpoints"):
-            if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
-                raise self.fail(key, f"expected a list of connection strings, got {value!r}")
-            return tuple(value)
+            return self.endpoints(key, value)
         if section == "vehicles" and name in TABLES:
             return read_tables(self.fail, key, name, value)
         raise self.fail(key, f"unsupported list {value!r}")
+
+    def endpoints(self, key: str, value: Any) -> tuple[str, ...]:
+        """Connection strings, each parsed (scheme, host, port) and none twice."""
+        if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+            raise self.fail(key, f"expected a list of connection strings, got {value!r}")
+        seen = {}
+        for i, spec in enumerate(value):
+            try:
+                parsed = parse_endpoint(spec)
+            except LinkError as exc:
+                raise self.fail(f"{key}[{i}]", str(exc)) from None
+            if parsed in seen:
+                raise self.fail(f"{key}[{i}]", f"{spec!r} is the same endpoint as "
+                                               f"{key}[{seen[parsed]}]")
+            seen[parsed] = i
+        return tuple(value)
 
     def section(self, cls, section: str, table: Any):
         if not isinstance(table, dict):
@@ -137,15 +145,8 @@ class _Checker:
                     f"unknown key (expected one of: {', '.join(sorted(known))})",
                 )
             values[name] = self.convert(section, name, value, known[name])
-            if (section, name) in _POSITIVE and not values[name] > 0:
-                raise self.fail(f"[{section}] {name}", f"must be positive, got {value!r}")
-            if (section, name) in _NON_NEGATIVE and values[name] < 0:
-                raise self.fail(f"[{section}] {name}", f"must be >= 0, got {value!r}")
-            if (section, name) in _RANGES:
-                low, high, what = _RANGES[section, name]
-                if not low <= values[name] <= high:
-                    raise self.fail(f"[{section}] {name}",
-                                    f"expected {what} in [{low:g}, {high:g}], got {value!r}")
+            if isinstance(values[name], int | float) and not isinstance(values[name], bool):
+                self.within(f"[{section}] {name}", values[name], RANGES.get((section, name)))
         return cls(**values)
 
 
@@ -216,10 +217,16 @@ def _cross_check(m: Mission, check: _Checker) -> None:
             if item.vehicle > s.count:
                 raise check.fail(f"[vehicles] {key}",
                                  f"vehicle {item.vehicle} does not exist (count is {s.count})")
-    lat, lon, _ = m.vehicles.home
-    if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
-        raise check.fail("[vehicles] home", f"expected [lat, lon, alt] with lat in [-90, 90] "
-                                            f"and lon in [-180, 180], got {list(m.vehicles.home)}")
+    lat, lon, alt = m.vehicles.home
+    if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0 and -500.0 <= alt <= 10000.0):
+        raise check.fail("[vehicles] home", f"expected [lat, lon, alt] with lat in [-90, 90], "
+                                            f"lon in [-180, 180] and alt in [-500, 10000] m, got "
+                                            f"{list(m.vehicles.home)}")
+    v = m.vehicles
+    top = v.altitude + (max(s.count, len(v.endpoints)) - 1) * v.altitude_step
+    if top > MAX_TOP_LAYER:
+        raise check.fail("[vehicles] altitude_step", f"the top layer would be {top:g} m above "
+                                                     f"home; at most {MAX_TOP_LAYER:g} m")
     lo, hi = m.sim.radius
     if not 0 < lo <= hi:
         raise check.fail("[sim] radius", f"expected 0 < min <= max, got {[lo, hi]}")
@@ -237,6 +244,11 @@ def check_base_port(port: int, count: int, fail) -> None:
     if not 1024 <= port <= top:
         raise fail("[vehicles] base_port", f"expected 1024..{top} for {count} vehicles "
                                            f"(vehicle i on base_port + 10 i), got {port}")
+
+
+def _number(x: float) -> str:
+    """x as written in a mission file: whole numbers without a point."""
+    return str(int(x)) if math.isfinite(x) and x == int(x) and abs(x) < 1e15 else f"{x:g}"
 
 
 def load_mission(path: str | Path) -> Mission:

@@ -37,8 +37,11 @@ def read_grid(path: Path, extent, fill: float | None = None) -> GridField:
             raise FieldError(f"{path}: grid files must be .npy or .csv, not '{path.suffix}'")
     except FieldError:
         raise
-    except (OSError, ValueError) as exc:
-        raise FieldError(f"{path}: cannot read grid: {exc}") from None
+    except Exception as exc:  # noqa: BLE001 - numpy raises many kinds on a damaged file
+        raise FieldError(f"{path}: cannot read grid: {exc or type(exc).__name__}") from None
+    if not isinstance(values, np.ndarray) or values.dtype.kind not in "biuf":
+        kind = getattr(values, "dtype", type(values))
+        raise FieldError(f"{path}: a grid must hold real numbers, got {kind}")
     return GridField(values=values, extent=tuple(extent), fill=fill, name=str(path))
 
 

@@ -1,0 +1,49 @@
+"""The range of every number in a mission file: what the station and the fakes can really fly.
+
+Each entry is (low, high, what): the closed interval a value (or each number of a list) must lie
+in, and what the number is, for the error message. A number outside names its key and the range.
+"""
+
+from __future__ import annotations
+
+import math
+
+SEED = (0, 2**32 - 1, "a seed")
+METRES = (-1e5, 1e5, "metres from home")
+
+RANGES: dict[tuple[str, str], tuple[float, float, str]] = {
+    ("swarm", "count"): (1, 254, "vehicles (MAVLink system ids 1..254)"),
+    ("swarm", "radius"): (1e-3, 1e5, "metres"),
+    ("swarm", "centre"): METRES,
+    ("swarm", "positions"): METRES,
+    ("swarm", "headings_deg"): (-720.0, 720.0, "degrees"),
+    ("swarm", "seed"): SEED,
+    ("control", "k_gamma"): (1e-4, 100.0, "a gain in 1/s"),
+    ("control", "speed"): (1e-3, 200.0, "an airspeed in m/s"),
+    ("control", "max_turn_rate"): (1e-4, math.inf, "a turn rate in rad/s"),
+    ("control", "rate_hz"): (0.5, 100.0, "control ticks per second of vehicle time"),
+    ("control", "degenerate_below"): (0.0, 1.0, "a degeneracy measure"),
+    ("run", "duration"): (1e-3, 1e6, "seconds of vehicle time"),
+    ("run", "epsilon"): (1e-6, 1e6, "metres"),
+    ("run", "hold"): (0.0, 1e6, "seconds of vehicle time"),
+    ("vehicles", "speedup"): (0.01, 1000.0, "a simulation speed-up"),
+    ("vehicles", "base_port"): (1024, 65535, "a UDP port"),
+    ("vehicles", "roll_limit_deg"): (1.0, 89.0, "a bank limit in degrees"),
+    ("vehicles", "roll_tau"): (0.0, 10.0, "seconds"),
+    ("vehicles", "wind"): (-50.0, 50.0, "m/s"),
+    ("vehicles", "altitude"): (10.0, 10000.0, "metres above home for the first layer"),
+    ("vehicles", "altitude_step"): (0.0, 1000.0, "metres between layers"),
+    ("vehicles", "wait"): (0.1, 3600.0, "wall seconds"),
+    ("sensor", "noise_std"): (0.0, 1e6, "field units"),
+    ("sensor", "seed"): SEED,
+    ("sim", "swarms"): (1, 10**6, "swarms"),
+    ("sim", "robots"): (3, 1000, "robots a swarm"),
+    ("sim", "dt"): (1e-5, 10.0, "seconds"),
+    ("sim", "centroid_std"): (1e-6, 1e6, "metres"),
+    ("sim", "radius"): (1e-6, 1e6, "metres"),
+    ("sim", "epsilons"): (1e-9, 1e6, "metres"),
+    ("sim", "k_gamma_compare"): (1e-4, 100.0, "gains in 1/s"),
+    ("sim", "seed"): SEED,
+}
+
+MAX_TOP_LAYER = 20000.0  # m above home: altitude + (count - 1) * altitude_step at the most
