@@ -103,6 +103,10 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--power-on", type=opt.power_on, action="append", default=[],
                     help="SYSID:SIM_SECONDS: nothing is heard of the vehicle before then; its "
                     "time_boot_ms starts then (repeatable)")
+    ap.add_argument("--wild", type=opt.wild, action="append", default=[],
+                    help="SYSID:FROM:UNTIL:KIND: from FROM to UNTIL sim seconds the vehicle "
+                    "also sends values no aircraft sends, KIND one of clock, attitude, "
+                    "airspeed, position, jump, reading (repeatable)")
     ap.add_argument("--link", type=opt.link, action="append", default=[],
                     help="SYSID|all:down|up|both:KEY=VALUE,...: impair a radio link, KEY one of "
                     "loss, duplicate, reorder (probabilities) and latency, jitter (sim seconds), "
@@ -154,6 +158,7 @@ def config(args: argparse.Namespace) -> Config:
                   faults=tuple(args.fault), rejects=tuple(args.reject),
                   switches=tuple(args.mode_at), texts=tuple(args.text),
                   reboots=tuple(args.reboot), power_ons=tuple(args.power_on),
+                  wilds=tuple(args.wild),
                   links=tuple(args.link), profile=args.profile,
                   on_ground=args.on_ground, guided_slew=not args.no_guided_slew)
 

@@ -2,8 +2,9 @@
 
 Link drops (`Fault`), a pilot's or failsafe's mode switch (`ModeSwitch`), commands refused
 (`Reject`, applied by the vehicle as commands arrive), messages the autopilot reports (`Text`,
-a STATUSTEXT such as ArduPilot's "GPS Glitch" at MAV_SEVERITY_CRITICAL), an autopilot reboot
-(`Reboot`: silent while it restarts, then its time_boot_ms from 0, its streams back to the
+a STATUSTEXT such as ArduPilot's "GPS Glitch" at MAV_SEVERITY_CRITICAL), wild telemetry
+(`Wild`: values no aircraft reports, as a corrupted link or a forger sends), an autopilot
+reboot (`Reboot`: silent while it restarts, then its time_boot_ms from 0, its streams back to the
 heartbeat alone and its ground station forgotten, as ArduPlane after a reset) and a late
 power-on (`PowerOn`: nothing heard of it before). `Schedule` applies the timed ones after every
 physics step. Times are seconds of the fakes' simulation time since they started.
@@ -57,6 +58,45 @@ class Text:
     text: str
 
 
+WILD_KINDS = ("clock", "attitude", "airspeed", "position", "jump", "reading")
+WILD_PERIOD = 0.1  # sim seconds between wild messages while a Wild fault lasts
+
+
+@dataclass(frozen=True)
+class Wild:
+    """From sim time `start` to `end` vehicle sysid also sends, every WILD_PERIOD, one message
+    no aircraft sends, of `kind`: "clock" (SYSTEM_TIME with time_boot_ms 4294000000),
+    "attitude" (ATTITUDE with yaw NaN at time_boot_ms 0xFFFFFFFF), "airspeed" (VFR_HUD
+    airspeed and ground speed infinite), "position" (GLOBAL_POSITION_INT lat/lon at the int32
+    limit), "jump" (GLOBAL_POSITION_INT 0.05 degrees, some 5 km, north-east of home, as a
+    GPS glitch) or "reading" (NAMED_VALUE_FLOAT FIELD NaN)."""
+
+    sysid: int
+    start: float
+    end: float
+    kind: str
+
+
+def wild_message(kind: str, mav, uptime: float, home: tuple[float, float, float]):
+    """The message of a `Wild` fault of `kind`, encoded with `mav`, for a vehicle `uptime`
+    seconds after its boot, `home` (lat, lon degrees, alt m)."""
+    ms = int(uptime * 1000)
+    if kind == "clock":
+        return mav.system_time_encode(0, 4294000000)
+    if kind == "attitude":
+        return mav.attitude_encode(0xFFFFFFFF, 0.0, 0.0, math.nan, 0.0, 0.0, 0.0)
+    if kind == "airspeed":
+        return mav.vfr_hud_encode(math.inf, math.inf, 0, 45, 100.0, 0.0)
+    if kind == "reading":
+        return mav.named_value_float_encode(ms, b"FIELD", math.nan)
+    if kind == "position":
+        lat = lon = 2**31 - 1
+    else:  # "jump"
+        lat, lon = int((home[0] + 0.05) * 1e7), int((home[1] + 0.05) * 1e7)
+    return mav.global_position_int_encode(ms, lat, lon, int(home[2] * 1000) + 100000, 100000,
+                                          0, 0, 0, 0)
+
+
 @dataclass(frozen=True)
 class Reboot:
     """At sim time `at` vehicle sysid's autopilot resets: silent for `down` seconds, then it
@@ -82,7 +122,8 @@ class Schedule:
     """The timed faults of a run; `apply(server)` after each physics step carries out what has
     come due (and keeps each vehicle's silence as its faults say)."""
 
-    def __init__(self, faults=(), switches=(), texts=(), reboots=(), power_ons=()) -> None:
+    def __init__(self, faults=(), switches=(), texts=(), reboots=(), power_ons=(),
+                 wilds=()) -> None:
         # (sysid, from, until): the vehicle is silent (no packet either way) from..until
         self.quiet = ([(f.sysid, f.silent_at, f.back_at) for f in faults]
                       + [(r.sysid, r.at, r.at + r.down) for r in reboots]
@@ -91,10 +132,15 @@ class Schedule:
                               + [(tx.at, "text", tx) for tx in texts]
                               + [(r.at + r.down, "boot", r) for r in reboots]
                               + [(p.at, "boot", p) for p in power_ons], key=lambda e: e[0])
+        self.wilds = list(wilds)
+        self._next_wild = -math.inf
 
     def apply(self, srv) -> None:
         """Carry out on `srv` (a fakes.server.Server) every fault due at its time."""
         t = srv.t
+        if self.wilds and t >= self._next_wild:
+            self._next_wild = t + WILD_PERIOD
+            self._send_wild(srv, t)
         if self.quiet:
             silent = srv.silent.copy()
             silent[:] = False
@@ -120,3 +166,8 @@ class Schedule:
             else:
                 vehicle.text(item.severity, item.text)
 
+    def _send_wild(self, srv, t: float) -> None:
+        for w in self.wilds:
+            if w.start <= t < w.end and 1 <= w.sysid <= len(srv.vehicles):
+                v = srv.vehicles[w.sysid - 1]
+                srv.send(v, wild_message(w.kind, v.mav, srv.uptime(w.sysid - 1), srv.home))

@@ -9,7 +9,7 @@ import math
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from fakes import aircraft as A
-from fakes.faults import Fault, ModeSwitch, PowerOn, Reboot, Reject, Text
+from fakes.faults import WILD_KINDS, Fault, ModeSwitch, PowerOn, Reboot, Reject, Text, Wild
 from fakes.impair import Impairment, LinkSpec
 
 _NAMES = {name: number for number, name in A.MODE_NAMES.items()}
@@ -88,6 +88,19 @@ def power_on(text: str) -> PowerOn:
     except ValueError:
         raise argparse.ArgumentTypeError(
             f"--power-on wants SYSID:SIM_SECONDS, got {text!r}") from None
+
+
+def wild(text: str) -> Wild:
+    try:
+        sysid, start, end, kind = text.split(":")
+        w = Wild(int(sysid), float(start), float(end), kind)
+        if kind not in WILD_KINDS or not w.start < w.end:
+            raise ValueError
+        return w
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--wild wants SYSID:FROM:UNTIL:KIND (sim seconds FROM < UNTIL, KIND one of "
+            f"{', '.join(WILD_KINDS)}), got {text!r}") from None
 
 
 def link(text: str) -> LinkSpec:

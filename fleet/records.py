@@ -88,6 +88,7 @@ class EventKind(enum.Enum):
     MODE = "mode"  # its heartbeat reports another flight mode
     ARMING = "arming"  # armed or disarmed
     STATUSTEXT = "statustext"  # the vehicle's own message
+    BAD_DATA = "bad data"  # telemetry breaking fleet.link.sanity's rules, dropped
     ACCEPTED = "accepted"  # a command acknowledged with ACCEPTED
     REJECTED = "rejected"  # a command refused (DENIED, FAILED, ...) or never acknowledged
     FALLBACK = "fallback"  # a command the vehicle does not support, replaced by another

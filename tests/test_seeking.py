@@ -29,7 +29,8 @@ def test_exact_direction_ascends_for_non_degenerate_geometry(positions, std):
 @settings(max_examples=200, deadline=None)
 @given(swarm, st.sampled_from(["gaussian", "quadratic"]))
 def test_l_hat_is_within_m_d_of_l(positions, kind):
-    """Prop. 2.3: |L_hat - L| <= M D with |H| <= 2M."""
+    """Prop. 2.3: |L_hat - L| <= M D with |H| <= 2M, plus what float rounding of the readings
+    adds: sigma(r_i) carries an error of ~eps |sigma|, which L_hat divides by D."""
     if kind == "gaussian":
         field = gaussian(8.0)
     else:
@@ -37,10 +38,12 @@ def test_l_hat_is_within_m_d_of_l(positions, kind):
     rc = seeking.centroid(positions)
     x = positions - rc
     d = np.linalg.norm(x, axis=1).max()
-    l_hat = seeking.ascending_direction(positions, field.value(positions))
+    values = field.value(positions)
+    l_hat = seeking.ascending_direction(positions, values)
     l_exact = seeking.exact_ascending_direction(positions, field.gradient(rc))
     m = field.hessian_bound / 2
-    assert np.linalg.norm(l_hat - l_exact) <= m * d * (1 + 1e-9) + 1e-12
+    rounding = 8 * np.finfo(float).eps * np.abs(values).max() / d if d > 0 else 0.0
+    assert np.linalg.norm(l_hat - l_exact) <= m * d * (1 + 1e-9) + 1e-12 + rounding
 
 
 @settings(max_examples=100, deadline=None)

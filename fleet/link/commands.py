@@ -222,3 +222,7 @@ class CommandTracker:
                 failed.append(handle)
         return failed
 
+
+def padded(params) -> tuple[float, ...]:
+    """The seven parameters of a command (a sequence of up to seven numbers), missing ones 0."""
+    return tuple(float(v) for v in params) + (0.0,) * (7 - len(params))

@@ -35,7 +35,7 @@ from fleet.errors import LinkError
 from fleet.link import geo
 from fleet.link.clock import Clock, VehicleClock
 from fleet.link.codec import Packet
-from fleet.link.commands import CommandHandle, CommandTracker
+from fleet.link.commands import CommandHandle, CommandTracker, padded
 from fleet.link.endpoint import Address, Endpoint, Readiness, Route, open_endpoint
 from fleet.link.protocol import (
     GCS_SYSID,
@@ -45,6 +45,7 @@ from fleet.link.protocol import (
     gcs_heartbeat,
     is_vehicle,
 )
+from fleet.link.rejections import BadData
 from fleet.link.state import StateUpdater, Telemetry, VehicleState, telemetry
 from fleet.link.tlog import TlogWriter
 from fleet.records import Event, EventKind
@@ -97,7 +98,7 @@ class Link:
         self.states: dict[int, VehicleState] = self.roster.states
         self.endpoints: list[Endpoint] = []
         self._routes: dict[int, Route] = {}
-        self._updater = StateUpdater(self.frame)
+        self._updater, self._bad = StateUpdater(self.frame), BadData()
         self._events: list[Event] = []
         self._readiness = Readiness()
         self._command_timeout = command_timeout
@@ -210,15 +211,20 @@ class Link:
         if not s.alive:
             self._events.append(self.roster.back(seen, s))
         if p.values is not None:
-            reported = self._updater.apply_fields(s, msgid, p.values, seen, wall)
-            if reported is not None:
-                self._observe(s, reported, seen, wall)
+            self._applied(s, self._updater.apply_fields(s, msgid, p.values, seen, wall), seen,
+                          wall)
 
-    def _observe(self, s: VehicleState, reported: float, seen: float, wall: float) -> None:
-        """Feed the clock the vehicle time `reported` (s) of vehicle `s`; say so if it rebooted."""
-        self.clock.observe(s.sysid, reported, wall)
-        if s.rebooted:
-            self._events.append(self.roster.rebooted(seen, s))
+    def _applied(self, s: VehicleState, reported: float | None, seen: float, wall: float
+                 ) -> None:
+        """After a reading of vehicle `s`: report what the updater dropped; feed the clock the
+        vehicle time `reported` (s), if any; say so if the vehicle rebooted."""
+        if self._updater.rejections:
+            self._events.extend(self._bad.report(self._updater.rejections, seen))
+            self._updater.rejections.clear()
+        if reported is not None:
+            self.clock.observe(s.sysid, reported, wall)
+            if s.rebooted:
+                self._events.append(self.roster.rebooted(seen, s))
 
     def _handle(self, ep: Endpoint, addr: Address, msg, seen: float, wall: float) -> None:
         """A pymavlink message: what the fast path does not take (see fleet.link.codec)."""
@@ -235,9 +241,7 @@ class Link:
                 if handle is not None:
                     self._report(handle)
         else:
-            reported = self._updater.apply(s, msg, seen, wall)
-            if reported is not None:
-                self._observe(s, reported, seen, wall)
+            self._applied(s, self._updater.apply(s, msg, seen, wall), seen, wall)
 
     def _heartbeat(self, ep: Endpoint, addr: Address, sysid: int, compid: int, kind: int,
                    autopilot: int, base_mode: int, custom_mode: int, seen: float) -> None:
@@ -362,9 +366,9 @@ class Link:
             fallback: (command, params, frame) sent instead if the vehicle answers UNSUPPORTED.
         """
         if fallback is not None:
-            fallback = (fallback[0], _padded(fallback[1]), fallback[2])
+            fallback = (fallback[0], padded(fallback[1]), fallback[2])
         return self.commands.submit(
-            CommandHandle(sysid, command, _padded(params), frame, report, fallback))
+            CommandHandle(sysid, command, padded(params), frame, report, fallback))
 
     def wait(self, handles: Iterable[CommandHandle], raise_errors: bool = True,
              ) -> list[CommandHandle]:
@@ -390,7 +394,3 @@ class Link:
         """
         return self.wait([self.send_command(sysid, command, params, frame)])[0]
 
-
-def _padded(params: Sequence[float]) -> tuple[float, ...]:
-    """The seven parameters of a command, missing ones 0."""
-    return tuple(float(v) for v in params) + (0.0,) * (7 - len(params))

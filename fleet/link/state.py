@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from fleet.link import geo
+from fleet.link import geo, sanity
 from fleet.records import LinkFrame
 
 NAN = float("nan")
@@ -52,6 +52,7 @@ class VehicleState:
         alive: anything heard from it within the last 3 s of vehicle time.
         rebooted: its time_boot_ms restarted since the link last said so.
         packets: good packets received from it.
+        rejected: readings dropped by fleet.link.sanity's rules.
     """
 
     sysid: int
@@ -80,6 +81,7 @@ class VehicleState:
     alive: bool = False
     rebooted: bool = False
     packets: int = 0
+    rejected: int = 0
 
     @property
     def position(self) -> np.ndarray:
@@ -178,6 +180,9 @@ class StateUpdater:
 
     Runs for every packet (N vehicles x 80 Hz), so it only stores numbers: the frame
     conversions that need numpy happen once per snapshot, over all vehicles, in `telemetry`.
+    Every field it stores passes fleet.link.sanity's rules first; a message that breaks one
+    is dropped whole, counted in the state's `rejected` and listed in `rejections` (the state,
+    the message name and why) for the link to report and clear.
 
     Args:
         frame: the mission's local frame (geodetic -> ENU); None while it is not known (then
@@ -186,24 +191,28 @@ class StateUpdater:
 
     def __init__(self, frame: geo.LocalFrame | None) -> None:
         self.frame = frame
+        self.rejections: list[tuple[VehicleState, str, str]] = []
+
+    def _reject(self, s: VehicleState, name: str, why: str) -> None:
+        s.rejected += 1
+        self.rejections.append((s, name, why))
 
     def apply(self, s: VehicleState, m, seen: float, wall: float) -> float | None:
         """Apply the pymavlink telemetry message `m` (GLOBAL_POSITION_INT, ATTITUDE, VFR_HUD,
         NAMED_VALUE_FLOAT; others are ignored) seen at mission time `seen` and monotonic `wall`
         seconds. Returns the vehicle time (s) it reports for the vehicle clock: positions, which
-        stream fastest, and SYSTEM_TIME do; else None."""
+        stream fastest, and SYSTEM_TIME do (unless dropped); else None."""
         kind = m.get_type()
         if kind == "GLOBAL_POSITION_INT":
-            self.position(s, m, seen, wall)
-            return m.time_boot_ms * 1e-3
+            return self.position(s, m, seen, wall)
         if kind == "ATTITUDE":
-            self.attitude(s, m)
+            self.attitude(s, m, seen)
         elif kind == "VFR_HUD":
             self.vfr_hud(s, m)
         elif kind == "NAMED_VALUE_FLOAT":
             self.named_value(s, m, seen)
         elif kind == "SYSTEM_TIME":
-            return m.time_boot_ms * 1e-3
+            return self.system_time(s, m.time_boot_ms, seen)
         return None
 
     def apply_fields(self, s: VehicleState, msgid: int, values: tuple, seen: float,
@@ -211,29 +220,49 @@ class StateUpdater:
         """The same as `apply` for the fields of a message decoded by the link's fast path
         (fleet.link.codec.FAST_MESSAGES, in wire order)."""
         if msgid == _GPI:
-            self.position_fields(s, values, seen, wall)
-            return values[0] * 1e-3
+            return self.position_fields(s, values, seen, wall)
         if msgid == _ATTITUDE:
-            self.attitude_fields(s, values)
+            self.attitude_fields(s, values, seen)
         elif msgid == _VFR_HUD:
             self.vfr_hud_fields(s, values)
         elif msgid == _SYSTEM_TIME:
-            return values[1] * 1e-3
+            return self.system_time(s, values[1], seen)
         return None
 
-    def position(self, s: VehicleState, m, seen: float, wall: float) -> None:
-        """GLOBAL_POSITION_INT (a pymavlink message): see position_fields."""
-        self.position_fields(s, (m.time_boot_ms, m.lat, m.lon, m.alt, m.relative_alt, m.vx,
-                                 m.vy, m.vz, m.hdg), seen, wall)
+    def system_time(self, s: VehicleState, time_boot_ms: int, seen: float) -> float | None:
+        """SYSTEM_TIME's time_boot_ms: the vehicle time (s) it reports, None when dropped."""
+        t = time_boot_ms * 1e-3
+        why = sanity.leap(t, s.t_position, seen, s.seen_position)
+        if why is not None:
+            self._reject(s, "SYSTEM_TIME", why)
+            return None
+        return t
 
-    def position_fields(self, s: VehicleState, values: tuple, seen: float, wall: float) -> None:
+    def position(self, s: VehicleState, m, seen: float, wall: float) -> float | None:
+        """GLOBAL_POSITION_INT (a pymavlink message): see position_fields."""
+        return self.position_fields(s, (m.time_boot_ms, m.lat, m.lon, m.alt, m.relative_alt,
+                                        m.vx, m.vy, m.vz, m.hdg), seen, wall)
+
+    def position_fields(self, s: VehicleState, values: tuple, seen: float,
+                        wall: float) -> float | None:
         """GLOBAL_POSITION_INT fields in wire order (time_boot_ms, lat, lon, alt, relative_alt,
-        vx, vy, vz, hdg): position, altitude, velocity and (if newer) heading."""
+        vx, vy, vz, hdg): position, altitude, velocity and (if newer) heading. Returns its
+        vehicle time (s), None when dropped."""
         t_ms, lat, lon, _, relative_alt, vx, vy, _, hdg = values
-        s.east, s.north = self.frame.to_enu(lat * 1e-7, lon * 1e-7)
-        s.altitude = relative_alt * 1e-3
-        s.v_east, s.v_north = vy * 1e-2, vx * 1e-2
         t = t_ms * 1e-3
+        lat, lon = lat * 1e-7, lon * 1e-7
+        why = sanity.leap(t, s.t_position, seen, s.seen_position)
+        if why is None:
+            east, north = self.frame.to_enu(lat, lon) if abs(lat) <= 90 else (NAN, NAN)
+            v_east, v_north = vy * 1e-2, vx * 1e-2
+            why = (sanity.position(lat, lon, east, north, relative_alt * 1e-3, v_east, v_north)
+                   or sanity.jump(east, north, s.east, s.north, t - s.t_position))
+        if why is not None:
+            self._reject(s, "GLOBAL_POSITION_INT", why)
+            return None
+        s.east, s.north = east, north
+        s.altitude = relative_alt * 1e-3
+        s.v_east, s.v_north = v_east, v_north
         if t < s.t_position - 1.0:  # the vehicle rebooted: its clock restarted
             s.t_heading = NAN
             s.rebooted = True
@@ -241,15 +270,21 @@ class StateUpdater:
         if hdg != 65535 and not t < s.t_heading:
             s.yaw = math.radians(hdg * 1e-2)
             s.t_heading = t
+        return t
 
-    def attitude(self, s: VehicleState, m) -> None:
+    def attitude(self, s: VehicleState, m, seen: float) -> None:
         """ATTITUDE (a pymavlink message): see attitude_fields."""
-        self.attitude_fields(s, (m.time_boot_ms, m.roll, m.pitch, m.yaw))
+        self.attitude_fields(s, (m.time_boot_ms, m.roll, m.pitch, m.yaw), seen)
 
-    def attitude_fields(self, s: VehicleState, values: tuple) -> None:
+    def attitude_fields(self, s: VehicleState, values: tuple, seen: float) -> None:
         """ATTITUDE fields in wire order (time_boot_ms, roll, pitch, yaw, ...): bank and (if
         newer) heading."""
         t = values[0] * 1e-3
+        why = (sanity.leap(t, s.t_position, seen, s.seen_position)
+               or sanity.attitude(values[1], values[2], values[3]))
+        if why is not None:
+            self._reject(s, "ATTITUDE", why)
+            return
         s.bank = values[1]
         if not t < s.t_heading:
             s.yaw = values[3]
@@ -261,12 +296,23 @@ class StateUpdater:
 
     def vfr_hud_fields(self, s: VehicleState, values: tuple) -> None:
         """VFR_HUD fields in wire order (airspeed, groundspeed, ...): the speeds, m/s."""
+        why = sanity.speeds(values[0], values[1])
+        if why is not None:
+            self._reject(s, "VFR_HUD", why)
+            return
         s.airspeed, s.groundspeed = values[0], values[1]
 
     def named_value(self, s: VehicleState, m, seen: float) -> None:
         """NAMED_VALUE_FLOAT "FIELD": the vehicle's own field reading."""
         name = m.name.rstrip("\x00") if isinstance(m.name, str) else m.name.decode().rstrip("\x00")
-        if name == "FIELD":
-            s.field_value = m.value
-            s.t_field = m.time_boot_ms * 1e-3
-            s.seen_field = seen
+        if name != "FIELD":
+            return
+        t = m.time_boot_ms * 1e-3
+        why = (sanity.leap(t, s.t_position, seen, s.seen_position)
+               or sanity.reading(m.value))
+        if why is not None:
+            self._reject(s, "NAMED_VALUE_FLOAT", why)
+            return
+        s.field_value = m.value
+        s.t_field = t
+        s.seen_field = seen

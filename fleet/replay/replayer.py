@@ -31,6 +31,7 @@ from fleet.link.protocol import (
     STALE_AFTER,
     Roster,
 )
+from fleet.link.rejections import BadData
 from fleet.link.state import StateUpdater, VehicleState, best_speeds, link_frame, telemetry
 from fleet.link.turns import MASK_ARDUPILOT, REJOINING_MARK
 from fleet.records import ControlFrame, Event
@@ -79,6 +80,7 @@ class ReplaySummary:
     wall_span: float = 0.0
     last_timestamp: float = math.nan
     recomputed: bool = False
+    bad_readings: dict[int, int] = field(default_factory=dict)
 
 
 class Replayer:
@@ -104,6 +106,7 @@ class Replayer:
         # Positions need the ENU origin; until it is known, the rest is applied without one.
         self._updater = StateUpdater(None if origin is None else geo.LocalFrame(*origin))
         self._origin_known = origin is not None
+        self._bad = BadData()
         self.clock = VehicleClock(initial_rate=clock_rate, wall=lambda: self._wall)
         self._gcs: set[int] = {GCS_SYSID}
         self._burst: list = []
@@ -154,9 +157,14 @@ class Replayer:
                 self._links(now, force=True)
             return
         if kind == "GLOBAL_POSITION_INT" and not self._origin_known:
+            if not (abs(msg.lat) <= 900_000_000 and abs(msg.lon) <= 1_800_000_000):
+                return  # no place on the Earth: no origin (fleet.link.sanity drops it too)
             self._updater = StateUpdater(geo.LocalFrame(msg.lat * 1e-7, msg.lon * 1e-7))
             self._origin_known = True
         reported = self._updater.apply(s, msg, now, self._wall)
+        if self._updater.rejections:
+            self._events(self._bad.report(self._updater.rejections, now))
+            self._updater.rejections.clear()
         if reported is not None:
             self.clock.observe(src, reported, self._wall)
             if s.rebooted:
@@ -292,6 +300,7 @@ class Replayer:
             self._start(first, wall, bursts=False)
         sm = self.summary
         sm.vehicles = sorted(self.states)
+        sm.bad_readings = {i: s.rejected for i, s in sorted(self.states.items()) if s.rejected}
         sm.duration = self.clock.now()
         sm.wall_span = self._wall
         if self._ts0 is not None:

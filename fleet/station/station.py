@@ -305,4 +305,6 @@ class Station:
             rejected=self._rejected, straight_line_bound=bound, seeking=flown,
             final=final,
             end_mode=cfg.end_mode, unconfirmed=dict(self._unconfirmed),
+            bad_readings={i: s.rejected for i, s in sorted(self.link.states.items())
+                          if s.rejected},
         )

@@ -32,7 +32,8 @@ class Summary:
     seeking: system id -> seconds it flew in the sums. final: system id -> its state at the end
     (the end mode when confirmed in it, else how far its lifecycle had come). end_mode: the
     mode the vehicles were sent at the end. unconfirmed: system id -> why it is not confirmed
-    in the end mode ("lost", "refused", "no answer").
+    in the end mode ("lost", "refused", "no answer"). bad_readings: system id -> telemetry
+    readings dropped by fleet.link.sanity's rules.
     """
 
     mission: str
@@ -50,6 +51,7 @@ class Summary:
     final: dict[int, str] = field(default_factory=dict)
     end_mode: str = "LOITER"
     unconfirmed: dict[int, str] = field(default_factory=dict)
+    bad_readings: dict[int, int] = field(default_factory=dict)
 
     def lines(self) -> list[str]:
         """The summary as the few lines `fleet run` prints."""
@@ -72,6 +74,9 @@ class Summary:
             out.append("links lost: " + ", ".join(f"v{k} x{v}" for k, v in self.lost.items()))
         if self.rejected:
             out.append(f"rejected commands: {self.rejected}")
+        if self.bad_readings:
+            out.append("bad readings dropped: " + ", ".join(
+                f"v{k} x{v}" for k, v in self.bad_readings.items()))
         if self.unconfirmed:
             out.append(f"not confirmed in {self.end_mode}: "
                        + ", ".join(f"v{i} ({why})" for i, why in self.unconfirmed.items()))
