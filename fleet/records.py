@@ -89,6 +89,7 @@ class EventKind(enum.Enum):
     ARMING = "arming"  # armed or disarmed
     STATUSTEXT = "statustext"  # the vehicle's own message
     BAD_DATA = "bad data"  # telemetry breaking fleet.link.sanity's rules, dropped
+    FOREIGN = "foreign"  # a vehicle's system id from another address (fleet.link.pinning)
     ACCEPTED = "accepted"  # a command acknowledged with ACCEPTED
     REJECTED = "rejected"  # a command refused (DENIED, FAILED, ...) or never acknowledged
     FALLBACK = "fallback"  # a command the vehicle does not support, replaced by another

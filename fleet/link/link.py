@@ -3,24 +3,20 @@
 Single-threaded and non-blocking, so N = 200 vehicles cost one readiness poll per burst of
 traffic and one parse per packet: `poll()` reads what is available, updates the per-vehicle
 states, resolves pending commands, sends the GCS heartbeat (1 Hz of vehicle time) and marks
-vehicles lost after 3 s of vehicle time without a heartbeat (the rules of
-`fleet.link.protocol`). Time is the vehicles' time, from a `fleet.link.clock` clock fed by their
-time_boot_ms. Every packet received or sent is written to an optional TlogWriter.
+vehicles lost after 3 s of vehicle time without a packet (`fleet.link.protocol`). A packet is
+believed only from the address its vehicle is pinned to (`fleet.link.pinning`), a reading only
+if it is sane (`fleet.link.sanity`). Time is the vehicles' time (`fleet.link.clock`). Every
+packet received or sent is written to an optional TlogWriter.
 
-The vehicles' commands are small capabilities over a link (as MAVSDK's plugins over a system):
-`fleet.link.actions.Action` (modes, arming, altitude, streams) and `fleet.link.turns.Turns` (the
-turn rates of every control tick). Typical use::
+Commands are small capabilities over a link: `fleet.link.actions.Action` (modes, arming,
+altitude, streams) and `fleet.link.turns.Turns` (each control tick's turn rates)::
 
     with Link(["udpout:127.0.0.1:14550", ...], origin=(lat0, lon0), tlog=writer) as link:
         action, turns = Action(link), Turns(link, TurnConfig())
         ids = link.wait_for_vehicles(5, timeout=10.0)
-        link.wait(action.request_streams({"GLOBAL_POSITION_INT": 20, "ATTITUDE": 20}))
-        for sysid in ids:
-            action.set_mode(sysid, "GUIDED")
         while flying:
             events = link.poll(0.01)
-            snap = link.telemetry(ids)
-            turns.send(snap.ids, omega)
+            turns.send(link.telemetry(ids).ids, omega)
 """
 
 from __future__ import annotations
@@ -37,6 +33,7 @@ from fleet.link.clock import Clock, VehicleClock
 from fleet.link.codec import Packet
 from fleet.link.commands import CommandHandle, CommandTracker, padded
 from fleet.link.endpoint import Address, Endpoint, Readiness, Route, open_endpoint
+from fleet.link.pinning import Pins
 from fleet.link.protocol import (
     GCS_SYSID,
     HEARTBEAT_PERIOD,
@@ -80,6 +77,7 @@ class Link:
     Attributes:
         clock: the mission clock.  states: system id -> VehicleState of every vehicle heard.
         endpoints: the open endpoints.  tlog: the writer, or None.  commands: the tracker.
+        foreign: system id -> its packets dropped for coming from another address.
 
     Raises:
         LinkError: an endpoint cannot be opened (every one opened so far is closed again).
@@ -97,7 +95,9 @@ class Link:
         self.roster = Roster()
         self.states: dict[int, VehicleState] = self.roster.states
         self.endpoints: list[Endpoint] = []
-        self._routes: dict[int, Route] = {}
+        self._pins = Pins()
+        self._routes: dict[int, Route] = self._pins.routes  # pinned (fleet.link.pinning)
+        self.foreign: dict[int, int] = self._pins.foreign
         self._updater, self._bad = StateUpdater(self.frame), BadData()
         self._events: list[Event] = []
         self._readiness = Readiness()
@@ -204,7 +204,7 @@ class Link:
                             custom_mode, seen)
             return
         s = self.roster.speaker(p.sysid, p.compid)
-        if s is None:
+        if s is None or not self._pins.accepts(s, p.sysid, ep, addr, seen, self._events):
             return
         s.packets += 1
         s.seen = seen  # liveness from all traffic
@@ -228,13 +228,16 @@ class Link:
 
     def _handle(self, ep: Endpoint, addr: Address, msg, seen: float, wall: float) -> None:
         """A pymavlink message: what the fast path does not take (see fleet.link.codec)."""
+        sysid = msg.get_srcSystem()
+        if not self._pins.accepts(self.states.get(sysid), sysid, ep, addr, seen, self._events):
+            return
         s, events = self.roster.receive(seen, msg, ep.spec)
         self._events.extend(events)
         if s is None:
             return
         kind = msg.get_type()
         if kind == "HEARTBEAT":
-            self._routes[s.sysid] = Route(ep, addr)
+            self._pins.pin(s.sysid, ep, addr)
         elif kind == "COMMAND_ACK":
             if msg.target_system in (0, GCS_SYSID):
                 handle = self.commands.on_ack(s.sysid, msg.command, msg.result)
@@ -245,11 +248,12 @@ class Link:
 
     def _heartbeat(self, ep: Endpoint, addr: Address, sysid: int, compid: int, kind: int,
                    autopilot: int, base_mode: int, custom_mode: int, seen: float) -> None:
-        if not is_vehicle(kind, autopilot):
+        if not is_vehicle(kind, autopilot) or not self._pins.accepts(
+                self.states.get(sysid), sysid, ep, addr, seen, self._events):
             return
         s, events = self.roster.heartbeat(seen, sysid, compid, base_mode, custom_mode, ep.spec)
         if s is not None:
-            self._routes[sysid] = Route(ep, addr)
+            self._pins.pin(sysid, ep, addr)
             self._events.extend(events)
 
     def _housekeeping(self, wall: float) -> None:

@@ -202,11 +202,15 @@ def _cross_check(m: Mission, check: _Checker) -> None:
     if m.vehicles.kind == "endpoints":
         if not m.vehicles.endpoints:
             raise check.fail("[vehicles] endpoints", "kind 'endpoints' needs at least one endpoint")
-        if len(m.vehicles.endpoints) < 3:
+        shared = any(e.startswith("udpin:") for e in m.vehicles.endpoints)
+        if not shared and len(m.vehicles.endpoints) < 3:
             raise check.fail(
                 "[vehicles] endpoints",
                 f"the swarm needs at least 3 vehicles, got {len(m.vehicles.endpoints)}",
             )
+        if shared and s.count < 3:  # a udpin: endpoint may carry them all: count says how many
+            raise check.fail("[swarm] count",
+                             f"the swarm needs at least 3 vehicles, got {s.count}")
     elif s.count < 3:
         raise check.fail("[swarm] count", f"the swarm needs at least 3 vehicles, got {s.count}")
     if s.count > MAX_VEHICLES:

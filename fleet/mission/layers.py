@@ -78,6 +78,14 @@ def sensor(mission: Mission) -> Sensor:
     return Sensor(mission.field_model, mission.sensor.noise_std, mission.sensor.seed)
 
 
+def expected_vehicles(mission: Mission, endpoints: list[str]) -> int:
+    """How many vehicles the station waits for on `endpoints`: one per endpoint, or the
+    swarm's count when a `udpin:` endpoint (which many vehicles can share) is among them."""
+    if any(e.startswith("udpin:") for e in endpoints):
+        return max(mission.swarm.count, len(endpoints))
+    return len(endpoints)
+
+
 def link_config(mission: Mission) -> LinkConfig:
     """The link's origin and initial clock rate for `mission`."""
     v = mission.vehicles

@@ -113,8 +113,9 @@ class Flight:
         lc = layers.link_config(mission)
         self.link = stack.enter_context(Link(endpoints, origin=lc.origin, tlog=self.tlog,
                                              clock=VehicleClock(initial_rate=lc.clock_rate)))
+        expected = layers.expected_vehicles(mission, list(endpoints))
         self.station = Station(
-            StationConfig.from_mission(mission, expected=len(endpoints)), self.link,
+            StationConfig.from_mission(mission, expected=expected), self.link,
             layers.controller(mission), layers.sensor(mission), layers.turn_config(mission),
             self.recorder, on_event=opts["on_event"], on_phase=opts["on_phase"],
             watchdog=self.fakes.failure if self.fakes is not None else None,

@@ -307,4 +307,5 @@ class Station:
             end_mode=cfg.end_mode, unconfirmed=dict(self._unconfirmed),
             bad_readings={i: s.rejected for i, s in sorted(self.link.states.items())
                           if s.rejected},
+            foreign=dict(sorted(self.link.foreign.items())),
         )

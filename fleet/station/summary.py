@@ -33,7 +33,8 @@ class Summary:
     (the end mode when confirmed in it, else how far its lifecycle had come). end_mode: the
     mode the vehicles were sent at the end. unconfirmed: system id -> why it is not confirmed
     in the end mode ("lost", "refused", "no answer"). bad_readings: system id -> telemetry
-    readings dropped by fleet.link.sanity's rules.
+    readings dropped by fleet.link.sanity's rules. foreign: system id -> packets with its id
+    dropped for coming from another address than its own (fleet.link.pinning).
     """
 
     mission: str
@@ -52,6 +53,7 @@ class Summary:
     end_mode: str = "LOITER"
     unconfirmed: dict[int, str] = field(default_factory=dict)
     bad_readings: dict[int, int] = field(default_factory=dict)
+    foreign: dict[int, int] = field(default_factory=dict)
 
     def lines(self) -> list[str]:
         """The summary as the few lines `fleet run` prints."""
@@ -77,6 +79,9 @@ class Summary:
         if self.bad_readings:
             out.append("bad readings dropped: " + ", ".join(
                 f"v{k} x{v}" for k, v in self.bad_readings.items()))
+        if self.foreign:
+            out.append("packets from foreign addresses dropped: " + ", ".join(
+                f"v{k} x{v}" for k, v in self.foreign.items()))
         if self.unconfirmed:
             out.append(f"not confirmed in {self.end_mode}: "
                        + ", ".join(f"v{i} ({why})" for i, why in self.unconfirmed.items()))

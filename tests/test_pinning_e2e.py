@@ -1,0 +1,88 @@
+"""End to end: a second MAVLink client on the machine claims a flying vehicle's system id."""
+
+from __future__ import annotations
+
+import socket
+import threading
+
+import pytest
+from e2e_util import MISSIONS, STARTS, fleet_run, mission_copy
+from fakes_util import fakes
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from fleet.link.geo import LocalFrame
+
+pytestmark = pytest.mark.e2e
+HOME = (-35.363261, 149.165230)
+GUIDED = 15
+
+
+class Forger(threading.Thread):
+    """Sends, from its own socket on 127.0.0.1, heartbeats (GUIDED, armed) and positions at
+    (-3000, -3000) m as vehicle `sysid` to the station's port, 20 a second after `delay`
+    wall seconds; counts the station's packets that reach it."""
+
+    def __init__(self, port: int, sysid: int, delay: float) -> None:
+        super().__init__(daemon=True)
+        self.port, self.delay = port, delay
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.05)
+        self.mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=1)
+        self.parser = mavlink.MAVLink(None)
+        self.received: list[str] = []
+        self.sent = 0
+        self.stop = threading.Event()
+
+    def run(self) -> None:
+        if self.stop.wait(self.delay):
+            return
+        lat, lon = LocalFrame(*HOME).to_geodetic(-3000.0, -3000.0)
+        base_mode = (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+                     | mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+        ms = 0
+        while not self.stop.is_set():
+            ms += 50
+            for msg in (self.mav.heartbeat_encode(mavlink.MAV_TYPE_FIXED_WING,
+                                                  mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                                                  base_mode, GUIDED, mavlink.MAV_STATE_ACTIVE),
+                        self.mav.global_position_int_encode(
+                            ms, int(lat * 1e7), int(lon * 1e7), 684000, 100000, 0, 0, 0, 0)):
+                self.sock.sendto(msg.pack(self.mav), ("127.0.0.1", self.port))
+                self.sent += 1
+            try:
+                data = self.sock.recv(65536)
+            except TimeoutError:
+                continue
+            for m in self.parser.parse_buffer(data) or []:
+                self.received.append(m.get_type())
+
+
+def test_a_forger_claiming_a_vehicles_id_gets_no_commands_and_no_say(tmp_path):
+    """Today heartbeats for vehicle 3 from another address moved its route: the forger got
+    most of vehicle 3's turn commands and its positions 4 km off pulled the swarm away,
+    unlogged. Now vehicle 3 stays pinned to its own address: the forger receives no command,
+    its packets are counted and named once, and the swarm reaches the source."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    starts = [f"--start={e},{n},100,45" for e, n in STARTS]
+    with fakes(*starts, "--gcs", f"127.0.0.1:{port}", vehicles=5, speedup=10.0):
+        mission = mission_copy(MISSIONS / "gaussian-5.toml", tmp_path / "pinned.toml",
+                               vehicles={"kind": "endpoints", "wait": 10.0, "speedup": 10.0,
+                                         "endpoints": [f"udpin:127.0.0.1:{port}"]})
+        forger = Forger(port, sysid=3, delay=3.0)
+        forger.start()
+        try:
+            run = fleet_run(mission, tmp_path / "runs")
+        finally:
+            forger.stop.set()
+            forger.join(timeout=5)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert forger.sent > 100
+    summary = run.manifest["summary"]
+    assert summary["converged"], run.stdout
+    assert set(forger.received) <= {"HEARTBEAT"}  # the GCS heartbeat goes to every peer
+    assert summary["foreign"]["3"] >= forger.sent // 2, summary["foreign"]
+    host, fport = forger.sock.getsockname()
+    assert run.stderr.count(f"packets for vehicle 3 from {host}:{fport}") == 1, run.stderr
