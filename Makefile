@@ -3,7 +3,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench lint clean
+.PHONY: demo test bench bench-resilience lint clean
 
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "error: $(PYTHON) not found (set PYTHON=...)"; exit 2; }
@@ -23,6 +23,9 @@ bench: $(STAMP)
 	$(PY) bench/fakes_scale.py
 	$(PY) bench/station_scale.py
 	$(PY) bench/replay_speed.py
+
+bench-resilience: $(STAMP)
+	$(PY) bench/resilience.py --out bench-resilience.json
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
