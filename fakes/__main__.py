@@ -84,33 +84,7 @@ def parser() -> argparse.ArgumentParser:
                     help="the field the vehicle-side sensor reads: a JSON description "
                     "(fleet.core.fields.describe), or @FILE holding one")
     ap.add_argument("--field-noise", type=float, default=0.0, help="sensor noise std")
-    ap.add_argument("--fault", type=opt.fault, action="append", default=[],
-                    help="SYSID:SILENT_AT:BACK_AT sim seconds (BACK_AT may be 'never')")
-    ap.add_argument("--reject", type=opt.reject, action="append", default=[],
-                    help="SYSID:COMMAND[:COUNT]: answer FAILED to the first COUNT (default 1) "
-                    "such commands, e.g. 3:DO_SET_MODE:2 (repeatable)")
-    ap.add_argument("--mode-at", type=opt.switch, action="append", default=[],
-                    help="SYSID:SIM_SECONDS:MODE: the vehicle switches itself to MODE then, as "
-                    "a pilot or a failsafe would (repeatable)")
-    ap.add_argument("--text", type=opt.text, action="append", default=[],
-                    help="SYSID:SIM_SECONDS:SEVERITY:TEXT: the vehicle reports TEXT as a "
-                    "STATUSTEXT then, as ArduPilot reports e.g. 2:40:CRITICAL:GPS Glitch "
-                    "(repeatable)")
-    ap.add_argument("--reboot", type=opt.reboot, action="append", default=[],
-                    help="SYSID:SIM_SECONDS[:MODE[:DOWN]]: the autopilot resets then: silent "
-                    "DOWN s (default 2), then time_boot_ms from 0, only its heartbeat "
-                    "streamed, in MODE (default: the mode it flew) (repeatable)")
-    ap.add_argument("--power-on", type=opt.power_on, action="append", default=[],
-                    help="SYSID:SIM_SECONDS: nothing is heard of the vehicle before then; its "
-                    "time_boot_ms starts then (repeatable)")
-    ap.add_argument("--wild", type=opt.wild, action="append", default=[],
-                    help="SYSID:FROM:UNTIL:KIND: from FROM to UNTIL sim seconds the vehicle "
-                    "also sends values no aircraft sends, KIND one of clock, attitude, "
-                    "airspeed, position, jump, reading (repeatable)")
-    ap.add_argument("--link", type=opt.link, action="append", default=[],
-                    help="SYSID|all:down|up|both:KEY=VALUE,...: impair a radio link, KEY one of "
-                    "loss, duplicate, reorder (probabilities) and latency, jitter (sim seconds), "
-                    "e.g. all:both:loss=0.2,latency=0.1 (repeatable; later ones win)")
+    opt.add_fault_arguments(ap)
     ap.add_argument("--no-guided-slew", action="store_true",
                     help="answer UNSUPPORTED to MAV_CMD_GUIDED_CHANGE_SPEED/ALTITUDE/HEADING, as "
                     "ArduPlane built without AP_PLANE_OFFBOARD_GUIDED_SLEW_ENABLED does")
@@ -158,7 +132,8 @@ def config(args: argparse.Namespace) -> Config:
                   faults=tuple(args.fault), rejects=tuple(args.reject),
                   switches=tuple(args.mode_at), texts=tuple(args.text),
                   reboots=tuple(args.reboot), power_ons=tuple(args.power_on),
-                  wilds=tuple(args.wild),
+                  wilds=tuple(args.wild), disarms=tuple(args.disarm),
+                  statuses=tuple(args.status),
                   links=tuple(args.link), profile=args.profile,
                   on_ground=args.on_ground, guided_slew=not args.no_guided_slew)
 

@@ -3,7 +3,8 @@
 Link drops (`Fault`), a pilot's or failsafe's mode switch (`ModeSwitch`), commands refused
 (`Reject`, applied by the vehicle as commands arrive), messages the autopilot reports (`Text`,
 a STATUSTEXT such as ArduPilot's "GPS Glitch" at MAV_SEVERITY_CRITICAL), wild telemetry
-(`Wild`: values no aircraft reports, as a corrupted link or a forger sends), an autopilot
+(`Wild`: values no aircraft reports, as a corrupted link or a forger sends), a forced disarm
+(`Disarm`), a failsafe's heartbeat status (`Status`), an autopilot
 reboot (`Reboot`: silent while it restarts, then its time_boot_ms from 0, its streams back to the
 heartbeat alone and its ground station forgotten, as ArduPlane after a reset) and a late
 power-on (`PowerOn`: nothing heard of it before). `Schedule` applies the timed ones after every
@@ -98,6 +99,25 @@ def wild_message(kind: str, mav, uptime: float, home: tuple[float, float, float]
 
 
 @dataclass(frozen=True)
+class Disarm:
+    """At sim time `at` vehicle sysid is disarmed by force (a pilot's kill switch, ArduPilot's
+    MAV_CMD_COMPONENT_ARM_DISARM with 21196): its motor stops and it is down."""
+
+    sysid: int
+    at: float
+
+
+@dataclass(frozen=True)
+class Status:
+    """From sim time `at` vehicle sysid's heartbeat reports MAV_STATE `state` (5 CRITICAL, as
+    ArduPilot in a failsafe; 4 ACTIVE again), whatever it would report otherwise."""
+
+    sysid: int
+    at: float
+    state: int
+
+
+@dataclass(frozen=True)
 class Reboot:
     """At sim time `at` vehicle sysid's autopilot resets: silent for `down` seconds, then it
     boots (time_boot_ms from 0, streams back to the heartbeat) in Plane mode `mode`, or in the
@@ -123,7 +143,7 @@ class Schedule:
     come due (and keeps each vehicle's silence as its faults say)."""
 
     def __init__(self, faults=(), switches=(), texts=(), reboots=(), power_ons=(),
-                 wilds=()) -> None:
+                 wilds=(), disarms=(), statuses=()) -> None:
         # (sysid, from, until): the vehicle is silent (no packet either way) from..until
         self.quiet = ([(f.sysid, f.silent_at, f.back_at) for f in faults]
                       + [(r.sysid, r.at, r.at + r.down) for r in reboots]
@@ -131,7 +151,9 @@ class Schedule:
         self._events = sorted([(sw.at, "mode", sw) for sw in switches]
                               + [(tx.at, "text", tx) for tx in texts]
                               + [(r.at + r.down, "boot", r) for r in reboots]
-                              + [(p.at, "boot", p) for p in power_ons], key=lambda e: e[0])
+                              + [(p.at, "boot", p) for p in power_ons]
+                              + [(d.at, "disarm", d) for d in disarms]
+                              + [(st.at, "status", st) for st in statuses], key=lambda e: e[0])
         self.wilds = list(wilds)
         self._next_wild = -math.inf
 
@@ -163,6 +185,13 @@ class Schedule:
                 srv.boot(item.sysid - 1, heartbeat_only=isinstance(item, Reboot))
                 if getattr(item, "mode", None) is not None:
                     vehicle.set_mode(item.mode)
+            elif kind == "disarm":
+                log.info("sysid %d disarmed by force at t=%.2f s", item.sysid, t)
+                srv.fleet.set_armed(item.sysid - 1, False)
+                srv.fleet.airborne[item.sysid - 1] = False
+            elif kind == "status":
+                log.info("sysid %d reports MAV_STATE %d at t=%.2f s", item.sysid, item.state, t)
+                srv.status[item.sysid - 1] = item.state
             else:
                 vehicle.text(item.severity, item.text)
 

@@ -9,7 +9,18 @@ import math
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from fakes import aircraft as A
-from fakes.faults import WILD_KINDS, Fault, ModeSwitch, PowerOn, Reboot, Reject, Text, Wild
+from fakes.faults import (
+    WILD_KINDS,
+    Disarm,
+    Fault,
+    ModeSwitch,
+    PowerOn,
+    Reboot,
+    Reject,
+    Status,
+    Text,
+    Wild,
+)
 from fakes.impair import Impairment, LinkSpec
 
 _NAMES = {name: number for number, name in A.MODE_NAMES.items()}
@@ -90,6 +101,28 @@ def power_on(text: str) -> PowerOn:
             f"--power-on wants SYSID:SIM_SECONDS, got {text!r}") from None
 
 
+def disarm(text: str) -> Disarm:
+    try:
+        sysid, at = text.split(":")
+        return Disarm(int(sysid), float(at))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--disarm wants SYSID:SIM_SECONDS, got {text!r}") from None
+
+
+def status(text: str) -> Status:
+    try:
+        sysid, at, state = text.split(":")
+        state = getattr(mavlink, f"MAV_STATE_{state.upper()}") if state.isalpha() else int(state)
+        if not 0 <= state <= 8:
+            raise ValueError
+        return Status(int(sysid), float(at), state)
+    except (ValueError, AttributeError):
+        raise argparse.ArgumentTypeError(
+            f"--status wants SYSID:SIM_SECONDS:STATE (MAV_STATE 0-8 or a name such as "
+            f"CRITICAL), got {text!r}") from None
+
+
 def wild(text: str) -> Wild:
     try:
         sysid, start, end, kind = text.split(":")
@@ -121,3 +154,40 @@ def link(text: str) -> LinkSpec:
             f"duplicate, reorder (0 <= p < 1), latency, jitter (seconds >= 0), got {text!r}"
         ) from None
     return LinkSpec(sysid, way, imp)
+
+
+def add_fault_arguments(ap: argparse.ArgumentParser) -> None:
+    """The fault flags of `python -m fakes`, each parsed by its function above."""
+    ap.add_argument("--fault", type=fault, action="append", default=[],
+                    help="SYSID:SILENT_AT:BACK_AT sim seconds (BACK_AT may be 'never')")
+    ap.add_argument("--reject", type=reject, action="append", default=[],
+                    help="SYSID:COMMAND[:COUNT]: answer FAILED to the first COUNT (default 1) "
+                    "such commands, e.g. 3:DO_SET_MODE:2 (repeatable)")
+    ap.add_argument("--mode-at", type=switch, action="append", default=[],
+                    help="SYSID:SIM_SECONDS:MODE: the vehicle switches itself to MODE then, as "
+                    "a pilot or a failsafe would (repeatable)")
+    ap.add_argument("--text", type=text, action="append", default=[],
+                    help="SYSID:SIM_SECONDS:SEVERITY:TEXT: the vehicle reports TEXT as a "
+                    "STATUSTEXT then, as ArduPilot reports e.g. 2:40:CRITICAL:GPS Glitch "
+                    "(repeatable)")
+    ap.add_argument("--reboot", type=reboot, action="append", default=[],
+                    help="SYSID:SIM_SECONDS[:MODE[:DOWN]]: the autopilot resets then: silent "
+                    "DOWN s (default 2), then time_boot_ms from 0, only its heartbeat "
+                    "streamed, in MODE (default: the mode it flew) (repeatable)")
+    ap.add_argument("--power-on", type=power_on, action="append", default=[],
+                    help="SYSID:SIM_SECONDS: nothing is heard of the vehicle before then; its "
+                    "time_boot_ms starts then (repeatable)")
+    ap.add_argument("--wild", type=wild, action="append", default=[],
+                    help="SYSID:FROM:UNTIL:KIND: from FROM to UNTIL sim seconds the vehicle "
+                    "also sends values no aircraft sends, KIND one of clock, attitude, "
+                    "airspeed, position, jump, reading (repeatable)")
+    ap.add_argument("--disarm", type=disarm, action="append", default=[],
+                    help="SYSID:SIM_SECONDS: the vehicle is disarmed by force then (a kill "
+                    "switch): its motor stops and it is down (repeatable)")
+    ap.add_argument("--status", type=status, action="append", default=[],
+                    help="SYSID:SIM_SECONDS:STATE: from then its heartbeat reports MAV_STATE "
+                    "STATE, e.g. 3:40:CRITICAL as ArduPilot in a failsafe (repeatable)")
+    ap.add_argument("--link", type=link, action="append", default=[],
+                    help="SYSID|all:down|up|both:KEY=VALUE,...: impair a radio link, KEY one of "
+                    "loss, duplicate, reorder (probabilities) and latency, jitter (sim seconds), "
+                    "e.g. all:both:loss=0.2,latency=0.1 (repeatable; later ones win)")

@@ -24,7 +24,18 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from fakes import aircraft as A
 from fakes import telemetry as T
-from fakes.faults import Fault, ModeSwitch, PowerOn, Reboot, Reject, Schedule, Text, Wild
+from fakes.faults import (
+    Disarm,
+    Fault,
+    ModeSwitch,
+    PowerOn,
+    Reboot,
+    Reject,
+    Schedule,
+    Status,
+    Text,
+    Wild,
+)
 from fakes.impair import Links, LinkSpec
 from fakes.protocol import Vehicle
 
@@ -60,6 +71,8 @@ class Config:
     reboots: tuple[Reboot, ...] = field(default_factory=tuple)
     power_ons: tuple[PowerOn, ...] = field(default_factory=tuple)
     wilds: tuple[Wild, ...] = field(default_factory=tuple)
+    disarms: tuple[Disarm, ...] = field(default_factory=tuple)
+    statuses: tuple[Status, ...] = field(default_factory=tuple)
     links: tuple[LinkSpec, ...] = field(default_factory=tuple)
     profile: str = "ardupilot"
     on_ground: bool = False
@@ -93,7 +106,8 @@ class Server:
             self.field = from_description(cfg.field_spec)
         self.vehicles = [Vehicle(self, i, cfg.gcs) for i in range(self.fleet.n)]
         self.schedule = Schedule(cfg.faults, cfg.switches, cfg.texts, cfg.reboots,
-                                 cfg.power_ons, cfg.wilds)
+                                 cfg.power_ons, cfg.wilds, cfg.disarms, cfg.statuses)
+        self.status: list[int | None] = [None] * self.fleet.n  # MAV_STATE a fault imposes
         self.links = Links(cfg.links, self.fleet.n, np.random.default_rng(cfg.seed + 7919))
         self.boot_time = np.zeros(self.fleet.n)  # sim time each autopilot booted
         self.sockets: list[socket.socket] = []

@@ -111,6 +111,8 @@ def build(msgid: int, mav, i: int, s: Snapshot, srv):
         return mav.attitude_encode(ms, s.roll[i], s.pitch[i], s.yaw[i], s.p[i], s.q[i], s.r[i])
     if msgid == HEARTBEAT:
         status = _MF.MAV_STATE_ACTIVE if s.airborne[i] else _MF.MAV_STATE_STANDBY
+        if srv.status[i] is not None:  # a failsafe's report (fakes.faults.Status)
+            status = srv.status[i]
         return mav.heartbeat_encode(_MF.MAV_TYPE_FIXED_WING, _MF.MAV_AUTOPILOT_ARDUPILOTMEGA,
                                     base_mode(s.mode[i], s.armed[i]), s.mode[i], status, 3)
     if msgid == SYS_STATUS:

@@ -87,6 +87,7 @@ class EventKind(enum.Enum):
     ADMISSION = "admission"  # a step of a vehicle's (re)admission to the swarm
     MODE = "mode"  # its heartbeat reports another flight mode
     ARMING = "arming"  # armed or disarmed
+    FAILSAFE = "failsafe"  # its heartbeat reports a MAV_STATE of trouble (CRITICAL ...), or not
     STATUSTEXT = "statustext"  # the vehicle's own message
     BAD_DATA = "bad data"  # telemetry breaking fleet.link.sanity's rules, dropped
     FOREIGN = "foreign"  # a vehicle's system id from another address (fleet.link.pinning)

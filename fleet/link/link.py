@@ -199,9 +199,7 @@ class Link:
         the link does not read (values None), only counted. The same as _handle does."""
         msgid = p.msgid
         if msgid == _HEARTBEAT:
-            custom_mode, kind, autopilot, base_mode = p.values[:4]
-            self._heartbeat(ep, addr, p.sysid, p.compid, kind, autopilot, base_mode,
-                            custom_mode, seen)
+            self._heartbeat(ep, addr, p.sysid, p.compid, p.values, seen)
             return
         s = self.roster.speaker(p.sysid, p.compid)
         if s is None or not self._pins.accepts(s, p.sysid, ep, addr, seen, self._events):
@@ -246,12 +244,14 @@ class Link:
         else:
             self._applied(s, self._updater.apply(s, msg, seen, wall), seen, wall)
 
-    def _heartbeat(self, ep: Endpoint, addr: Address, sysid: int, compid: int, kind: int,
-                   autopilot: int, base_mode: int, custom_mode: int, seen: float) -> None:
+    def _heartbeat(self, ep: Endpoint, addr: Address, sysid: int, compid: int, values: tuple,
+                   seen: float) -> None:
+        custom_mode, kind, autopilot, base_mode, status = values[:5]  # HEARTBEAT in wire order
         if not is_vehicle(kind, autopilot) or not self._pins.accepts(
                 self.states.get(sysid), sysid, ep, addr, seen, self._events):
             return
-        s, events = self.roster.heartbeat(seen, sysid, compid, base_mode, custom_mode, ep.spec)
+        s, events = self.roster.heartbeat(seen, sysid, compid, base_mode, custom_mode, ep.spec,
+                                          status)
         if s is not None:
             self._pins.pin(sysid, ep, addr)
             self._events.extend(events)

@@ -24,6 +24,9 @@ from fleet.records import Event, EventKind
 GCS_SYSID = 255
 GCS_COMPID = 190
 HEARTBEAT_PERIOD = 1.0  # s of vehicle time between the station's heartbeats
+# MAV_STATEs of an aircraft in trouble (ArduPilot reports CRITICAL in a failsafe): out of the swarm
+FAILSAFE = frozenset({mavlink.MAV_STATE_CRITICAL, mavlink.MAV_STATE_EMERGENCY,
+                      mavlink.MAV_STATE_POWEROFF, mavlink.MAV_STATE_FLIGHT_TERMINATION})
 LOST_AFTER = 3.0  # s of vehicle time without a heartbeat
 # Heartbeat, loss and time-out checks run every HOUSEKEEPING of vehicle time, so a loss is
 # detected within 0.05 s of its 3 s whatever the speed-up.
@@ -100,10 +103,11 @@ class Roster:
         return s if s is not None and s.component == compid else None
 
     def heartbeat(self, t: float, sysid: int, compid: int, base_mode: int, custom_mode: int,
-                  where: str | None = None) -> tuple[VehicleState | None, list[Event]]:
+                  where: str | None = None, system_status: int = -1,
+                  ) -> tuple[VehicleState | None, list[Event]]:
         """Apply a vehicle's HEARTBEAT seen at mission time `t` (s); `where` names the endpoint
         it came from, for the joined event. Returns its state (None when another component
-        sent it) and the events: joined, back, mode and arming changes."""
+        sent it) and the events: joined, back, mode, arming and failsafe changes."""
         s = self.states.get(sysid)
         mode = mode_name(custom_mode)
         armed = bool(base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
@@ -124,6 +128,9 @@ class Roster:
             if armed != s.armed:
                 events.append(Event(t, EventKind.ARMING, "info",
                                     f"vehicle {sysid} {'armed' if armed else 'disarmed'}", sysid))
+            if (system_status in FAILSAFE) != (s.system_status in FAILSAFE):
+                events.append(status_event(t, sysid, system_status))
+        s.system_status = system_status
         s.packets += 1
         s.seen_heartbeat = s.seen = t
         s.alive = True
@@ -153,7 +160,8 @@ class Roster:
         if msg.get_type() == "HEARTBEAT":
             if not is_vehicle(msg.type, msg.autopilot):
                 return None, []
-            return self.heartbeat(t, sysid, compid, msg.base_mode, msg.custom_mode, where)
+            return self.heartbeat(t, sysid, compid, msg.base_mode, msg.custom_mode, where,
+                                  msg.system_status)
         s = self.speaker(sysid, compid)
         if s is None:
             return None, []
@@ -173,3 +181,17 @@ class Roster:
                 events.append(Event(t, EventKind.LOST, "warn", f"vehicle {s.sysid} lost: "
                                     f"nothing heard for {t - s.seen:.1f} s", s.sysid))
         return events
+
+
+def status_event(t: float, sysid: int, system_status: int) -> Event:
+    """The event of a vehicle whose heartbeat's MAV_STATE entered or left FAILSAFE."""
+    name = mavlink_state_name(system_status)
+    if system_status in FAILSAFE:
+        return Event(t, EventKind.FAILSAFE, "error", f"vehicle {sysid} reports {name}", sysid)
+    return Event(t, EventKind.FAILSAFE, "info", f"vehicle {sysid} reports {name} again", sysid)
+
+
+def mavlink_state_name(system_status: int) -> str:
+    """"CRITICAL" for MAV_STATE_CRITICAL, and so on; the number for an unknown state."""
+    entry = mavlink.enums["MAV_STATE"].get(system_status)
+    return entry.name.removeprefix("MAV_STATE_") if entry is not None else str(system_status)

@@ -43,6 +43,7 @@ class VehicleState:
         groundspeed, airspeed: m/s (VFR_HUD).
         mode: Plane mode name ("" until the first heartbeat); custom_mode its number.
         armed: SAFETY_ARMED set in the last heartbeat.
+        system_status: its MAV_STATE in the last heartbeat (-1 before the first).
         field_value: last NAMED_VALUE_FLOAT "FIELD" reading, field units; t_field its time.
         t_position, t_heading: vehicle time of the position and heading, seconds.
         seen_position, seen_field: mission-clock time they arrived, seconds.
@@ -69,6 +70,7 @@ class VehicleState:
     mode: str = ""
     custom_mode: int = -1
     armed: bool = False
+    system_status: int = -1
     field_value: float = NAN
     t_field: float = NAN
     t_position: float = NAN

@@ -18,7 +18,7 @@ import numpy as np
 from fleet.core import formation
 from fleet.core.lock import LockWatch, core_members
 from fleet.core.sensor import Sensor
-from fleet.link.protocol import STALE_AFTER, PlaneMode
+from fleet.link.protocol import FAILSAFE, STALE_AFTER, PlaneMode, mavlink_state_name
 from fleet.link.state import Telemetry
 from fleet.link.turns import Turns
 from fleet.records import ControlFrame, Event, EventKind
@@ -33,6 +33,16 @@ READMIT_AFTER = 2.0
 # s of vehicle time after an admission began before another for the same silence (its streams
 # may take a moment; a vehicle that never streams is not re-admitted at every tick)
 READMIT_HOLD = 5.0
+
+
+def unfit_reason(s) -> str | None:
+    """Why a vehicle in GUIDED must not fly in the swarm (a VehicleState: disarmed, or its
+    heartbeat reports a failsafe's MAV_STATE), or None when it may."""
+    if not s.armed:
+        return "disarmed"
+    if s.system_status in FAILSAFE:
+        return f"reports {mavlink_state_name(s.system_status)}"
+    return None
 
 
 class Swarm:
@@ -85,16 +95,18 @@ class Swarm:
             v = st.vehicle(sysid)
             s = states[sysid]
             silent = not s.seen - s.seen_position < READMIT_AFTER  # NaN: no position yet
+            unfit = unfit_reason(s)
             if v.phase is Phase.JOINED:  # heard before it could be admitted: admit it now
                 st.admission.begin(v, now, "joined")
             elif v.phase in WATCHED and silent and now - v.admitted_at >= READMIT_HOLD:
                 st.admission.begin(v, now, "stopped sending positions")
-            elif ok:
+            elif ok and unfit is None:
                 v.in_guided()
             elif v.phase in FLYING and v.guided and not v.steps:
                 v.release()
-                st.note(EventKind.RELEASED, "warn", f"vehicle {sysid} left GUIDED (now "
-                        f"{st.link.states[sysid].mode}): out of the swarm", sysid)
+                why = unfit or f"left GUIDED (now {s.mode})"
+                st.note(EventKind.RELEASED, "warn", f"vehicle {sysid} {why}: out of the swarm",
+                        sysid)
             phases.append(v.phase)
         phases = np.array([p.value for p in phases], dtype=object)
         flying = guided & fresh & snap.alive
