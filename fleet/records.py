@@ -81,6 +81,7 @@ class EventKind(enum.Enum):
     """What an event is about, for code to decide on (the text is for people)."""
 
     JOINED = "joined"  # a vehicle's first heartbeat
+    REFUSED = "refused"  # an aircraft the admission policy keeps out (fleet.link.admit)
     LOST = "lost"  # no heartbeat for the loss timeout
     BACK = "back"  # heard again after a loss
     REBOOTED = "rebooted"  # its time_boot_ms restarted: the autopilot reset

@@ -1,4 +1,5 @@
-"""End to end: a second MAVLink client on the machine claims a flying vehicle's system id."""
+"""End to end: a second MAVLink client on the machine claims a flying vehicle's system id, or
+poses as a new vehicle."""
 
 from __future__ import annotations
 
@@ -48,14 +49,38 @@ class Forger(threading.Thread):
                                                   base_mode, GUIDED, mavlink.MAV_STATE_ACTIVE),
                         self.mav.global_position_int_encode(
                             ms, int(lat * 1e7), int(lon * 1e7), 684000, 100000, 0, 0, 0, 0)):
-                self.sock.sendto(msg.pack(self.mav), ("127.0.0.1", self.port))
+                try:
+                    self.sock.sendto(msg.pack(self.mav), ("127.0.0.1", self.port))
+                except OSError:  # nobody listens yet (ICMP port unreachable)
+                    continue
                 self.sent += 1
             try:
                 data = self.sock.recv(65536)
-            except TimeoutError:
+            except (TimeoutError, OSError):
                 continue
             for m in self.parser.parse_buffer(data) or []:
                 self.received.append(m.get_type())
+
+
+def fly_with_forger(tmp_path, name: str, sysid: int, delay: float, **vehicles):
+    """Fly the default mission on one shared udpin: port that the five fakes send to, while
+    a Forger claims `sysid` after `delay` wall seconds; returns the run and the forger."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    starts = [f"--start={e},{n},100,45" for e, n in STARTS]
+    with fakes(*starts, "--gcs", f"127.0.0.1:{port}", vehicles=5, speedup=10.0):
+        mission = mission_copy(MISSIONS / "gaussian-5.toml", tmp_path / f"{name}.toml",
+                               vehicles={"kind": "endpoints", "wait": 10.0, "speedup": 10.0,
+                                         "endpoints": [f"udpin:127.0.0.1:{port}"], **vehicles})
+        forger = Forger(port, sysid=sysid, delay=delay)
+        forger.start()
+        try:
+            run = fleet_run(mission, tmp_path / "runs")
+        finally:
+            forger.stop.set()
+            forger.join(timeout=5)
+    return run, forger
 
 
 def test_a_forger_claiming_a_vehicles_id_gets_no_commands_and_no_say(tmp_path):
@@ -63,21 +88,7 @@ def test_a_forger_claiming_a_vehicles_id_gets_no_commands_and_no_say(tmp_path):
     most of vehicle 3's turn commands and its positions 4 km off pulled the swarm away,
     unlogged. Now vehicle 3 stays pinned to its own address: the forger receives no command,
     its packets are counted and named once, and the swarm reaches the source."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    starts = [f"--start={e},{n},100,45" for e, n in STARTS]
-    with fakes(*starts, "--gcs", f"127.0.0.1:{port}", vehicles=5, speedup=10.0):
-        mission = mission_copy(MISSIONS / "gaussian-5.toml", tmp_path / "pinned.toml",
-                               vehicles={"kind": "endpoints", "wait": 10.0, "speedup": 10.0,
-                                         "endpoints": [f"udpin:127.0.0.1:{port}"]})
-        forger = Forger(port, sysid=3, delay=3.0)
-        forger.start()
-        try:
-            run = fleet_run(mission, tmp_path / "runs")
-        finally:
-            forger.stop.set()
-            forger.join(timeout=5)
+    run, forger = fly_with_forger(tmp_path, "pinned", sysid=3, delay=3.0)
     assert run.returncode == 0, run.stdout + run.stderr
     assert forger.sent > 100
     summary = run.manifest["summary"]
@@ -86,3 +97,20 @@ def test_a_forger_claiming_a_vehicles_id_gets_no_commands_and_no_say(tmp_path):
     assert summary["foreign"]["3"] >= forger.sent // 2, summary["foreign"]
     host, fport = forger.sock.getsockname()
     assert run.stderr.count(f"packets for vehicle 3 from {host}:{fport}") == 1, run.stderr
+
+
+def test_a_forged_new_vehicle_is_refused_and_counted(tmp_path):
+    """Today a HEARTBEAT (GUIDED, armed) and positions from sysid 42 made "vehicle 42 joined":
+    it got turn commands and pulled the swarm 1.4 km off. Now the mission names its vehicles
+    (here [vehicles] sysids, from the first packet on) and the shared port carries five:
+    vehicle 42 is refused once, by name, its packets are counted and it gets no command."""
+    run, forger = fly_with_forger(tmp_path, "named", sysid=42, delay=0.0,
+                                  sysids=[1, 2, 3, 4, 5])
+    assert run.returncode == 0, run.stdout + run.stderr
+    summary = run.manifest["summary"]
+    assert summary["converged"] and summary["vehicles"] == [1, 2, 3, 4, 5], run.stdout
+    assert set(forger.received) <= {"HEARTBEAT"}
+    assert summary["strays"]["42"] >= forger.sent // 2, summary["strays"]
+    assert run.stderr.count("vehicle 42 on udpin:") == 1, run.stderr
+    assert "refused (not named by the mission)" in run.stderr
+    assert "vehicle 42 joined" not in run.stderr

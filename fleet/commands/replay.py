@@ -63,6 +63,9 @@ def main(args: argparse.Namespace) -> int:
     if result.streamed is not None:
         text += f"; {result.streamed} packets streamed to {args.to}"
     print(text + f"; recording: {out}")
+    if summary.strays:
+        print("fleet replay: packets from refused or unknown systems dropped: " + ", ".join(
+            f"{i} x{n}" for i, n in summary.strays.items()), file=sys.stderr)
     if summary.bad_readings:
         print("fleet replay: bad readings dropped (as the station dropped them): " + ", ".join(
             f"v{i} x{n}" for i, n in summary.bad_readings.items()), file=sys.stderr)

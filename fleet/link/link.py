@@ -29,6 +29,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from fleet.errors import LinkError
 from fleet.link import geo
+from fleet.link.admit import AdmitPolicy
 from fleet.link.clock import Clock, VehicleClock
 from fleet.link.codec import Packet
 from fleet.link.commands import CommandHandle, CommandTracker, padded
@@ -73,6 +74,7 @@ class Link:
             (see fleet.link.commands).
         command_tries: sends in all before a command fails.
         min_wall_timeout: floor of the ACK wait in wall seconds.
+        policy: which aircraft may join (fleet.link.admit); default any.
 
     Attributes:
         clock: the mission clock.  states: system id -> VehicleState of every vehicle heard.
@@ -86,13 +88,13 @@ class Link:
     def __init__(self, endpoints: Sequence[str], origin: tuple[float, float],
                  clock: Clock | None = None, tlog: TlogWriter | None = None,
                  command_timeout: float = 0.5, command_tries: int = 3,
-                 min_wall_timeout: float = 0.1) -> None:
+                 min_wall_timeout: float = 0.1, policy: AdmitPolicy | None = None) -> None:
         if not endpoints:
             raise LinkError("no vehicle endpoints given")
         self.clock: Clock = clock if clock is not None else VehicleClock()
         self.frame = geo.LocalFrame(*origin)
         self.tlog = tlog
-        self.roster = Roster()
+        self.roster = Roster(policy)
         self.states: dict[int, VehicleState] = self.roster.states
         self.endpoints: list[Endpoint] = []
         self._pins = Pins()
@@ -148,21 +150,16 @@ class Link:
             if not ready and until > now:
                 ready = self._readiness.ready(until - now)
                 now = time.monotonic()
-                if ready and COALESCE_WALL > 0.0:
-                    # Woken by traffic: let the rest of its burst arrive, then read it in one
-                    # pass. (Traffic already waiting is read at once, without this pause.)
+                if ready and COALESCE_WALL > 0.0:  # woken by traffic: let its burst arrive
                     time.sleep(max(0.0, min(COALESCE_WALL, until - now)))
                     ready = self._readiness.ready(0.0)
                     now = time.monotonic()
             got = False
-            # A udpout endpoint gives one datagram per receive(); select again (without
-            # waiting) for what is left or has arrived since, so a poll reads everything
-            # available, within a bound.
+            # A udpout endpoint gives one datagram per receive(): select again, within a bound.
             for _ in range(DRAIN_ROUNDS):
                 if not ready:
                     break
-                # One set of clock readings per round, not per datagram: they differ by
-                # microseconds and cost as much as decoding a packet.
+                # Clocks read once per round: per datagram they would cost as much as decoding.
                 seen, stamp = self.clock.now(), time.time()
                 for ep in ready:
                     got |= self._receive(ep, now, seen, stamp)
@@ -174,8 +171,7 @@ class Link:
                 return
 
     def _receive(self, ep: Endpoint, wall: float, seen: float, stamp: float) -> bool:
-        """Read what `ep` has; `wall` (monotonic), `seen` (mission clock) and `stamp` (epoch,
-        for the tlog) are the round's times, in seconds."""
+        """Read what `ep` has at the round's times: `wall`, `seen` (mission) and `stamp` (tlog)."""
         msgs = ep.receive()
         if ep.closed and ep.stream:
             self._readiness.unregister(ep)
@@ -202,7 +198,11 @@ class Link:
             self._heartbeat(ep, addr, p.sysid, p.compid, p.values, seen)
             return
         s = self.roster.speaker(p.sysid, p.compid)
-        if s is None or not self._pins.accepts(s, p.sysid, ep, addr, seen, self._events):
+        if s is None:
+            if p.sysid not in self.states:
+                self.roster.stray(p.sysid)
+            return
+        if not self._pins.accepts(s, p.sysid, ep, addr, seen, self._events):
             return
         s.packets += 1
         s.seen = seen  # liveness from all traffic
@@ -247,14 +247,16 @@ class Link:
     def _heartbeat(self, ep: Endpoint, addr: Address, sysid: int, compid: int, values: tuple,
                    seen: float) -> None:
         custom_mode, kind, autopilot, base_mode, status = values[:5]  # HEARTBEAT in wire order
-        if not is_vehicle(kind, autopilot) or not self._pins.accepts(
-                self.states.get(sysid), sysid, ep, addr, seen, self._events):
+        if not is_vehicle(kind, autopilot):
+            self._events.extend(self.roster.not_vehicle(seen, sysid, kind, ep.spec))
+            return
+        if not self._pins.accepts(self.states.get(sysid), sysid, ep, addr, seen, self._events):
             return
         s, events = self.roster.heartbeat(seen, sysid, compid, base_mode, custom_mode, ep.spec,
-                                          status)
+                                          status, kind)
+        self._events.extend(events)
         if s is not None:
             self._pins.pin(sysid, ep, addr)
-            self._events.extend(events)
 
     def _housekeeping(self, wall: float) -> None:
         self._next_housekeeping = wall + min(
@@ -299,8 +301,7 @@ class Link:
         return telemetry([self.states[i] for i in chosen], self.clock.now())
 
     def route(self, sysid: int) -> Route | None:
-        """Where vehicle `sysid` is reached (the endpoint and address of its heartbeats), or
-        None before its first heartbeat."""
+        """Where vehicle `sysid` is reached (its pinned route), None before its heartbeat."""
         return self._routes.get(sysid)
 
     def silent_endpoints(self) -> list[str]:
@@ -314,8 +315,7 @@ class Link:
         return ep.bad_by_source.get(addr, 0)
 
     def wait_for_vehicles(self, count: int, timeout: float) -> list[int]:
-        """Poll until `count` vehicles are alive or `timeout` wall seconds pass; return the
-        alive ids either way (the caller decides whether that is enough)."""
+        """Poll until `count` vehicles are alive or `timeout` wall s pass; the alive ids."""
         deadline = time.monotonic() + timeout
         while len(self.ids()) < count:
             remaining = deadline - time.monotonic()

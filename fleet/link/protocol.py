@@ -2,7 +2,8 @@
 heartbeat means.
 
 `Roster` holds what is known of each vehicle heard (`fleet.link.state.VehicleState`) and applies
-the heartbeat state machine to it: a vehicle joins with its first heartbeat, its mode and arming
+the heartbeat state machine to it: a vehicle joins with its first heartbeat (if the admission
+policy of `fleet.link.admit` lets it; a refused one is counted and named once), its mode and arming
 follow its heartbeats. Liveness comes from all its traffic, not from heartbeats alone: it is
 lost after LOST_AFTER seconds of vehicle time without any packet (its positions stream at
 20 Hz or more, so a 3 s silence is unambiguous on a lossy radio where three heartbeats in a row
@@ -18,6 +19,7 @@ import enum
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from fleet.link.admit import AdmitPolicy
 from fleet.link.state import VehicleState
 from fleet.records import Event, EventKind
 
@@ -90,12 +92,26 @@ def statustext_event(t: float, sysid: int, severity: int, text: str | bytes) -> 
 class Roster:
     """The vehicles heard, by system id, and the heartbeat state machine over them.
 
+    Args:
+        policy: which aircraft may join (fleet.link.admit); default any aircraft.
+
     Attributes:
-        states: system id -> its VehicleState (every vehicle ever heard).
+        states: system id -> its VehicleState (every vehicle admitted).
+        strays: system id -> packets dropped because that aircraft was refused or never
+            sent a heartbeat (ground stations and components without an autopilot are no
+            strays: they are not vehicles).
     """
 
-    def __init__(self) -> None:
+    def __init__(self, policy: AdmitPolicy | None = None) -> None:
         self.states: dict[int, VehicleState] = {}
+        self.policy = policy if policy is not None else AdmitPolicy()
+        self.strays: dict[int, int] = {}
+        self._where: dict[str | None, int] = {}  # endpoint -> aircraft admitted on it
+        self._refused: set[int] = set()
+
+    def stray(self, sysid: int) -> None:
+        """A packet from `sysid`, which is not an admitted vehicle, was dropped."""
+        self.strays[sysid] = self.strays.get(sysid, 0) + 1
 
     def speaker(self, sysid: int, compid: int) -> VehicleState | None:
         """The state of vehicle `sysid` if `compid` is the component that speaks for it."""
@@ -104,15 +120,21 @@ class Roster:
 
     def heartbeat(self, t: float, sysid: int, compid: int, base_mode: int, custom_mode: int,
                   where: str | None = None, system_status: int = -1,
+                  kind: int = mavlink.MAV_TYPE_FIXED_WING,
                   ) -> tuple[VehicleState | None, list[Event]]:
-        """Apply a vehicle's HEARTBEAT seen at mission time `t` (s); `where` names the endpoint
-        it came from, for the joined event. Returns its state (None when another component
-        sent it) and the events: joined, back, mode, arming and failsafe changes."""
+        """Apply a vehicle's HEARTBEAT (MAV_TYPE `kind`) seen at mission time `t` (s); `where`
+        names the endpoint it came from. Returns its state (None when another component sent
+        it, or the policy refuses it) and the events: joined or refused, back, mode, arming and
+        failsafe changes."""
         s = self.states.get(sysid)
         mode = mode_name(custom_mode)
         armed = bool(base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
         events: list[Event] = []
         if s is None:
+            why = self.policy.refusal(sysid, kind, where, self._where.get(where, 0))
+            if why is not None:
+                return None, self._refuse(t, sysid, why, where)
+            self._where[where] = self._where.get(where, 0) + 1
             s = self.states[sysid] = VehicleState(sysid, component=compid)
             on = f" on {where}" if where else ""
             events.append(Event(t, EventKind.JOINED, "info", f"vehicle {sysid} joined ({mode}, "
@@ -137,6 +159,24 @@ class Roster:
         s.mode, s.custom_mode, s.armed = mode, custom_mode, armed
         return s, events
 
+    def not_vehicle(self, t: float, sysid: int, kind: int, where: str | None) -> list[Event]:
+        """A heartbeat of MAV_TYPE `kind` without an autopilot, or a ground station's: another
+        ground station (not a component of an admitted vehicle) is counted and named once."""
+        if sysid in self.states or kind != mavlink.MAV_TYPE_GCS:
+            return []  # a companion computer, a camera ... of a vehicle: not ours to judge
+        return self._refuse(t, sysid, "another ground station", where, who="system")
+
+    def _refuse(self, t: float, sysid: int, why: str, where: str | None,
+                who: str = "vehicle") -> list[Event]:
+        """Count a refused aircraft's heartbeat; the event, the first time only."""
+        self.stray(sysid)
+        if sysid in self._refused:
+            return []
+        self._refused.add(sysid)
+        on = f" on {where}" if where else ""
+        return [Event(t, EventKind.REFUSED, "error", f"{who} {sysid}{on} refused ({why}): its "
+                      "packets are ignored", sysid)]
+
     def back(self, t: float, s: VehicleState) -> Event:
         """A lost vehicle is heard again at mission time `t` (s), by a packet other than its
         heartbeat: alive from now, in the mode of its last heartbeat."""
@@ -159,11 +199,13 @@ class Roster:
         sysid, compid = msg.get_srcSystem(), msg.get_srcComponent()
         if msg.get_type() == "HEARTBEAT":
             if not is_vehicle(msg.type, msg.autopilot):
-                return None, []
+                return None, self.not_vehicle(t, sysid, msg.type, where)
             return self.heartbeat(t, sysid, compid, msg.base_mode, msg.custom_mode, where,
-                                  msg.system_status)
+                                  msg.system_status, msg.type)
         s = self.speaker(sysid, compid)
         if s is None:
+            if sysid not in self.states:
+                self.stray(sysid)
             return None, []
         s.packets += 1
         events = [self.back(t, s)] if not s.alive else []

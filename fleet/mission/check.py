@@ -113,9 +113,23 @@ class _Checker:
             return tuple(self.numbers(f"{key}[{i}]", p, 2, limits) for i, p in enumerate(value))
         if (section, name) == ("vehicles", "endpoints"):
             return self.endpoints(key, value)
+        if (section, name) == ("vehicles", "sysids"):
+            return self.sysids(key, value)
         if section == "vehicles" and name in TABLES:
             return read_tables(self.fail, key, name, value)
         raise self.fail(key, f"unsupported list {value!r}")
+
+    def sysids(self, key: str, value: Any) -> tuple[int, ...]:
+        """MAVLink system ids of aircraft (1..254, 255 is the station's), none twice."""
+        if not isinstance(value, list) or not all(
+                isinstance(v, int) and not isinstance(v, bool) for v in value):
+            raise self.fail(key, f"expected a list of system ids, got {value!r}")
+        for i, v in enumerate(value):
+            if not 1 <= v <= 254:
+                raise self.fail(f"{key}[{i}]", f"expected a system id in [1, 254], got {v}")
+            if v in value[:i]:
+                raise self.fail(f"{key}[{i}]", f"system id {v} is named twice")
+        return tuple(value)
 
     def endpoints(self, key: str, value: Any) -> tuple[str, ...]:
         """Connection strings, each parsed (scheme, host, port) and none twice."""

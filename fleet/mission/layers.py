@@ -17,6 +17,7 @@ from fleet.core.controller import ControllerConfig, SwarmController
 from fleet.core.fields import describe
 from fleet.core.sensor import Sensor
 from fleet.link import geo
+from fleet.link.admit import AdmitPolicy
 from fleet.link.turns import TurnConfig
 from fleet.mission.layout import layout
 from fleet.mission.spec import Mission
@@ -84,6 +85,17 @@ def expected_vehicles(mission: Mission, endpoints: list[str]) -> int:
     if any(e.startswith("udpin:") for e in endpoints):
         return max(mission.swarm.count, len(endpoints))
     return len(endpoints)
+
+
+def admit_policy(mission: Mission, endpoints: list[str]) -> AdmitPolicy:
+    """Which aircraft may join `mission` flown on `endpoints` (fleet.link.admit): those it
+    names (the fakes it starts are 1..count), one per endpoint but for a shared `udpin:`, late
+    ones if it says so."""
+    v = mission.vehicles
+    sysids = v.sysids or (tuple(range(1, mission.swarm.count + 1)) if v.kind == "fake" else ())
+    room = mission.swarm.count if not v.sysids else max(len(v.sysids), 1)
+    capacity = {e: (room if e.startswith("udpin:") else 1) for e in endpoints}
+    return AdmitPolicy(frozenset(sysids), capacity, late=v.late)
 
 
 def link_config(mission: Mission) -> LinkConfig:

@@ -145,6 +145,8 @@ class VehiclesSpec:
     faults: scheduled link faults of fakes. rejects: commands fakes refuse. impairments: lossy,
     slow or disordered links of fakes. reboots, power_on: autopilot resets and late power-ons
     (fault injection, see fleet.mission.fault_tables).
+    sysids: the system ids that may join (empty: any aircraft; fakes are 1..count anyway).
+    late: whether a vehicle first heard after seeking began may join.
     """
 
     kind: str = "fake"
@@ -164,6 +166,8 @@ class VehiclesSpec:
     impairments: tuple[ImpairmentSpec, ...] = ()
     reboots: tuple[RebootSpec, ...] = ()
     power_on: tuple[PowerOnSpec, ...] = ()
+    sysids: tuple[int, ...] = ()
+    late: bool = True
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,7 @@ from fleet import angles
 from fleet.core.controller import SwarmController
 from fleet.core.sensor import Sensor
 from fleet.link import geo
+from fleet.link.admit import AdmitPolicy
 from fleet.link.clock import VehicleClock
 from fleet.link.protocol import (
     GCS_SYSID,
@@ -81,6 +82,7 @@ class ReplaySummary:
     last_timestamp: float = math.nan
     recomputed: bool = False
     bad_readings: dict[int, int] = field(default_factory=dict)
+    strays: dict[int, int] = field(default_factory=dict)
 
 
 class Replayer:
@@ -91,13 +93,16 @@ class Replayer:
         origin: (lat, lon) degrees of the ENU frame, or None: the first reported position.
         clock_rate: the vehicles' speed-up the replay clock starts from.
         recompute: the controller (and sensor) to re-run at every burst, or None.
+        policy: the live run's admission rule (fleet.link.admit; a tlog has no endpoints, so
+            only the system ids named count); default any aircraft.
     """
 
     def __init__(self, recorder, origin: tuple[float, float] | None = None,
-                 clock_rate: float = 1.0, recompute: Recompute | None = None) -> None:
+                 clock_rate: float = 1.0, recompute: Recompute | None = None,
+                 policy: AdmitPolicy | None = None) -> None:
         self.recorder = recorder
         self.recompute = recompute
-        self.roster = Roster()
+        self.roster = Roster(policy)
         self.states: dict[int, VehicleState] = self.roster.states
         self.summary = ReplaySummary(recomputed=recompute is not None)
         self._wall = 0.0
@@ -301,6 +306,7 @@ class Replayer:
         sm = self.summary
         sm.vehicles = sorted(self.states)
         sm.bad_readings = {i: s.rejected for i, s in sorted(self.states.items()) if s.rejected}
+        sm.strays = dict(sorted(self.roster.strays.items()))
         sm.duration = self.clock.now()
         sm.wall_span = self._wall
         if self._ts0 is not None:

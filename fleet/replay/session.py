@@ -55,7 +55,8 @@ def replayer_for(recorder, mission: Mission | None, k_gamma: float | None = None
     lc = layers.link_config(mission)
     sensor = None if mission.sensor.source == "vehicle" else layers.sensor(mission)
     return Replayer(recorder, origin=lc.origin, clock_rate=lc.clock_rate,
-                    recompute=Recompute(layers.controller(mission, k_gamma, profile), sensor))
+                    recompute=Recompute(layers.controller(mission, k_gamma, profile), sensor),
+                    policy=layers.admit_policy(mission, []))
 
 
 def replay(tlog: Path, out: Path, mission: Mission | None = None, k_gamma: float | None = None,

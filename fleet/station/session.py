@@ -111,8 +111,10 @@ class Flight:
             if self.recorder.viewer_note:
                 print(self.recorder.viewer_note)
         lc = layers.link_config(mission)
-        self.link = stack.enter_context(Link(endpoints, origin=lc.origin, tlog=self.tlog,
-                                             clock=VehicleClock(initial_rate=lc.clock_rate)))
+        self.link = stack.enter_context(Link(
+            endpoints, origin=lc.origin, tlog=self.tlog,
+            clock=VehicleClock(initial_rate=lc.clock_rate),
+            policy=layers.admit_policy(mission, list(endpoints))))
         expected = layers.expected_vehicles(mission, list(endpoints))
         self.station = Station(
             StationConfig.from_mission(mission, expected=expected), self.link,

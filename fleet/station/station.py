@@ -242,6 +242,7 @@ class Station:
         period = 1.0 / cfg.rate_hz
         if self.on_phase is not None:
             self.on_phase("seeking")
+        self.link.roster.policy.closed = True  # from now on a newcomer is a late vehicle
         next_tick = self.link.clock.now()
         while True:
             now = self.link.clock.now()
@@ -308,4 +309,5 @@ class Station:
             bad_readings={i: s.rejected for i, s in sorted(self.link.states.items())
                           if s.rejected},
             foreign=dict(sorted(self.link.foreign.items())),
+            strays=dict(sorted(self.link.roster.strays.items())),
         )

@@ -34,7 +34,9 @@ class Summary:
     mode the vehicles were sent at the end. unconfirmed: system id -> why it is not confirmed
     in the end mode ("lost", "refused", "no answer"). bad_readings: system id -> telemetry
     readings dropped by fleet.link.sanity's rules. foreign: system id -> packets with its id
-    dropped for coming from another address than its own (fleet.link.pinning).
+    dropped for coming from another address than its own (fleet.link.pinning). strays:
+    system id -> packets dropped from a system the station refused or never admitted
+    (fleet.link.admit).
     """
 
     mission: str
@@ -54,6 +56,7 @@ class Summary:
     unconfirmed: dict[int, str] = field(default_factory=dict)
     bad_readings: dict[int, int] = field(default_factory=dict)
     foreign: dict[int, int] = field(default_factory=dict)
+    strays: dict[int, int] = field(default_factory=dict)
 
     def lines(self) -> list[str]:
         """The summary as the few lines `fleet run` prints."""
@@ -82,6 +85,9 @@ class Summary:
         if self.foreign:
             out.append("packets from foreign addresses dropped: " + ", ".join(
                 f"v{k} x{v}" for k, v in self.foreign.items()))
+        if self.strays:
+            out.append("packets from refused or unknown systems dropped: " + ", ".join(
+                f"{k} x{v}" for k, v in self.strays.items()))
         if self.unconfirmed:
             out.append(f"not confirmed in {self.end_mode}: "
                        + ", ".join(f"v{i} ({why})" for i, why in self.unconfirmed.items()))
