@@ -46,6 +46,40 @@ def fleet_run(mission: Path, out: Path, *extra: str, timeout: float = 240.0) -> 
     return Run(proc.returncode, proc.stdout, proc.stderr, folders[-1] if folders else None)
 
 
+def fleet_run_watching(mission: Path, out: Path, cue, on_cue, timeout: float = 240.0) -> Run:
+    """`fleet run MISSION --out OUT`, calling `on_cue()` once as soon as `cue(lines)` holds for
+    the stderr lines so far (at once when `cue` is None)."""
+    import threading
+
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen([sys.executable, "-m", "fleet.cli", "run", str(mission), "--out",
+                             str(out)], cwd=out.parent, env=env, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    lines: list[str] = []
+
+    def read_stderr() -> None:
+        cued = False
+        for line in proc.stderr:
+            lines.append(line)
+            if not cued and cue is not None and cue(lines):
+                cued = True
+                on_cue()
+
+    if cue is None:
+        on_cue()
+    reader = threading.Thread(target=read_stderr, daemon=True)
+    reader.start()
+    try:
+        stdout = proc.stdout.read()
+        proc.wait(timeout=timeout)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    reader.join(timeout=5)
+    folders = sorted(p for p in out.glob("*") if p.is_dir()) if out.exists() else []
+    return Run(proc.returncode, stdout, "".join(lines), folders[-1] if folders else None)
+
+
 def fly_against_fakes(tmp_path: Path, name: str, *fake_args: str, aircraft: int = 5,
                       speedup: float = 10.0, silent: int = 0,
                       **sections: dict) -> tuple[Run, Path]:

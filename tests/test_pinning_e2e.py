@@ -7,7 +7,7 @@ import socket
 import threading
 
 import pytest
-from e2e_util import MISSIONS, STARTS, fleet_run, mission_copy
+from e2e_util import MISSIONS, STARTS, fleet_run_watching, mission_copy
 from fakes_util import fakes
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -20,8 +20,8 @@ GUIDED = 15
 
 class Forger(threading.Thread):
     """Sends, from its own socket on 127.0.0.1, heartbeats (GUIDED, armed) and positions at
-    (-3000, -3000) m as vehicle `sysid` to the station's port, 20 a second after `delay`
-    wall seconds; counts the station's packets that reach it."""
+    (-3000, -3000) m as vehicle `sysid` to the station's `port` (set before it starts), 20 a
+    second after `delay` wall seconds; counts the station's packets that reach it."""
 
     def __init__(self, port: int, sysid: int, delay: float) -> None:
         super().__init__(daemon=True)
@@ -62,9 +62,15 @@ class Forger(threading.Thread):
                 self.received.append(m.get_type())
 
 
-def fly_with_forger(tmp_path, name: str, sysid: int, delay: float, **vehicles):
-    """Fly the default mission on one shared udpin: port that the five fakes send to, while
-    a Forger claims `sysid` after `delay` wall seconds; returns the run and the forger."""
+def all_admitted(lines: list[str]) -> bool:
+    """The station's log says all five vehicles were admitted: the mission is flying."""
+    return sum(" admitted after " in line for line in lines) >= 5
+
+
+def fly_on_shared_port(tmp_path, name: str, client, cue=all_admitted, **vehicles):
+    """Fly the default mission on one shared udpin: port that the five fakes send to, with
+    `client` (a thread with a `port` to send to and a `stop` event) started on `cue` (see
+    fleet_run_watching; by default once every vehicle is admitted)."""
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
@@ -73,14 +79,13 @@ def fly_with_forger(tmp_path, name: str, sysid: int, delay: float, **vehicles):
         mission = mission_copy(MISSIONS / "gaussian-5.toml", tmp_path / f"{name}.toml",
                                vehicles={"kind": "endpoints", "wait": 10.0, "speedup": 10.0,
                                          "endpoints": [f"udpin:127.0.0.1:{port}"], **vehicles})
-        forger = Forger(port, sysid=sysid, delay=delay)
-        forger.start()
+        client.port = port
         try:
-            run = fleet_run(mission, tmp_path / "runs")
+            return fleet_run_watching(mission, tmp_path / "runs", cue, client.start)
         finally:
-            forger.stop.set()
-            forger.join(timeout=5)
-    return run, forger
+            client.stop.set()
+            if client.is_alive():
+                client.join(timeout=5)
 
 
 def test_a_forger_claiming_a_vehicles_id_gets_no_commands_and_no_say(tmp_path):
@@ -88,7 +93,8 @@ def test_a_forger_claiming_a_vehicles_id_gets_no_commands_and_no_say(tmp_path):
     most of vehicle 3's turn commands and its positions 4 km off pulled the swarm away,
     unlogged. Now vehicle 3 stays pinned to its own address: the forger receives no command,
     its packets are counted and named once, and the swarm reaches the source."""
-    run, forger = fly_with_forger(tmp_path, "pinned", sysid=3, delay=3.0)
+    forger = Forger(0, sysid=3, delay=0.0)
+    run = fly_on_shared_port(tmp_path, "pinned", forger)
     assert run.returncode == 0, run.stdout + run.stderr
     assert forger.sent > 100
     summary = run.manifest["summary"]
@@ -104,8 +110,8 @@ def test_a_forged_new_vehicle_is_refused_and_counted(tmp_path):
     it got turn commands and pulled the swarm 1.4 km off. Now the mission names its vehicles
     (here [vehicles] sysids, from the first packet on) and the shared port carries five:
     vehicle 42 is refused once, by name, its packets are counted and it gets no command."""
-    run, forger = fly_with_forger(tmp_path, "named", sysid=42, delay=0.0,
-                                  sysids=[1, 2, 3, 4, 5])
+    forger = Forger(0, sysid=42, delay=0.0)
+    run = fly_on_shared_port(tmp_path, "named", forger, cue=None, sysids=[1, 2, 3, 4, 5])
     assert run.returncode == 0, run.stdout + run.stderr
     summary = run.manifest["summary"]
     assert summary["converged"] and summary["vehicles"] == [1, 2, 3, 4, 5], run.stdout

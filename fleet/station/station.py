@@ -310,4 +310,5 @@ class Station:
                           if s.rejected},
             foreign=dict(sorted(self.link.foreign.items())),
             strays=dict(sorted(self.link.roster.strays.items())),
+            bad_packets=sum(ep.bad_packets for ep in self.link.endpoints),
         )

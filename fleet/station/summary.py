@@ -36,7 +36,7 @@ class Summary:
     readings dropped by fleet.link.sanity's rules. foreign: system id -> packets with its id
     dropped for coming from another address than its own (fleet.link.pinning). strays:
     system id -> packets dropped from a system the station refused or never admitted
-    (fleet.link.admit).
+    (fleet.link.admit). bad_packets: datagrams that were no MAVLink (junk, bad CRC, cut short).
     """
 
     mission: str
@@ -57,6 +57,7 @@ class Summary:
     bad_readings: dict[int, int] = field(default_factory=dict)
     foreign: dict[int, int] = field(default_factory=dict)
     strays: dict[int, int] = field(default_factory=dict)
+    bad_packets: int = 0
 
     def lines(self) -> list[str]:
         """The summary as the few lines `fleet run` prints."""
@@ -88,6 +89,8 @@ class Summary:
         if self.strays:
             out.append("packets from refused or unknown systems dropped: " + ", ".join(
                 f"{k} x{v}" for k, v in self.strays.items()))
+        if self.bad_packets:
+            out.append(f"undecodable datagrams dropped: {self.bad_packets}")
         if self.unconfirmed:
             out.append(f"not confirmed in {self.end_mode}: "
                        + ", ".join(f"v{i} ({why})" for i, why in self.unconfirmed.items()))
