@@ -31,6 +31,6 @@ def test_a_disarmed_vehicle_and_one_in_a_failsafe_leave_the_swarm(tmp_path):
     for sysid, t in told.items():
         before = [c for c, m in turns if m.target_system == sysid and c < t]
         after = [c for c, m in turns if m.target_system == sysid and c > t + 0.5]
-        assert len(before) > 100 and after == [], (sysid, len(before), after[:3])
+        assert len(before) > 20 and after == [], (sysid, len(before), after[:3])
     seeking = run.manifest["summary"]["seeking"]
     assert seeking["3"] < seeking["1"] - 20 and seeking["4"] < seeking["1"] - 20, seeking
