@@ -19,6 +19,7 @@ import numpy as np
 
 from fakes import options as opt
 from fakes.server import Config, Server
+from fakes.signing import read_key
 
 CMAC = "-35.363261,149.165230,584"
 MAX_VEHICLES = 254
@@ -91,6 +92,12 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--profile", choices=("ardupilot", "rate"), default="ardupilot")
     ap.add_argument("--on-ground", action="store_true",
                     help="start disarmed on the ground in MANUAL, as SITL does")
+    ap.add_argument("--signing-key-file", metavar="FILE",
+                    help="sign with this MAVLink 2 key (64 hex digits or base64) and carry "
+                    "out only packets signed with it, as ArduPilot does once a key is set")
+    ap.add_argument("--sysid-enforce", action="store_true",
+                    help="start with SYSID_ENFORCE = 1: only packets from SYSID_MYGCS (255) "
+                    "are carried out")
     ap.add_argument("--log-level", default="WARNING")
     return ap
 
@@ -125,6 +132,12 @@ def config(args: argparse.Namespace) -> Config:
         starts = layout(args.vehicles, args.layout, args.seed, args.spacing)
     if args.base_port + 10 * (args.vehicles - 1) > 65535:
         ap.error("--base-port + 10 (N - 1) exceeds 65535")
+    key = None
+    if args.signing_key_file:
+        try:
+            key = read_key(args.signing_key_file)
+        except ValueError as exc:
+            ap.error(f"--signing-key-file {exc}")
     return Config(starts=starts, base_port=args.base_port, bind=args.bind, gcs=args.gcs,
                   home=tuple(args.home), speedup=args.speedup, seed=args.seed,
                   airspeed=args.airspeed, roll_limit_deg=args.roll_limit, roll_tau=args.roll_tau,
@@ -135,7 +148,8 @@ def config(args: argparse.Namespace) -> Config:
                   wilds=tuple(args.wild), disarms=tuple(args.disarm),
                   statuses=tuple(args.status),
                   links=tuple(args.link), profile=args.profile,
-                  on_ground=args.on_ground, guided_slew=not args.no_guided_slew)
+                  on_ground=args.on_ground, guided_slew=not args.no_guided_slew,
+                  signing_key=key, sysid_enforce=args.sysid_enforce)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -158,9 +172,11 @@ def main(argv: list[str] | None = None) -> int:
         server.run()
     finally:
         violations = sum(v.violations for v in server.vehicles)
-        logging.getLogger("fakes").info(
-            "stopped at t=%.1f s: %d packets sent, %d garbage datagrams, %d attitude violations",
-            server.t, server.sent, server.garbage, violations)
+        log = logging.getLogger("fakes")
+        log.info("stopped at t=%.1f s: %d packets sent, %d garbage datagrams, %d attitude "
+                 "violations", server.t, server.sent, server.garbage, violations)
+        for line in server.refusals():
+            log.warning("%s", line)
         server.close()
     return 0
 

@@ -18,6 +18,7 @@ REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
 TABLE: tuple[tuple[str, float, int], ...] = (
     ("SYSID_THISMAV", 1, INT16),
     ("SYSID_MYGCS", 255, INT16),
+    ("SYSID_ENFORCE", 0, INT8),
     ("ROLL_LIMIT_DEG", 45.0, REAL32),
     ("PTCH_LIM_MAX_DEG", 20.0, REAL32),
     ("PTCH_LIM_MIN_DEG", -25.0, REAL32),

@@ -14,6 +14,7 @@ from fakes import aircraft as A
 from fakes import params as P
 from fakes import telemetry as T
 from fakes.commands import DENIED, FAILED, Command, altitude_above_home, execute
+from fakes.signing import UNSIGNED_ACCEPTED, AutopilotSigning
 
 M = mavlink
 
@@ -27,6 +28,8 @@ class Vehicle:
         peer: (host, port) replies go to, or None before anyone has spoken.
         intervals: msgid -> seconds between sends, None when disabled.
         violations: SET_ATTITUDE_TARGET messages that would make ArduPlane take yaw from q.
+        signing: its MAVLink 2 key and what signing refused (fakes.signing).
+        enforced: packets ignored for coming from another system id under SYSID_ENFORCE.
     """
 
     def __init__(self, srv, i: int, peer=None):
@@ -43,6 +46,10 @@ class Vehicle:
         self.ignored_attitude = 0
         self._last_violation_text = -math.inf
         self.after_ack: list[int] = []
+        self.signing = AutopilotSigning()
+        self.enforced = 0
+        if srv.cfg.signing_key is not None:
+            self.signing.install(self.mav, srv.cfg.signing_key, 0)
 
     # --- replies -------------------------------------------------------------------------
     def send(self, msg) -> None:
@@ -62,6 +69,19 @@ class Vehicle:
                                               P.COUNT, k))
 
     # --- dispatch ------------------------------------------------------------------------
+    def accepts(self, msg) -> bool:
+        """Whether ArduPilot would carry out `msg`: signed with the key, if there is one
+        (GCS_Signing), and, under SYSID_ENFORCE, from this vehicle's own system id or
+        SYSID_MYGCS (GCS_MAVLINK::accept_packet); RADIO and RADIO_STATUS pass both."""
+        if not self.signing.accepts(msg):
+            return False
+        params = self.srv.fleet.params[self.i]
+        if (params[P.INDEX["SYSID_ENFORCE"]] and msg.get_msgId() not in UNSIGNED_ACCEPTED
+                and msg.get_srcSystem() not in (self.sysid, int(params[P.INDEX["SYSID_MYGCS"]]))):
+            self.enforced += 1
+            return False
+        return True
+
     def handle(self, msg) -> None:
         """Act on one decoded message addressed to this vehicle."""
         handler = getattr(self, "on_" + msg.get_type(), None)
@@ -164,6 +184,10 @@ class Vehicle:
             int(round(lon * 1e7)), alt, msg.mission_type))
 
     on_MISSION_REQUEST = on_MISSION_REQUEST_INT
+
+    def on_SETUP_SIGNING(self, msg) -> None:
+        # Carried out only if it passed `accepts`: once a key is set, it must come signed.
+        self.signing.install(self.mav, bytes(msg.secret_key), int(msg.initial_timestamp))
 
     def on_TIMESYNC(self, msg) -> None:
         if msg.tc1 == 0:

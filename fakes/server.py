@@ -77,6 +77,8 @@ class Config:
     profile: str = "ardupilot"
     on_ground: bool = False
     guided_slew: bool = True
+    signing_key: bytes | None = field(default=None, repr=False)
+    sysid_enforce: bool = False
 
 
 class Server:
@@ -91,6 +93,7 @@ class Server:
         self.fleet.params[:, A.P.INDEX["AIRSPEED_CRUISE"]] = cfg.airspeed
         self.fleet.params[:, A.P.INDEX["ROLL_LIMIT_DEG"]] = cfg.roll_limit_deg
         self.fleet.params[:, A.P.INDEX["SIM_SPEEDUP"]] = cfg.speedup
+        self.fleet.params[:, A.P.INDEX["SYSID_ENFORCE"]] = float(cfg.sysid_enforce)
         wind_speed = math.hypot(*cfg.wind)
         self.fleet.params[:, A.P.INDEX["SIM_WIND_SPD"]] = wind_speed
         if wind_speed > 0:  # SIM_WIND_DIR is where the wind comes from, degrees from North
@@ -226,16 +229,22 @@ class Server:
         return good
 
     def route(self, v: Vehicle, msg, addr) -> None:
-        """Deliver msg to its target vehicle: by target_system with --gcs, else only to v."""
-        if self.cfg.gcs is None:
-            v.peer = addr
+        """Deliver msg to its target vehicle: by target_system with --gcs, else only to v.
+        The vehicle first judges it as ArduPilot does (`Vehicle.accepts`: signing and
+        SYSID_ENFORCE); only a packet it accepts makes its sender the peer it answers."""
         target = getattr(msg, "target_system", 0)
         if target and target != v.sysid:
             if self.cfg.gcs is None or not 1 <= target <= len(self.vehicles):
+                if self.cfg.gcs is None and v.accepts(msg):
+                    v.peer = addr
                 return
             v = self.vehicles[target - 1]
             if self.silent[v.i]:
                 return
+        if not v.accepts(msg):
+            return
+        if self.cfg.gcs is None:
+            v.peer = addr
         try:
             v.handle(msg)
         except (ValueError, OverflowError, TypeError, struct.error) as exc:
@@ -333,3 +342,14 @@ class Server:
 
     def stop(self) -> None:
         self.running = False
+
+    def refusals(self) -> list[str]:
+        """One line per vehicle that refused packets (signing, SYSID_ENFORCE), for the log."""
+        lines = []
+        for v in self.vehicles:
+            s = v.signing
+            if s.unsigned_rejected or s.bad_signatures or v.enforced:
+                lines.append(f"sysid {v.sysid} refused {s.unsigned_rejected} unsigned and "
+                             f"{s.bad_signatures} badly signed packets; ignored {v.enforced} "
+                             f"from other system ids (SYSID_ENFORCE)")
+        return lines

@@ -13,7 +13,7 @@ from collections.abc import Iterable
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from fleet.errors import CommandRejected, LinkError
-from fleet.link.commands import CommandHandle
+from fleet.link.commands import CommandHandle, ParamHandle
 from fleet.link.protocol import PlaneMode
 
 
@@ -71,6 +71,16 @@ class Action:
             (0, 0, abs(climb_rate), 0, 0, 0, altitude), frame=relative,
             fallback=(mavlink.MAV_CMD_DO_CHANGE_ALTITUDE, (altitude, relative), relative),
         )
+        return self._maybe_wait(h, wait)
+
+    def set_param(self, sysid: int, name: str, value: float, wait: bool = True,
+                  param_type: str = "INT8") -> CommandHandle:
+        """Set parameter `name` (PARAM_SET; `param_type` a MAV_PARAM_TYPE name: "INT8",
+        "INT16", "REAL32", ...), done when the vehicle's PARAM_VALUE reads `value` (sent again,
+        like a command, while none comes)."""
+        h = self.link.commands.submit(ParamHandle(
+            sysid, ParamHandle.key(name), (), param=name, value=float(value),
+            param_type=getattr(mavlink, f"MAV_PARAM_TYPE_{param_type.upper()}")))
         return self._maybe_wait(h, wait)
 
     def request_message(self, sysid: int, msgid: int, wait: bool = True) -> CommandHandle:

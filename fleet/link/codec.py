@@ -20,6 +20,7 @@ from typing import NamedTuple
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from fleet.link.protocol import GCS_COMPID, GCS_SYSID
+from fleet.link.signing import SignedParser, Signing
 
 _STX_V2 = 0xFD
 _HEADER = struct.Struct("<BBBBBBBHB")  # stx, len, incompat, compat, seq, sys, comp, msgid
@@ -32,7 +33,7 @@ FAST_MESSAGES = (
 )
 PYMAVLINK_MESSAGES = (
     mavlink.MAVLink_command_ack_message, mavlink.MAVLink_statustext_message,
-    mavlink.MAVLink_named_value_float_message,
+    mavlink.MAVLink_named_value_float_message, mavlink.MAVLink_param_value_message,
 )
 # msgid -> (unpacker, CRC extra): the messages decoded here, and those only logged and counted
 # (their unpacker's size bounds the payload)
@@ -101,9 +102,14 @@ def decode_fast(data: bytes) -> Packet | None:
     return _new(Packet, (msgid, data[5], data[6], unpacker.unpack(payload), data))
 
 
-def new_parser() -> mavlink.MAVLink:
-    """A pymavlink MAVLink 2 codec speaking as the GCS, tolerant of bad input."""
-    mav = mavlink.MAVLink(None, srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)
+def new_parser(signing: Signing | None = None) -> mavlink.MAVLink:
+    """A pymavlink MAVLink 2 codec speaking as the GCS, tolerant of bad input; with `signing`,
+    it checks the signature of what it parses and signs what it packs (fleet.link.signing)."""
+    if signing is None:
+        mav = mavlink.MAVLink(None, srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)
+    else:
+        mav = SignedParser(None, srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)
+        mav.signing = signing
     mav.robust_parsing = True
     return mav
 

@@ -18,13 +18,16 @@ MAV_CMD_DO_CHANGE_ALTITUDE instead of MAV_CMD_GUIDED_CHANGE_ALTITUDE).
 from __future__ import annotations
 
 import time
+import zlib
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from fleet.errors import CommandRejected
+from fleet.records import EventKind
 
 ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
 IN_PROGRESS = mavlink.MAV_RESULT_IN_PROGRESS
@@ -103,10 +106,49 @@ class CommandHandle:
             self.sysid, component, self.frame, self.command, 0, 0, p[0], p[1], p[2], p[3],
             int(p[4]), int(p[5]), p[6])
 
+    @property
+    def answer(self) -> str:
+        """The message that resolves it."""
+        return "COMMAND_ACK"
+
     def raise_for_result(self) -> None:
         """Raise the CommandRejected it ended with, if any."""
         if self.error is not None:
             raise self.error
+
+
+@dataclass(eq=False)
+class ParamHandle(CommandHandle):
+    """A PARAM_SET in flight or done: resolved by the PARAM_VALUE the vehicle answers with,
+    accepted if it reads the value set (as float32), refused (FAILED) if it reads another.
+    Its `command` is a key of its own (negative: no MAV_CMD has it), one per parameter name.
+    """
+
+    param: str = ""
+    value: float = 0.0
+    param_type: int = mavlink.MAV_PARAM_TYPE_REAL32
+
+    @staticmethod
+    def key(param: str) -> int:
+        """The tracker's queue key of a parameter (distinct from every MAV_CMD number)."""
+        return -1 - (zlib.crc32(param.encode()) & 0x7FFFFFFF)
+
+    @property
+    def name(self) -> str:
+        return f"PARAM_SET {self.param}"
+
+    @property
+    def answer(self) -> str:
+        return "PARAM_VALUE"
+
+    def message(self, component: int, attempt: int):
+        return mavlink.MAVLink_param_set_message(self.sysid, component, self.param.encode(),
+                                                 self.value, self.param_type)
+
+    def reads(self, value: float) -> bool:
+        """Whether a PARAM_VALUE of `value` says the set took (float32 round trip)."""
+        return abs(float(np.float32(value)) - float(np.float32(self.value))) <= 1e-6 * max(
+            1.0, abs(self.value))
 
 
 class CommandTracker:
@@ -192,6 +234,21 @@ class CommandTracker:
         self._finish(handle, error)
         return handle
 
+    def on_param(self, sysid: int, param: str, value: float) -> CommandHandle | None:
+        """Apply a PARAM_VALUE; return the ParamHandle it resolved, if any."""
+        queue = self._queues.get((sysid, ParamHandle.key(param)))
+        if not queue or queue[0].attempts == 0:
+            return None
+        handle = queue[0]
+        if handle.reads(value):
+            handle.result = ACCEPTED
+            self._finish(handle, None)
+        else:
+            handle.result = mavlink.MAV_RESULT_FAILED
+            self._finish(handle, CommandRejected(
+                f"vehicle {sysid}: {handle.name} to {handle.value:g} reads {value:g}"))
+        return handle
+
     def cancel(self, sysid: int) -> None:
         """Forget every command to vehicle `sysid` (its link is lost: nothing can answer them);
         their handles end with a CommandRejected saying so, not reported as refused."""
@@ -215,7 +272,7 @@ class CommandTracker:
                 self._finish(
                     handle,
                     CommandRejected(
-                        f"vehicle {handle.sysid}: {handle.name} got no COMMAND_ACK "
+                        f"vehicle {handle.sysid}: {handle.name} got no {handle.answer} "
                         f"after {handle.attempts} tries"
                     ),
                 )
@@ -226,3 +283,16 @@ class CommandTracker:
 def padded(params) -> tuple[float, ...]:
     """The seven parameters of a command (a sequence of up to seven numbers), missing ones 0."""
     return tuple(float(v) for v in params) + (0.0,) * (7 - len(params))
+
+
+def outcome(handle: CommandHandle) -> tuple[EventKind, str, str] | None:
+    """What to report of a handle the tracker handed back: (kind, level, text) of its event,
+    or None when there is nothing to say (accepted, and not to be reported)."""
+    if not handle.done:  # the tracker hands back a pending handle only when it fell back
+        return (EventKind.FALLBACK, "warn", f"vehicle {handle.sysid}: {handle.replaced} "
+                f"rejected with UNSUPPORTED; sending {handle.name} instead")
+    if handle.error is not None:
+        return EventKind.REJECTED, "error", str(handle.error)
+    if handle.report:
+        return EventKind.ACCEPTED, "info", f"vehicle {handle.sysid}: {handle.name} accepted"
+    return None

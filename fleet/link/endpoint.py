@@ -11,6 +11,10 @@ Connection strings (as pymavlink/MAVProxy spell them):
 Every source address gets its own parser, so garbage from one vehicle never desynchronises
 another. Bad packets (CRC errors, junk) are counted per source and dropped. A datagram that is
 one good unsigned MAVLink 2 packet takes the codec's fast path (`fleet.link.codec`) instead.
+
+On a signed link (`Endpoint.sign`) every parser checks signatures (fleet.link.signing): a
+packet badly signed, replayed or, when signing is required, unsigned is dropped and counted
+(`bad_signatures`, `unsigned_dropped`), and everything sent is signed.
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from fleet.errors import LinkError
 from fleet.link.codec import Packet, decode_fast, frame, new_parser
+from fleet.link.signing import REJECTED_SIGNATURE, Signing
 
 Address = tuple[str, int] | None
 
@@ -64,6 +69,9 @@ class Endpoint:
         bad_packets: bad packets and junk chunks dropped, in total.
         bad_by_source: the same per source address.
         closed: True once the peer closed (TCP) or close() was called.
+        signing: the link's signing state on this endpoint, None if it does not sign.
+        bad_signatures: signed packets dropped: a wrong signature, a replay or a stale stream.
+        unsigned_dropped: unsigned packets dropped because signing is required.
     """
 
     # Reads per receive() call: up to max_reads, so one flooding socket cannot starve the
@@ -83,9 +91,21 @@ class Endpoint:
         self.bad_packets = 0
         self.bad_by_source: dict[Address, int] = {}
         self.closed = False
+        self.signing: Signing | None = None
+        self.bad_signatures = 0
+        self.unsigned_dropped = 0
+        self._fast = True  # the codec's fast path takes unsigned packets (not when refused)
         self._parsers: dict[Address, mavlink.MAVLink] = {}
         self._out = bytearray()
         self._reads = 1 if peer is not None and not stream else self.max_reads
+
+    def sign(self, signing: Signing) -> None:
+        """Sign everything sent from now on and check the signature of everything received
+        (unsigned packets are dropped too if `signing.require`)."""
+        self.signing = signing
+        self.packer = new_parser(signing)
+        self._parsers = {addr: new_parser(signing) for addr in self._parsers}
+        self._fast = not signing.require
 
     def fileno(self) -> int:
         """The socket's file descriptor."""
@@ -117,26 +137,31 @@ class Endpoint:
         return good
 
     def _parse(self, data: bytes, addr: Address, good: list) -> None:
-        if not self.stream:  # a TCP chunk need not start at a packet
+        if self._fast and not self.stream:  # a TCP chunk need not start at a packet
             packet = decode_fast(data)
             if packet is not None:
                 if addr not in self._parsers:  # a new source (see known_sources)
-                    self._parsers[addr] = new_parser()
+                    self._parsers[addr] = new_parser(self.signing)
                 good.append((packet, addr))
                 self.packets_in += 1
                 return
         parser = self._parsers.get(addr)
         if parser is None:
-            parser = self._parsers[addr] = new_parser()
+            parser = self._parsers[addr] = new_parser(self.signing)
         bad = 0
         try:
             msgs = parser.parse_buffer(data) or ()
         except Exception:  # noqa: BLE001 - any parser failure is a bad packet, never a crash
             msgs = ()
             bad += 1
-            self._parsers[addr] = parser = new_parser()
+            self._parsers[addr] = parser = new_parser(self.signing)
         for msg in msgs:
-            if msg.get_type() in _DROPPED or isinstance(msg, mavlink.MAVLink_unknown):
+            if getattr(msg, "reason", None) == REJECTED_SIGNATURE:
+                if msg.get_msgbuf()[2] & mavlink.MAVLINK_IFLAG_SIGNED:
+                    self.bad_signatures += 1
+                else:
+                    self.unsigned_dropped += 1
+            elif msg.get_type() in _DROPPED or isinstance(msg, mavlink.MAVLink_unknown):
                 bad += 1
             else:
                 good.append((msg, addr))

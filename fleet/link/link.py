@@ -21,7 +21,6 @@ altitude, streams) and `fleet.link.turns.Turns` (each control tick's turn rates)
 
 from __future__ import annotations
 
-import logging
 import time
 from collections.abc import Iterable, Sequence
 
@@ -32,7 +31,7 @@ from fleet.link import geo
 from fleet.link.admit import AdmitPolicy
 from fleet.link.clock import Clock, VehicleClock
 from fleet.link.codec import Packet
-from fleet.link.commands import CommandHandle, CommandTracker, padded
+from fleet.link.commands import CommandHandle, CommandTracker, outcome, padded
 from fleet.link.endpoint import Address, Endpoint, Readiness, Route, open_endpoint
 from fleet.link.pinning import Pins
 from fleet.link.protocol import (
@@ -44,11 +43,10 @@ from fleet.link.protocol import (
     is_vehicle,
 )
 from fleet.link.rejections import BadData
+from fleet.link.signing import LinkSigning
 from fleet.link.state import StateUpdater, Telemetry, VehicleState, telemetry
 from fleet.link.tlog import TlogWriter
 from fleet.records import Event, EventKind
-
-log = logging.getLogger(__name__)
 
 # Housekeeping (heartbeats, losses, command time-outs) runs every protocol.HOUSEKEEPING of
 # vehicle time, and at least every HOUSEKEEPING_WALL of wall time.
@@ -75,6 +73,7 @@ class Link:
         command_tries: sends in all before a command fails.
         min_wall_timeout: floor of the ACK wait in wall seconds.
         policy: which aircraft may join (fleet.link.admit); default any.
+        signing: sign every endpoint with this key (fleet.link.signing); default unsigned.
 
     Attributes:
         clock: the mission clock.  states: system id -> VehicleState of every vehicle heard.
@@ -88,12 +87,13 @@ class Link:
     def __init__(self, endpoints: Sequence[str], origin: tuple[float, float],
                  clock: Clock | None = None, tlog: TlogWriter | None = None,
                  command_timeout: float = 0.5, command_tries: int = 3,
-                 min_wall_timeout: float = 0.1, policy: AdmitPolicy | None = None) -> None:
+                 min_wall_timeout: float = 0.1, policy: AdmitPolicy | None = None,
+                 signing: LinkSigning | None = None) -> None:
         if not endpoints:
             raise LinkError("no vehicle endpoints given")
         self.clock: Clock = clock if clock is not None else VehicleClock()
         self.frame = geo.LocalFrame(*origin)
-        self.tlog = tlog
+        self.tlog, self.signing = tlog, signing
         self.roster = Roster(policy)
         self.states: dict[int, VehicleState] = self.roster.states
         self.endpoints: list[Endpoint] = []
@@ -109,6 +109,8 @@ class Link:
         try:
             for spec in endpoints:
                 ep = open_endpoint(spec)
+                if signing is not None:
+                    ep.sign(signing.signing_for(len(self.endpoints)))
                 self.endpoints.append(ep)
                 self._readiness.register(ep)
         except LinkError:
@@ -123,6 +125,8 @@ class Link:
         for ep in self.endpoints:
             ep.close()
         self._readiness.close()
+        if self.signing is not None:
+            self.signing.save()
 
     def __enter__(self) -> Link:
         return self
@@ -227,7 +231,8 @@ class Link:
     def _handle(self, ep: Endpoint, addr: Address, msg, seen: float, wall: float) -> None:
         """A pymavlink message: what the fast path does not take (see fleet.link.codec)."""
         sysid = msg.get_srcSystem()
-        if not self._pins.accepts(self.states.get(sysid), sysid, ep, addr, seen, self._events):
+        if not self._pins.accepts(self.states.get(sysid), sysid, ep, addr, seen, self._events,
+                                  msg.get_signed()):
             return
         s, events = self.roster.receive(seen, msg, ep.spec)
         self._events.extend(events)
@@ -236,11 +241,13 @@ class Link:
         kind = msg.get_type()
         if kind == "HEARTBEAT":
             self._pins.pin(s.sysid, ep, addr)
-        elif kind == "COMMAND_ACK":
-            if msg.target_system in (0, GCS_SYSID):
-                handle = self.commands.on_ack(s.sysid, msg.command, msg.result)
-                if handle is not None:
-                    self._report(handle)
+        elif kind in ("COMMAND_ACK", "PARAM_VALUE"):
+            handle = (self.commands.on_param(s.sysid, msg.param_id, msg.param_value)
+                      if kind == "PARAM_VALUE" else self.commands.on_ack(
+                          s.sysid, msg.command, msg.result)
+                      if msg.target_system in (0, GCS_SYSID) else None)
+            if handle is not None:
+                self._report(handle)
         else:
             self._applied(s, self._updater.apply(s, msg, seen, wall), seen, wall)
 
@@ -276,20 +283,16 @@ class Link:
                 ep.flush()
         if self.tlog is not None:
             self.tlog.maybe_flush()
+        if self.signing is not None:
+            self.signing.maybe_save()
 
     def _event(self, kind: EventKind, level: str, text: str, vehicle: int | None = None) -> None:
-        log.debug("%s: %s", level, text)  # the station reports events; this is for tracing
         self._events.append(Event(self.clock.now(), kind, level, text, vehicle))
 
     def _report(self, handle: CommandHandle) -> None:
-        if not handle.done:  # the tracker hands back a pending handle only when it fell back
-            self._event(EventKind.FALLBACK, "warn", f"vehicle {handle.sysid}: {handle.replaced} "
-                        f"rejected with UNSUPPORTED; sending {handle.name} instead", handle.sysid)
-        elif handle.error is not None:
-            self._event(EventKind.REJECTED, "error", str(handle.error), handle.sysid)
-        elif handle.report:
-            self._event(EventKind.ACCEPTED, "info",
-                        f"vehicle {handle.sysid}: {handle.name} accepted", handle.sysid)
+        said = outcome(handle)
+        if said is not None:
+            self._event(*said, handle.sysid)
 
     def ids(self, alive_only: bool = True) -> list[int]:
         """Sorted system ids of the vehicles seen (only those alive by default)."""
@@ -377,10 +380,7 @@ class Link:
     def wait(self, handles: Iterable[CommandHandle], raise_errors: bool = True,
              ) -> list[CommandHandle]:
         """Poll until every handle is resolved (bounded: each one times out after its tries).
-
-        Raises:
-            CommandRejected: the first failure among `handles`, if `raise_errors`.
-        """
+        Raises CommandRejected, the first failure among `handles`, if `raise_errors`."""
         handles = list(handles)
         while not all(h.done for h in handles):
             self._step(0.02)
@@ -391,10 +391,7 @@ class Link:
 
     def command(self, sysid: int, command: int, params: Sequence[float] = (),
                 frame: int | None = None) -> CommandHandle:
-        """Send a command and poll until it is acknowledged.
-
-        Raises:
-            CommandRejected: DENIED, FAILED, UNSUPPORTED (etc.) or no ACK after the retries.
-        """
+        """Send a command and poll until it is acknowledged. Raises CommandRejected: DENIED,
+        FAILED, UNSUPPORTED (etc.) or no ACK after the retries."""
         return self.wait([self.send_command(sysid, command, params, frame)])[0]
 

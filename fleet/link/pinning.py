@@ -7,7 +7,8 @@ with; packets carrying its system id from anywhere else are dropped, counted per
 reported once per address, so a second client on the network can neither steer the station's
 picture of the vehicle nor move its commands. The route moves only after the pinned address
 has been silent for the loss timeout (a vehicle whose radio or router really changed address),
-with an event.
+or at once on a validly signed packet of a signed link (only the key's holder can sign), with
+an event.
 """
 
 from __future__ import annotations
@@ -37,18 +38,22 @@ class Pins:
         self._told: set[tuple[int, Address]] = set()
 
     def accepts(self, s: VehicleState | None, sysid: int, ep: Endpoint, addr: Address,
-                seen: float, events: list[Event]) -> bool:
+                seen: float, events: list[Event], signed: bool = False) -> bool:
         """Whether a packet from `sysid` (state `s`, None if never heard) that came on `ep`
-        from `addr` at mission time `seen` may be believed; events it causes go to `events`.
-        A vehicle not heard yet is pinned by its first heartbeat (see `pin`)."""
+        from `addr` at mission time `seen` (`signed`: with a good signature) may be believed;
+        events it causes go to `events`. A vehicle not heard yet is pinned by its first
+        heartbeat (see `pin`)."""
         route = self.routes.get(sysid)
         if route is None or (route.endpoint is ep and route.address == addr):
             return True
-        if s is not None and not seen - s.seen < LOST_AFTER:  # the pinned address fell silent
+        silent = s is not None and not seen - s.seen < LOST_AFTER  # the pinned address is
+        if silent or signed:
             self.routes[sysid] = Route(ep, addr)
+            why = (f"silent at {address_text(route.address)} for {seen - s.seen:.1f} s"
+                   if silent else "a validly signed packet")
             events.append(Event(seen, EventKind.FOREIGN, "warn", (
-                f"vehicle {sysid} now heard from {address_text(addr)} on {ep.spec} (silent "
-                f"at {address_text(route.address)} for {seen - s.seen:.1f} s)"), sysid))
+                f"vehicle {sysid} now heard from {address_text(addr)} on {ep.spec} ({why})"),
+                sysid))
             return True
         self.foreign[sysid] = self.foreign.get(sysid, 0) + 1
         if (sysid, addr) not in self._told:

@@ -15,10 +15,12 @@ from typing import Any
 
 from fleet.errors import LinkError, MissionError
 from fleet.link.endpoint import parse_endpoint
+from fleet.link.signing import load_key
 from fleet.mission.fault_tables import TABLES, read_tables
 from fleet.mission.ranges import MAX_TOP_LAYER, RANGES
 from fleet.mission.spec import (
     ControlSpec,
+    LinkSpec,
     Mission,
     RunSpec,
     SensorSpec,
@@ -164,15 +166,18 @@ class _Checker:
         return cls(**values)
 
 
-def parse_mission(text: str, path: Path | None = None) -> Mission:
-    """Validate mission TOML `text` (from `path`, used in messages and to resolve grid files)."""
+def parse_mission(text: str, path: Path | None = None, read_key: bool = True) -> Mission:
+    """Validate mission TOML `text` (from `path`, used in messages and to resolve grid and key
+    files); `read_key` False skips reading the signing key (a replay needs none: its tlog holds
+    only what the station accepted)."""
     where = f"{path}: " if path is not None else ""
     check = _Checker(where)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise MissionError(f"{where}not valid TOML: {exc}") from None
-    top = {"name", "description", "field", "swarm", "control", "run", "vehicles", "sensor", "sim"}
+    top = {"name", "description", "field", "swarm", "control", "run", "vehicles", "sensor", "sim",
+           "link"}
     for key in data:
         if key not in top:
             raise check.fail(key, f"unknown key (expected one of: {', '.join(sorted(top))})")
@@ -193,9 +198,15 @@ def parse_mission(text: str, path: Path | None = None) -> Mission:
         vehicles=check.section(VehiclesSpec, "vehicles", data.get("vehicles", {})),
         sensor=check.section(SensorSpec, "sensor", data.get("sensor", {})),
         sim=check.section(SimSpec, "sim", data.get("sim", {})),
+        link=check.section(LinkSpec, "link", data.get("link", {})),
         text=text,
     )
     _cross_check(mission, check)
+    if read_key and mission.signing_key_path is not None:
+        try:
+            load_key(mission.signing_key_path)  # read now, so a bad file fails at load
+        except LinkError as exc:
+            raise check.fail("[link] signing_key_file", str(exc)) from None
     _ = mission.field_model  # built once, here: a bad table fails at load
     return mission
 
@@ -253,6 +264,8 @@ def _cross_check(m: Mission, check: _Checker) -> None:
     if m.sim.robots < 3:
         raise check.fail("[sim] robots", f"the swarm needs at least 3 robots, got {m.sim.robots}")
     check_base_port(m.vehicles.base_port, s.count, check.fail)
+    if m.link.require_signed and m.signing_key_path is None:
+        raise check.fail("[link] require_signed", "needs [link] signing_key_file")
 
 
 def check_base_port(port: int, count: int, fail) -> None:

@@ -191,5 +191,7 @@ def fakes_config(mission: Mission, base_port: int | None = None) -> FakesConfig:
         args += ["--power-on", f"{p.vehicle}:{p.at:g}"]
     if v.on_ground:
         args.append("--on-ground")
+    if mission.signing_key_path is not None:
+        args += ["--signing-key-file", str(mission.signing_key_path.resolve())]
     endpoints = tuple(f"udpout:127.0.0.1:{port + 10 * i}" for i in range(len(positions)))
     return FakesConfig(tuple(args), endpoints, field)

@@ -171,6 +171,22 @@ class VehiclesSpec:
 
 
 @dataclass(frozen=True)
+class LinkSpec:
+    """How far the station trusts the wire (see fleet.link.signing, fleet.station.admission).
+
+    signing_key_file: a MAVLink 2 signing key (64 hex digits or base64), relative to the
+    mission file; the station signs everything it sends and checks what it receives, and the
+    fakes it starts use the same key. require_signed: drop unsigned packets too (a bad signature
+    is always dropped). enforce_gcs: at admission, set SYSID_MYGCS to the station's system id
+    and SYSID_ENFORCE = 1, so that the aircraft carry out commands from the station only.
+    """
+
+    signing_key_file: str = ""
+    require_signed: bool = False
+    enforce_gcs: bool = False
+
+
+@dataclass(frozen=True)
 class SensorSpec:
     """Where the readings come from: "model" (the field at the reported positions) or
     "vehicle" (the aircraft's NAMED_VALUE_FLOAT "FIELD"). noise_std: Gaussian noise added by the
@@ -217,6 +233,7 @@ class Mission:
     vehicles: VehiclesSpec = VehiclesSpec()
     sensor: SensorSpec = SensorSpec()
     sim: SimSpec = SimSpec()
+    link: LinkSpec = LinkSpec()
     text: str = field(default="", repr=False)
 
     @cached_property
@@ -231,6 +248,17 @@ class Mission:
             if not text.startswith(self._where):
                 text = f"{self._where}[field] {text}"
             raise MissionError(text) from None
+
+    @property
+    def signing_key_path(self) -> Path | None:
+        """The signing key file, resolved against the mission file's folder; None if unsigned."""
+        name = self.link.signing_key_file
+        if not name:
+            return None
+        path = Path(name).expanduser()
+        if not path.is_absolute() and self.path is not None:
+            path = self.path.parent / path
+        return path
 
     @property
     def _where(self) -> str:

@@ -43,7 +43,7 @@ def recorded_mission(tlog: Path, mission_file: Path | None) -> Mission | None:
         raise MissionError(f"{manifest}: no readable mission_text ({exc}); "
                            "pass --mission FILE") from None
     source = data.get("mission_file")
-    return parse_mission(text, Path(source) if source else manifest)
+    return parse_mission(text, Path(source) if source else manifest, read_key=False)
 
 
 def replayer_for(recorder, mission: Mission | None, k_gamma: float | None = None,

@@ -1,6 +1,10 @@
 """Admission: a vehicle's way into the swarm, step by step, each step retried until it holds.
 
-STREAMS asks for every telemetry stream the station reads (MAV_CMD_SET_MESSAGE_INTERVAL); a
+With `[link] enforce_gcs`, two steps come first, as a ground station locks an ArduPilot to
+itself: GCS_ID sets SYSID_MYGCS to the station's system id, then ENFORCE sets SYSID_ENFORCE = 1,
+after which the aircraft carries out packets from the station only (each done when the
+vehicle's PARAM_VALUE reads the value; in this order, so the second comes from the GCS it
+names). STREAMS asks for every telemetry stream the station reads (MAV_CMD_SET_MESSAGE_INTERVAL); a
 stream the vehicle refuses is used at its default rate (said once), one never acknowledged is
 asked for again. A vehicle on the ground (disarmed, or under TAKEOFF_MIN) takes off as a plain
 ArduPlane does: TAKEOFF mode, arm, climb to TKOFF_ALT (done once it has stopped climbing above
@@ -20,7 +24,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from fleet.link.actions import Action
-from fleet.link.protocol import PlaneMode
+from fleet.link.protocol import GCS_SYSID, PlaneMode
 from fleet.link.state import VehicleState
 from fleet.records import Event, EventKind
 from fleet.station.config import StationConfig
@@ -51,9 +55,11 @@ class Admission:
         v.admitted_at = now
         v.guided = False
         v.retry_at = now
-        v.enter(Phase.STREAMS)
+        v.enter(Phase.GCS_ID if self.config.enforce_gcs else Phase.STREAMS)
         v.streams = list(self.config.stream_rates())
-        self._event(now, v, "info", f"vehicle {v.sysid} {why}: asking for its streams")
+        first = ("locking it to this station" if self.config.enforce_gcs
+                 else "asking for its streams")
+        self._event(now, v, "info", f"vehicle {v.sysid} {why}: {first}")
 
     def progress(self, v: Vehicle, now: float) -> None:
         """Move `v` on if its step's commands are resolved, or send them when they are due."""
@@ -82,7 +88,12 @@ class Admission:
     def _send(self, v: Vehicle) -> None:
         """The commands of `v`'s current step."""
         sysid, act = v.sysid, self.action
-        if v.phase is Phase.STREAMS:
+        if v.phase is Phase.GCS_ID:
+            v.steps = [act.set_param(sysid, "SYSID_MYGCS", GCS_SYSID, wait=False,
+                                     param_type="INT16")]
+        elif v.phase is Phase.ENFORCE:
+            v.steps = [act.set_param(sysid, "SYSID_ENFORCE", 1, wait=False)]
+        elif v.phase is Phase.STREAMS:
             rates = self.config.stream_rates()
             v.steps = act.request_streams({name: rates[name] for name in v.streams}, [sysid])
         elif v.phase is Phase.TAKEOFF:
@@ -115,7 +126,13 @@ class Admission:
     def _next(self, v: Vehicle, now: float) -> None:
         """The step after `v`'s current one, started now."""
         s = self.states.get(v.sysid)
-        if v.phase is Phase.STREAMS and s is not None and (
+        if v.phase is Phase.GCS_ID:
+            v.enter(Phase.ENFORCE)
+        elif v.phase is Phase.ENFORCE:
+            v.enter(Phase.STREAMS)
+            self._event(now, v, "info", f"vehicle {v.sysid} takes commands from this station "
+                        f"only (SYSID_ENFORCE = 1, SYSID_MYGCS = {GCS_SYSID})")
+        elif v.phase is Phase.STREAMS and s is not None and (
                 not s.armed or s.altitude < TAKEOFF_MIN):
             v.enter(Phase.TAKEOFF)
             self._event(now, v, "info", f"vehicle {v.sysid} is on the ground: taking off")

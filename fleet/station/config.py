@@ -40,6 +40,7 @@ class StationConfig:
     speed: float
     formation_margin: float = 60.0
     end_grace: float = 15.0
+    enforce_gcs: bool = False
 
     @classmethod
     def from_mission(cls, mission: Mission, expected: int | None = None) -> StationConfig:
@@ -52,6 +53,7 @@ class StationConfig:
             altitude_step=v.altitude_step, vehicle_sensor=mission.sensor.source == "vehicle",
             speed=mission.control.speed,
             formation_margin=2.0 * mission.control.speed / mission.control.k_gamma,
+            enforce_gcs=mission.link.enforce_gcs,
         )
 
     def stream_rates(self) -> dict[str, float]:

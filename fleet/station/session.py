@@ -17,6 +17,7 @@ from pathlib import Path
 
 from fleet.link.clock import VehicleClock
 from fleet.link.link import Link
+from fleet.link.signing import LinkSigning, load_key
 from fleet.link.tlog import TlogWriter
 from fleet.mission import layers
 from fleet.mission.spec import Mission
@@ -114,7 +115,7 @@ class Flight:
         self.link = stack.enter_context(Link(
             endpoints, origin=lc.origin, tlog=self.tlog,
             clock=VehicleClock(initial_rate=lc.clock_rate),
-            policy=layers.admit_policy(mission, list(endpoints))))
+            policy=layers.admit_policy(mission, list(endpoints)), signing=_signing(mission)))
         expected = layers.expected_vehicles(mission, list(endpoints))
         self.station = Station(
             StationConfig.from_mission(mission, expected=expected), self.link,
@@ -147,6 +148,15 @@ class Flight:
                 self.manifest["error"] = str(exc)
             self.manifest["ended"] = now_iso()
             write_manifest(self._manifest_path, self.manifest)
+
+
+def _signing(mission: Mission) -> LinkSigning | None:
+    """The link's signing for `mission` (its key, whether unsigned packets are dropped), or
+    None when it names no key."""
+    path = mission.signing_key_path
+    if path is None:
+        return None
+    return LinkSigning(load_key(path), require=mission.link.require_signed)
 
 
 def fly(mission: Mission, out: Path, viewer: bool = False, base_port: int | None = None,

@@ -311,4 +311,6 @@ class Station:
             foreign=dict(sorted(self.link.foreign.items())),
             strays=dict(sorted(self.link.roster.strays.items())),
             bad_packets=sum(ep.bad_packets for ep in self.link.endpoints),
+            bad_signatures=sum(ep.bad_signatures for ep in self.link.endpoints),
+            unsigned_dropped=sum(ep.unsigned_dropped for ep in self.link.endpoints),
         )

@@ -37,6 +37,8 @@ class Summary:
     dropped for coming from another address than its own (fleet.link.pinning). strays:
     system id -> packets dropped from a system the station refused or never admitted
     (fleet.link.admit). bad_packets: datagrams that were no MAVLink (junk, bad CRC, cut short).
+    bad_signatures: signed packets dropped for a wrong signature, a replayed or stale timestamp;
+    unsigned_dropped: unsigned packets dropped because signing is required (fleet.link.signing).
     """
 
     mission: str
@@ -58,6 +60,8 @@ class Summary:
     foreign: dict[int, int] = field(default_factory=dict)
     strays: dict[int, int] = field(default_factory=dict)
     bad_packets: int = 0
+    bad_signatures: int = 0
+    unsigned_dropped: int = 0
 
     def lines(self) -> list[str]:
         """The summary as the few lines `fleet run` prints."""
@@ -91,6 +95,10 @@ class Summary:
                 f"{k} x{v}" for k, v in self.strays.items()))
         if self.bad_packets:
             out.append(f"undecodable datagrams dropped: {self.bad_packets}")
+        if self.bad_signatures:
+            out.append(f"badly signed or replayed packets dropped: {self.bad_signatures}")
+        if self.unsigned_dropped:
+            out.append(f"unsigned packets dropped (signing required): {self.unsigned_dropped}")
         if self.unconfirmed:
             out.append(f"not confirmed in {self.end_mode}: "
                        + ", ".join(f"v{i} ({why})" for i, why in self.unconfirmed.items()))

@@ -30,6 +30,8 @@ class Phase(enum.Enum):
     """How far a vehicle's set-up has come."""
 
     JOINED = "joined"  # heard; nothing asked of it yet
+    GCS_ID = "gcs id"  # [link] enforce_gcs: SYSID_MYGCS set to the station's system id
+    ENFORCE = "enforce"  # SYSID_ENFORCE = 1: commands from the station only
     STREAMS = "streams"  # its telemetry streams asked for
     TAKEOFF = "takeoff"  # on the ground: TAKEOFF mode asked for
     ARM = "arm"  # in TAKEOFF: arming asked for
@@ -42,8 +44,8 @@ class Phase(enum.Enum):
     LOST = "lost"  # its link is lost
 
 
-ADMITTING = frozenset({Phase.STREAMS, Phase.TAKEOFF, Phase.ARM, Phase.CLIMB, Phase.MODE,
-                       Phase.LAYER})
+ADMITTING = frozenset({Phase.GCS_ID, Phase.ENFORCE, Phase.STREAMS, Phase.TAKEOFF, Phase.ARM,
+                       Phase.CLIMB, Phase.MODE, Phase.LAYER})
 FLYING = frozenset({Phase.LAYER, Phase.REJOINING, Phase.SEEKING})  # in GUIDED, ours
 
 
