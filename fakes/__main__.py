@@ -146,7 +146,7 @@ def config(args: argparse.Namespace) -> Config:
                   switches=tuple(args.mode_at), texts=tuple(args.text),
                   reboots=tuple(args.reboot), power_ons=tuple(args.power_on),
                   wilds=tuple(args.wild), disarms=tuple(args.disarm),
-                  statuses=tuple(args.status),
+                  statuses=tuple(args.status), landings=tuple(args.landed),
                   links=tuple(args.link), profile=args.profile,
                   on_ground=args.on_ground, guided_slew=not args.no_guided_slew,
                   signing_key=key, sysid_enforce=args.sysid_enforce)

@@ -108,6 +108,15 @@ class Disarm:
 
 
 @dataclass(frozen=True)
+class Landed:
+    """From sim time `at` vehicle sysid's EXTENDED_SYS_STATE reports MAV_LANDED_STATE_ON_GROUND
+    (its land detector says it is down: a landing, or a false detection), whatever it flies."""
+
+    sysid: int
+    at: float
+
+
+@dataclass(frozen=True)
 class Status:
     """From sim time `at` vehicle sysid's heartbeat reports MAV_STATE `state` (5 CRITICAL, as
     ArduPilot in a failsafe; 4 ACTIVE again), whatever it would report otherwise."""
@@ -143,7 +152,7 @@ class Schedule:
     come due (and keeps each vehicle's silence as its faults say)."""
 
     def __init__(self, faults=(), switches=(), texts=(), reboots=(), power_ons=(),
-                 wilds=(), disarms=(), statuses=()) -> None:
+                 wilds=(), disarms=(), statuses=(), landings=()) -> None:
         # (sysid, from, until): the vehicle is silent (no packet either way) from..until
         self.quiet = ([(f.sysid, f.silent_at, f.back_at) for f in faults]
                       + [(r.sysid, r.at, r.at + r.down) for r in reboots]
@@ -153,7 +162,8 @@ class Schedule:
                               + [(r.at + r.down, "boot", r) for r in reboots]
                               + [(p.at, "boot", p) for p in power_ons]
                               + [(d.at, "disarm", d) for d in disarms]
-                              + [(st.at, "status", st) for st in statuses], key=lambda e: e[0])
+                              + [(st.at, "status", st) for st in statuses]
+                              + [(ld.at, "landed", ld) for ld in landings], key=lambda e: e[0])
         self.wilds = list(wilds)
         self._next_wild = -math.inf
 
@@ -189,6 +199,9 @@ class Schedule:
                 log.info("sysid %d disarmed by force at t=%.2f s", item.sysid, t)
                 srv.fleet.set_armed(item.sysid - 1, False)
                 srv.fleet.airborne[item.sysid - 1] = False
+            elif kind == "landed":
+                log.info("sysid %d reports it has landed at t=%.2f s", item.sysid, t)
+                srv.landed[item.sysid - 1] = True
             elif kind == "status":
                 log.info("sysid %d reports MAV_STATE %d at t=%.2f s", item.sysid, item.state, t)
                 srv.status[item.sysid - 1] = item.state

@@ -13,6 +13,7 @@ from fakes.faults import (
     WILD_KINDS,
     Disarm,
     Fault,
+    Landed,
     ModeSwitch,
     PowerOn,
     Reboot,
@@ -110,6 +111,15 @@ def disarm(text: str) -> Disarm:
             f"--disarm wants SYSID:SIM_SECONDS, got {text!r}") from None
 
 
+def landed(text: str) -> Landed:
+    try:
+        sysid, at = text.split(":")
+        return Landed(int(sysid), float(at))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--landed wants SYSID:SIM_SECONDS, got {text!r}") from None
+
+
 def status(text: str) -> Status:
     try:
         sysid, at, state = text.split(":")
@@ -184,6 +194,9 @@ def add_fault_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--disarm", type=disarm, action="append", default=[],
                     help="SYSID:SIM_SECONDS: the vehicle is disarmed by force then (a kill "
                     "switch): its motor stops and it is down (repeatable)")
+    ap.add_argument("--landed", type=landed, action="append", default=[],
+                    help="SYSID:SIM_SECONDS: from then its EXTENDED_SYS_STATE reports it on the "
+                    "ground (its land detector's word), whatever it flies (repeatable)")
     ap.add_argument("--status", type=status, action="append", default=[],
                     help="SYSID:SIM_SECONDS:STATE: from then its heartbeat reports MAV_STATE "
                     "STATE, e.g. 3:40:CRITICAL as ArduPilot in a failsafe (repeatable)")

@@ -27,6 +27,7 @@ from fakes import telemetry as T
 from fakes.faults import (
     Disarm,
     Fault,
+    Landed,
     ModeSwitch,
     PowerOn,
     Reboot,
@@ -73,6 +74,7 @@ class Config:
     wilds: tuple[Wild, ...] = field(default_factory=tuple)
     disarms: tuple[Disarm, ...] = field(default_factory=tuple)
     statuses: tuple[Status, ...] = field(default_factory=tuple)
+    landings: tuple[Landed, ...] = field(default_factory=tuple)
     links: tuple[LinkSpec, ...] = field(default_factory=tuple)
     profile: str = "ardupilot"
     on_ground: bool = False
@@ -109,8 +111,10 @@ class Server:
             self.field = from_description(cfg.field_spec)
         self.vehicles = [Vehicle(self, i, cfg.gcs) for i in range(self.fleet.n)]
         self.schedule = Schedule(cfg.faults, cfg.switches, cfg.texts, cfg.reboots,
-                                 cfg.power_ons, cfg.wilds, cfg.disarms, cfg.statuses)
+                                 cfg.power_ons, cfg.wilds, cfg.disarms, cfg.statuses,
+                                 cfg.landings)
         self.status: list[int | None] = [None] * self.fleet.n  # MAV_STATE a fault imposes
+        self.landed = [False] * self.fleet.n  # a fault's land detector says it is down
         self.links = Links(cfg.links, self.fleet.n, np.random.default_rng(cfg.seed + 7919))
         self.boot_time = np.zeros(self.fleet.n)  # sim time each autopilot booted
         self.sockets: list[socket.socket] = []

@@ -145,7 +145,8 @@ def build(msgid: int, mav, i: int, s: Snapshot, srv):
                                             [0] * 8, [0] * 8, [0] * 8, 0x1209, 0x5740 + i,
                                             0xFA4E0000 + i)
     if msgid == EXTENDED_SYS_STATE:
-        landed = _MF.MAV_LANDED_STATE_IN_AIR if s.airborne[i] else _MF.MAV_LANDED_STATE_ON_GROUND
+        landed = _MF.MAV_LANDED_STATE_IN_AIR if s.airborne[i] and not srv.landed[i] \
+            else _MF.MAV_LANDED_STATE_ON_GROUND
         return mav.extended_sys_state_encode(_MF.MAV_VTOL_STATE_UNDEFINED, landed)
     return None
 

@@ -34,3 +34,19 @@ def test_a_disarmed_vehicle_and_one_in_a_failsafe_leave_the_swarm(tmp_path):
         assert len(before) > 20 and after == [], (sysid, len(before), after[:3])
     seeking = run.manifest["summary"]["seeking"]
     assert seeking["3"] < seeking["1"] - 20 and seeking["4"] < seeking["1"] - 20, seeking
+
+
+def test_a_vehicle_that_reports_it_has_landed_leaves_the_swarm(tmp_path):
+    """Vehicle 2's EXTENDED_SYS_STATE says ON_GROUND 40 s in (its land detector's word) while
+    it still flies armed in GUIDED. Before, the station did not read the landed state and kept
+    it in the sums; now it leaves with an event, its turn commands stop, and the others seek on."""
+    run, _ = fly_against_fakes(tmp_path, "landed", "--landed=2:40")
+    assert "vehicle 2 landed: out of the swarm" in run.stderr, run.stderr
+    assert run.returncode == 0 and run.manifest["summary"]["converged"], run.stdout
+    landed = min(t for t, m in packets(run, "EXTENDED_SYS_STATE")
+                 if m.get_srcSystem() == 2 and m.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND)
+    turns = [c for c, m in packets(run, "SET_ATTITUDE_TARGET") if m.target_system == 2]
+    assert len([c for c in turns if c < landed]) > 20, len(turns)
+    assert [c for c in turns if c > landed + 1.5] == []
+    seeking = run.manifest["summary"]["seeking"]
+    assert seeking["2"] < seeking["1"] - 20, seeking

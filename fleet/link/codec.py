@@ -34,6 +34,7 @@ FAST_MESSAGES = (
 PYMAVLINK_MESSAGES = (
     mavlink.MAVLink_command_ack_message, mavlink.MAVLink_statustext_message,
     mavlink.MAVLink_named_value_float_message, mavlink.MAVLink_param_value_message,
+    mavlink.MAVLink_extended_sys_state_message,
 )
 # msgid -> (unpacker, CRC extra): the messages decoded here, and those only logged and counted
 # (their unpacker's size bounds the payload)

@@ -29,6 +29,7 @@ HEARTBEAT_PERIOD = 1.0  # s of vehicle time between the station's heartbeats
 # MAV_STATEs of an aircraft in trouble (ArduPilot reports CRITICAL in a failsafe): out of the swarm
 FAILSAFE = frozenset({mavlink.MAV_STATE_CRITICAL, mavlink.MAV_STATE_EMERGENCY,
                       mavlink.MAV_STATE_POWEROFF, mavlink.MAV_STATE_FLIGHT_TERMINATION})
+ON_GROUND = mavlink.MAV_LANDED_STATE_ON_GROUND  # EXTENDED_SYS_STATE: the aircraft has landed
 LOST_AFTER = 3.0  # s of vehicle time without a heartbeat
 # Heartbeat, loss and time-out checks run every HOUSEKEEPING of vehicle time, so a loss is
 # detected within 0.05 s of its 3 s whatever the speed-up.

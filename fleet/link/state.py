@@ -20,6 +20,7 @@ _GPI = mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
 _ATTITUDE = mavlink.MAVLINK_MSG_ID_ATTITUDE
 _VFR_HUD = mavlink.MAVLINK_MSG_ID_VFR_HUD
 _SYSTEM_TIME = mavlink.MAVLINK_MSG_ID_SYSTEM_TIME
+MAX_LANDED_STATE = mavlink.MAV_LANDED_STATE_LANDING  # 0 undefined .. 4 landing
 
 
 @dataclass
@@ -44,6 +45,8 @@ class VehicleState:
         mode: Plane mode name ("" until the first heartbeat); custom_mode its number.
         armed: SAFETY_ARMED set in the last heartbeat.
         system_status: its MAV_STATE in the last heartbeat (-1 before the first).
+        landed_state: its MAV_LANDED_STATE in the last EXTENDED_SYS_STATE (0, undefined, before
+            the first or when it reports no such state).
         field_value: last NAMED_VALUE_FLOAT "FIELD" reading, field units; t_field its time.
         t_position, t_heading: vehicle time of the position and heading, seconds.
         seen_position, seen_field: mission-clock time they arrived, seconds.
@@ -71,6 +74,7 @@ class VehicleState:
     custom_mode: int = -1
     armed: bool = False
     system_status: int = -1
+    landed_state: int = 0
     field_value: float = NAN
     t_field: float = NAN
     t_position: float = NAN
@@ -215,6 +219,11 @@ class StateUpdater:
             self.named_value(s, m, seen)
         elif kind == "SYSTEM_TIME":
             return self.system_time(s, m.time_boot_ms, seen)
+        elif kind == "EXTENDED_SYS_STATE":
+            if 0 <= m.landed_state <= MAX_LANDED_STATE:
+                s.landed_state = m.landed_state
+            else:
+                self._reject(s, "EXTENDED_SYS_STATE", f"landed_state {m.landed_state} is none")
         return None
 
     def apply_fields(self, s: VehicleState, msgid: int, values: tuple, seen: float,

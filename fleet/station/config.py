@@ -62,7 +62,7 @@ class StationConfig:
         for the bank, at the control rate; the aircraft's readings as fast as the positions."""
         rate = max(2.0 * self.rate_hz, 10.0)
         rates = {"GLOBAL_POSITION_INT": rate, "ATTITUDE": max(self.rate_hz, 5.0), "VFR_HUD": 2.0,
-                 "SYS_STATUS": 1.0}
+                 "SYS_STATUS": 1.0, "EXTENDED_SYS_STATE": 1.0}
         if self.vehicle_sensor:
             rates["NAMED_VALUE_FLOAT"] = rate
         return rates

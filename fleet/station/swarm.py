@@ -18,7 +18,7 @@ import numpy as np
 from fleet.core import formation
 from fleet.core.lock import LockWatch, core_members
 from fleet.core.sensor import Sensor
-from fleet.link.protocol import FAILSAFE, STALE_AFTER, PlaneMode, mavlink_state_name
+from fleet.link.protocol import FAILSAFE, ON_GROUND, STALE_AFTER, PlaneMode, mavlink_state_name
 from fleet.link.state import Telemetry
 from fleet.link.turns import Turns
 from fleet.records import ControlFrame, Event, EventKind
@@ -36,10 +36,13 @@ READMIT_HOLD = 5.0
 
 
 def unfit_reason(s) -> str | None:
-    """Why a vehicle in GUIDED must not fly in the swarm (a VehicleState: disarmed, or its
-    heartbeat reports a failsafe's MAV_STATE), or None when it may."""
+    """Why a vehicle in GUIDED must not fly in the swarm (a VehicleState: disarmed, landed by
+    its EXTENDED_SYS_STATE, or its heartbeat reports a failsafe's MAV_STATE), or None when it
+    may."""
     if not s.armed:
         return "disarmed"
+    if s.landed_state == ON_GROUND:
+        return "landed"
     if s.system_status in FAILSAFE:
         return f"reports {mavlink_state_name(s.system_status)}"
     return None
