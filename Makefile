@@ -3,7 +3,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench bench-resilience lint clean
+.PHONY: demo test bench bench-resilience bench-hostile lint clean
 
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "error: $(PYTHON) not found (set PYTHON=...)"; exit 2; }
@@ -26,6 +26,9 @@ bench: $(STAMP)
 
 bench-resilience: $(STAMP)
 	$(PY) bench/resilience.py --out bench-resilience.json
+
+bench-hostile: $(STAMP)
+	$(PY) bench/hostile.py --out bench-hostile.json
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -67,21 +67,22 @@ def all_admitted(lines: list[str]) -> bool:
     return sum(" admitted after " in line for line in lines) >= 5
 
 
-def fly_on_shared_port(tmp_path, name: str, client, cue=all_admitted, **vehicles):
-    """Fly the default mission on one shared udpin: port that the five fakes send to, with
-    `client` (a thread with a `port` to send to and a `stop` event) started on `cue` (see
-    fleet_run_watching; by default once every vehicle is admitted)."""
+def fly_on_shared_port(tmp_path, name: str, client, cue=all_admitted, speedup: float = 10.0,
+                       timeout: float = 240.0, **vehicles):
+    """Fly the default mission on one shared udpin: port that the five fakes (at `speedup`)
+    send to, with `client` (a thread with a `port` to send to and a `stop` event) started on
+    `cue` (see fleet_run_watching; by default once every vehicle is admitted)."""
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     starts = [f"--start={e},{n},100,45" for e, n in STARTS]
-    with fakes(*starts, "--gcs", f"127.0.0.1:{port}", vehicles=5, speedup=10.0):
+    with fakes(*starts, "--gcs", f"127.0.0.1:{port}", vehicles=5, speedup=speedup):
         mission = mission_copy(MISSIONS / "gaussian-5.toml", tmp_path / f"{name}.toml",
-                               vehicles={"kind": "endpoints", "wait": 10.0, "speedup": 10.0,
+                               vehicles={"kind": "endpoints", "wait": 10.0, "speedup": speedup,
                                          "endpoints": [f"udpin:127.0.0.1:{port}"], **vehicles})
         client.port = port
         try:
-            return fleet_run_watching(mission, tmp_path / "runs", cue, client.start)
+            return fleet_run_watching(mission, tmp_path / "runs", cue, client.start, timeout)
         finally:
             client.stop.set()
             if client.is_alive():
