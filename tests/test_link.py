@@ -246,9 +246,11 @@ def test_bad_packets_are_counted_and_dropped_on_one_link_while_the_other_works(p
         a.garbage = True
         t_a, t_b = link.states[1].t_position, link.states[2].t_position
         spin(link, 0.6)
-        assert link.bad_packets(1) >= 6
+        ep, addr = link.route(1)
+        assert ep.bad_by_source.get(addr, 0) >= 6
         assert link.states[1].mode == "FBWA"  # the corrupt heartbeat said mode 99
-        assert link.bad_packets(2) == 0
+        ep, addr = link.route(2)
+        assert ep.bad_by_source.get(addr, 0) == 0
         assert link.states[1].t_position > t_a  # good packets between the junk still count
         assert link.states[2].t_position > t_b
         assert link.ids() == [1, 2]
@@ -277,13 +279,13 @@ def test_turn_rates_become_left_bank_for_ccw_omega_or_yaw_rate_in_the_rate_profi
 
 
 def test_a_signing_endpoint_sends_signed_turn_commands_the_vehicle_can_verify(peers):
+    from fleet.link.signing import Signing
+
     p = peers(1, free_port())
     key = bytes(range(32))
     with Link([f"udpout:127.0.0.1:{p.sock.getsockname()[1]}"], ORIGIN) as link:
         link.wait_for_vehicles(1, timeout=5.0)
-        packer = link.endpoints[0].packer
-        packer.signing.secret_key, packer.signing.sign_outgoing = key, True
-        packer.signing.link_id, packer.signing.timestamp = 1, 1
+        link.endpoints[0].sign(Signing(key, link_id=1))
         phi = Turns(link, TurnConfig()).send([1], [-0.2], speeds=[18.0])
         spin(link, 0.1)
     time.sleep(0.05)

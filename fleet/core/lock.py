@@ -34,7 +34,8 @@ class LockWatch:
     """Follows the swarm tick by tick and says when it is locked in a rigid orbit."""
 
     def __init__(self) -> None:
-        self._start: tuple[np.ndarray, dict[int, np.ndarray], float] | None = None
+        # (ids sorted, their offsets from the centroid (N, 2) m, mean reading) at the start
+        self._start: tuple[np.ndarray, np.ndarray, float] | None = None
         self._angle = 0.0  # swept angle of m_d since the start of the window, radians
         self._last: float | None = None  # angle of m_d at the previous tick
         self._moved = 0.0  # the farthest any offset moved since the start of the window, m
@@ -50,25 +51,26 @@ class LockWatch:
         if len(ids) < MIN_CORE or not np.all(np.isfinite(m_d)):
             self.reset()
             return False
-        centre = seeking.centroid(positions)
-        offsets = {int(i): x for i, x in zip(ids.tolist(), positions - centre, strict=True)}
+        order = np.argsort(ids, kind="stable")
+        members = np.asarray(ids)[order]
+        offsets = (positions - seeking.centroid(positions))[order]
         mean = float(np.mean(values))
         angle = math.atan2(m_d[1], m_d[0])
-        if self._start is None or set(offsets) != set(self._start[1]):
+        if self._start is None or not np.array_equal(members, self._start[0]):
             self.reset()
-            self._start, self._last = (centre, offsets, mean), angle
+            self._start, self._last = (members, offsets, mean), angle
             return False
         _, before, mean0 = self._start
-        self._moved = max(self._moved, max(float(np.linalg.norm(offsets[i] - before[i]))
-                                           for i in offsets))
+        shift = offsets - before
+        self._moved = max(self._moved, float(np.max(np.hypot(shift[:, 0], shift[:, 1]))))
         self._angle += math.remainder(angle - self._last, 2 * math.pi)
         self._last = angle
         if abs(self._angle) < 2 * math.pi:
             return False
-        spread = max(float(np.linalg.norm(x)) for x in offsets.values())
+        spread = float(np.max(np.hypot(offsets[:, 0], offsets[:, 1])))
         locked = self._moved < RIGID * spread and mean - mean0 < STALLED * abs(mean0)
         self.reset()  # the next window starts here
-        self._start, self._last = (centre, offsets, mean), angle
+        self._start, self._last = (members, offsets, mean), angle
         return locked
 
 

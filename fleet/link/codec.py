@@ -29,12 +29,11 @@ _MCRF4XX = getattr(mavlink, "mcrf4xx", None)  # pymavlink's C CRC (fastcrc), if 
 FAST_MESSAGES = (
     mavlink.MAVLink_global_position_int_message, mavlink.MAVLink_attitude_message,
     mavlink.MAVLink_heartbeat_message, mavlink.MAVLink_vfr_hud_message,
-    mavlink.MAVLink_system_time_message,
+    mavlink.MAVLink_system_time_message, mavlink.MAVLink_extended_sys_state_message,
 )
 PYMAVLINK_MESSAGES = (
     mavlink.MAVLink_command_ack_message, mavlink.MAVLink_statustext_message,
     mavlink.MAVLink_named_value_float_message, mavlink.MAVLink_param_value_message,
-    mavlink.MAVLink_extended_sys_state_message,
 )
 # msgid -> (unpacker, CRC extra): the messages decoded here, and those only logged and counted
 # (their unpacker's size bounds the payload)

@@ -92,6 +92,7 @@ class Endpoint:
         self.bad_by_source: dict[Address, int] = {}
         self.closed = False
         self.signing: Signing | None = None
+        self.signs = False  # outgoing packets are signed: pack them with pymavlink, not encode
         self.bad_signatures = 0
         self.unsigned_dropped = 0
         self._fast = True  # the codec's fast path takes unsigned packets (not when refused)
@@ -103,6 +104,7 @@ class Endpoint:
         """Sign everything sent from now on and check the signature of everything received
         (unsigned packets are dropped too if `signing.require`)."""
         self.signing = signing
+        self.signs = True
         self.packer = new_parser(signing)
         self._parsers = {addr: new_parser(signing) for addr in self._parsers}
         self._fast = not signing.require
@@ -186,13 +188,8 @@ class Endpoint:
     def encode(self, cls: type[mavlink.MAVLink_message], payload: bytes) -> bytes:
         """An unsigned MAVLink 2 packet of message class `cls` around `payload` (its fields
         packed with `cls.unpacker`) from this endpoint's packer (see `fleet.link.codec.frame`;
-        only while the packer does not sign, see `signs`)."""
+        only while it does not sign: `signs` is False)."""
         return frame(cls, payload, self.packer)
-
-    @property
-    def signs(self) -> bool:
-        """True if outgoing packets must be signed (then pack with pymavlink, not encode)."""
-        return bool(self.packer.signing.sign_outgoing)
 
     def send(self, data: bytes, addr: Address = None) -> bool:
         """Send one packet to `addr` (default: the fixed peer); False if it could not be sent.

@@ -195,31 +195,36 @@ class Link:
         return True
 
     def _fast(self, ep: Endpoint, addr: Address, p: Packet, seen: float, wall: float) -> None:
-        """A packet from the endpoint's fast path: one of FAST_MESSAGES decoded, or a message
-        the link does not read (values None), only counted. The same as _handle does."""
-        msgid = p.msgid
+        """A fast-path packet (values None: only counted); the same as _handle does."""
+        msgid, sysid = p.msgid, p.sysid
         if msgid == _HEARTBEAT:
-            self._heartbeat(ep, addr, p.sysid, p.compid, p.values, seen)
+            self._heartbeat(ep, addr, sysid, p.compid, p.values, seen)
             return
-        s = self.roster.speaker(p.sysid, p.compid)
-        if s is None:
-            if p.sysid not in self.states:
-                self.roster.stray(p.sysid)
+        s = self.states.get(sysid)  # the roster's speaker, inline: 40 Hz x N
+        if s is None or s.component != p.compid:
+            if s is None:
+                self.roster.stray(sysid)
             return
-        if not self._pins.accepts(s, p.sysid, ep, addr, seen, self._events):
+        route = self._routes.get(sysid)  # pinned here: the usual case, inline
+        if (route is None or route[0] is not ep or route[1] != addr) and not self._pins.accepts(
+                s, sysid, ep, addr, seen, self._events):
             return
         s.packets += 1
         s.seen = seen  # liveness from all traffic
         if not s.alive:
             self._events.append(self.roster.back(seen, s))
         if p.values is not None:
-            self._applied(s, self._updater.apply_fields(s, msgid, p.values, seen, wall), seen,
-                          wall)
+            up = self._updater
+            reported = up.apply_fields(s, msgid, p.values, seen, wall)
+            if reported is None or up.rejections or s.rebooted:
+                self._applied(s, reported, seen, wall)
+            else:  # the usual case, inline: the clock's sample
+                self.clock.observe(sysid, reported, wall)
 
     def _applied(self, s: VehicleState, reported: float | None, seen: float, wall: float
                  ) -> None:
-        """After a reading of vehicle `s`: report what the updater dropped; feed the clock the
-        vehicle time `reported` (s), if any; say so if the vehicle rebooted."""
+        """After a reading of `s`: report what was dropped, feed the clock the vehicle time
+        `reported` (s), if any, say so if the vehicle rebooted."""
         if self._updater.rejections:
             self._events.extend(self._bad.report(self._updater.rejections, seen))
             self._updater.rejections.clear()
@@ -290,8 +295,7 @@ class Link:
         self._events.append(Event(self.clock.now(), kind, level, text, vehicle))
 
     def _report(self, handle: CommandHandle) -> None:
-        said = outcome(handle)
-        if said is not None:
+        if (said := outcome(handle)) is not None:
             self._event(*said, handle.sysid)
 
     def ids(self, alive_only: bool = True) -> list[int]:
@@ -311,11 +315,6 @@ class Link:
         """The connection strings of the endpoints no vehicle has been heard on."""
         heard = {id(route.endpoint) for route in self._routes.values()}
         return [ep.spec for ep in self.endpoints if id(ep) not in heard]
-
-    def bad_packets(self, sysid: int) -> int:
-        """Bad packets dropped from the source address this vehicle is heard on."""
-        ep, addr = self._routes[sysid]
-        return ep.bad_by_source.get(addr, 0)
 
     def wait_for_vehicles(self, count: int, timeout: float) -> list[int]:
         """Poll until `count` vehicles are alive or `timeout` wall s pass; the alive ids."""

@@ -24,6 +24,7 @@ MIN_ALTITUDE, MAX_ALTITUDE = -1000.0, 20000.0  # m above home
 MAX_SPEED = 150.0  # m/s, over ground or through the air: well above any fixed wing of ours
 JUMP_SLACK = 50.0  # m: GPS noise and the latency of one report
 TIME_GAIN, TIME_SLACK = 1.5, 5.0  # a report may be this far ahead of the mission time elapsed
+_TWO_PI = 2 * math.pi
 
 
 def leap(t: float, last_t: float, seen: float, last_seen: float) -> str | None:
@@ -69,7 +70,8 @@ def jump(east: float, north: float, last_east: float, last_north: float, dt: flo
 
 def attitude(roll: float, pitch: float, yaw: float) -> str | None:
     """Why an ATTITUDE (rad) is no attitude; None when it is one."""
-    if not all(math.isfinite(a) and abs(a) <= 2 * math.pi for a in (roll, pitch, yaw)):
+    # NaN fails every comparison, inf the bound: one test per angle, no loop (40 Hz x N)
+    if not (abs(roll) <= _TWO_PI and abs(pitch) <= _TWO_PI and abs(yaw) <= _TWO_PI):
         return f"attitude ({roll}, {pitch}, {yaw}) rad"
     return None
 

@@ -20,6 +20,7 @@ _GPI = mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
 _ATTITUDE = mavlink.MAVLINK_MSG_ID_ATTITUDE
 _VFR_HUD = mavlink.MAVLINK_MSG_ID_VFR_HUD
 _SYSTEM_TIME = mavlink.MAVLINK_MSG_ID_SYSTEM_TIME
+_EXTENDED_SYS_STATE = mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE
 MAX_LANDED_STATE = mavlink.MAV_LANDED_STATE_LANDING  # 0 undefined .. 4 landing
 
 
@@ -220,11 +221,15 @@ class StateUpdater:
         elif kind == "SYSTEM_TIME":
             return self.system_time(s, m.time_boot_ms, seen)
         elif kind == "EXTENDED_SYS_STATE":
-            if 0 <= m.landed_state <= MAX_LANDED_STATE:
-                s.landed_state = m.landed_state
-            else:
-                self._reject(s, "EXTENDED_SYS_STATE", f"landed_state {m.landed_state} is none")
+            self.landed(s, m.landed_state)
         return None
+
+    def landed(self, s: VehicleState, landed_state: int) -> None:
+        """EXTENDED_SYS_STATE's landed_state (a MAV_LANDED_STATE)."""
+        if 0 <= landed_state <= MAX_LANDED_STATE:
+            s.landed_state = landed_state
+        else:
+            self._reject(s, "EXTENDED_SYS_STATE", f"landed_state {landed_state} is none")
 
     def apply_fields(self, s: VehicleState, msgid: int, values: tuple, seen: float,
                      wall: float) -> float | None:
@@ -238,6 +243,8 @@ class StateUpdater:
             self.vfr_hud_fields(s, values)
         elif msgid == _SYSTEM_TIME:
             return self.system_time(s, values[1], seen)
+        elif msgid == _EXTENDED_SYS_STATE:
+            self.landed(s, values[1])  # wire order: vtol_state, landed_state
         return None
 
     def system_time(self, s: VehicleState, time_boot_ms: int, seen: float) -> float | None:
@@ -262,7 +269,10 @@ class StateUpdater:
         t_ms, lat, lon, _, relative_alt, vx, vy, _, hdg = values
         t = t_ms * 1e-3
         lat, lon = lat * 1e-7, lon * 1e-7
-        why = sanity.leap(t, s.t_position, seen, s.seen_position)
+        # The usual report is a little after the last one: no leap to judge (NaN: judge it).
+        ahead = t - s.t_position
+        why = None if 0.0 <= ahead <= sanity.TIME_SLACK else sanity.leap(
+            t, s.t_position, seen, s.seen_position)
         if why is None:
             east, north = self.frame.to_enu(lat, lon) if abs(lat) <= 90 else (NAN, NAN)
             v_east, v_north = vy * 1e-2, vx * 1e-2
@@ -291,7 +301,9 @@ class StateUpdater:
         """ATTITUDE fields in wire order (time_boot_ms, roll, pitch, yaw, ...): bank and (if
         newer) heading."""
         t = values[0] * 1e-3
-        why = (sanity.leap(t, s.t_position, seen, s.seen_position)
+        ahead = t - s.t_position
+        why = ((None if 0.0 <= ahead <= sanity.TIME_SLACK else sanity.leap(
+            t, s.t_position, seen, s.seen_position))
                or sanity.attitude(values[1], values[2], values[3]))
         if why is not None:
             self._reject(s, "ATTITUDE", why)

@@ -39,6 +39,7 @@ log = logging.getLogger(__name__)
 # then for the rest
 SETTLE_LIMIT = 60.0
 SETTLE_GRACE = 10.0
+PROGRESS_WALL = 0.02  # wall s between passes over the admissions (each reads every vehicle)
 
 
 class Station:
@@ -80,6 +81,7 @@ class Station:
         self.ending = False  # the end mode is being sent: no admission goes on
         self._t0: float | None = None  # link-clock time of the first tick (t = 0)
         self._early: list[Event] = []  # events before t = 0, for the recorder
+        self._next_progress = 0.0  # monotonic wall time of the next pass over the admissions
         self._wall0 = time.monotonic()
         self.ticks = 0
         self.tick_stats: list[TickStat] = []
@@ -146,9 +148,14 @@ class Station:
         self._emit(self.link.poll(timeout))
         if self.ending:
             return
+        wall = time.monotonic()
+        if wall < self._next_progress:  # every few ms is soon enough, and N = 200 polls often
+            return
+        self._next_progress = wall + PROGRESS_WALL
         now = self.link.clock.now()
         for v in list(self.vehicles.values()):
-            self.admission.progress(v, now)
+            if v.admitting:
+                self.admission.progress(v, now)
 
     def vehicle(self, sysid: int) -> Vehicle:
         """The record of `sysid`, made on first sight: vehicle i of the expected ones flies
