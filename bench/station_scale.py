@@ -23,10 +23,12 @@ Targets (issue 4): N = 200 at 20 Hz, p99 processing latency < 10 ms, ratio <= 2.
 medians over --runs repetitions; the table at the end is markdown for the README. The machine's
 load average is printed beside each size: the fakes take about one core of a small machine.
 With --pin the fakes get the last CPU and the station the others: on one shared core the fakes,
-woken by the station's own commands, can preempt it in the middle of a tick.
+woken by the station's own commands, can preempt it in the middle of a tick. With --signed the
+link is MAVLink 2 signed both ways ([link] require_signed) and the baseline signs what it encodes
+and checks the signature of what it parses, with the same key.
 
     .venv/bin/python bench/station_scale.py [--sizes 10 50 100 200] [--seconds 20] [--runs 2]
-        [--pin] [--recorder]
+        [--pin] [--recorder] [--signed]
 """
 
 from __future__ import annotations
@@ -144,16 +146,21 @@ def tlog_packets(path: Path) -> list[tuple[float, int, int, bytes]]:
     return out
 
 
-def bare_pymavlink(received: list[bytes], attitude_targets: int, heartbeats: int
-                   ) -> tuple[float, float]:
+def bare_pymavlink(received: list[bytes], attitude_targets: int, heartbeats: int,
+                   key: bytes | None = None) -> tuple[float, float]:
     """CPU seconds bare pymavlink takes to parse `received` (one packet per call, as datagrams
-    arrive) and to encode that many SET_ATTITUDE_TARGET and HEARTBEAT messages."""
+    arrive) and to encode that many SET_ATTITUDE_TARGET and HEARTBEAT messages (with `key`,
+    checking and making signatures)."""
     parser = mavlink.MAVLink(None, srcSystem=GCS, srcComponent=190)
+    packer = mavlink.MAVLink(None, srcSystem=GCS, srcComponent=190)
+    if key is not None:
+        parser.signing.secret_key = packer.signing.secret_key = key
+        packer.signing.sign_outgoing, packer.signing.timestamp = True, 1
+        parser.signing.allow_unsigned_callback = lambda *_: False
     t0 = time.process_time()
     for packet in received:
         parser.parse_buffer(packet)
     parse = time.process_time() - t0
-    packer = mavlink.MAVLink(None, srcSystem=GCS, srcComponent=190)
     q = [0.99, 0.1, 0.0, 0.0]
     t0 = time.process_time()
     for k in range(attitude_targets):
@@ -175,16 +182,26 @@ def pin(fakes_pid: int) -> set[int]:
     return mine
 
 
-def fly(n: int, seconds: float, recorder: bool, pinned: bool = False) -> Figures:
+def fly(n: int, seconds: float, recorder: bool, pinned: bool = False, signed: bool = False
+        ) -> Figures:
     """Fly one mission with n fakes for `seconds` of vehicle time; measure it. `pinned` keeps
-    the fakes and the station on different CPUs (see --pin)."""
+    the fakes and the station on different CPUs (see --pin); `signed` signs the link."""
     base = free_base_port(n)
-    mission = parse_mission(MISSION.format(
-        n=n, seconds=seconds, rate=RATE_HZ, port=base, radius=max(50.0, 10.0 * math.sqrt(n)),
-    ))
+    key = os.urandom(32) if signed else None
+    with tempfile.TemporaryDirectory(prefix="station-scale-") as tmp:
+        text = MISSION.format(n=n, seconds=seconds, rate=RATE_HZ, port=base,
+                              radius=max(50.0, 10.0 * math.sqrt(n)))
+        if key is not None:
+            (Path(tmp) / "key").write_text(key.hex())
+            os.environ["XDG_STATE_HOME"] = str(Path(tmp) / "state")
+            text += f'[link]\nsigning_key_file = "{Path(tmp) / "key"}"\nrequire_signed = true\n'
+        return _fly(parse_mission(text), Path(tmp), n, recorder, pinned, key)
+
+
+def _fly(mission, tmp: Path, n: int, recorder: bool, pinned: bool, key: bytes | None
+         ) -> Figures:
     timer = SeekTimer()
-    with tempfile.TemporaryDirectory(prefix="station-scale-") as tmp, \
-            Flight(mission, Path(tmp), record=recorder, on_phase=timer) as flight:
+    with Flight(mission, tmp, record=recorder, on_phase=timer) as flight:
         timer.fakes_pid = flight.fakes.process.pid
         cpus = pin(timer.fakes_pid) if pinned else None
         try:
@@ -206,7 +223,7 @@ def fly(n: int, seconds: float, recorder: bool, pinned: bool = False) -> Figures
         if cpus is not None:  # the baseline on the station's CPU, as the station ran
             pin(timer.fakes_pid)
         try:
-            parse, encode = bare_pymavlink(received, sent_sat, sent_hb)
+            parse, encode = bare_pymavlink(received, sent_sat, sent_hb, key)
         finally:
             if cpus is not None:
                 os.sched_setaffinity(0, cpus)
@@ -264,6 +281,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seconds", type=float, default=20.0, help="flight, s of vehicle time")
     ap.add_argument("--runs", type=int, default=2, help="repetitions per size")
     ap.add_argument("--recorder", action="store_true", help="also log to a Rerun recording")
+    ap.add_argument("--signed", action="store_true",
+                    help="sign the link both ways (and the baseline's packets)")
     ap.add_argument("--pin", action="store_true",
                     help="fakes on the last CPU, the station on the others (no wake-ups of "
                          "the fakes preempting a tick)")
@@ -272,7 +291,7 @@ def main(argv: list[str] | None = None) -> int:
     for n in args.sizes:
         flights = []
         for k in range(args.runs):
-            f = fly(n, args.seconds, args.recorder, args.pin)
+            f = fly(n, args.seconds, args.recorder, args.pin, args.signed)
             flights.append(f)
             print(f"N={n} run {k + 1}: {f.hz:.1f} Hz, processing p50/p99 {f.proc_p50:.2f}/"
                   f"{f.proc_p99:.2f} ms, telemetry-to-command {f.t2c_p50:.1f}/{f.t2c_p99:.1f} ms, "
