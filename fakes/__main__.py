@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from fakes import options as opt
+from fakes import params as P
 from fakes.server import Config, Server
 from fakes.signing import read_key
 
@@ -96,8 +97,11 @@ def parser() -> argparse.ArgumentParser:
                     help="sign with this MAVLink 2 key (64 hex digits or base64) and carry "
                     "out only packets signed with it, as ArduPilot does once a key is set")
     ap.add_argument("--sysid-enforce", action="store_true",
-                    help="start with SYSID_ENFORCE = 1: only packets from SYSID_MYGCS (255) "
-                    "are carried out")
+                    help="start with GCS sysid enforcement on: only packets from the GCS "
+                    "system id (255) are carried out")
+    ap.add_argument("--param-names", choices=sorted(P.GENERATIONS), default="4.5",
+                    help="ArduPilot's names for the GCS system id and its enforcement: 4.5 "
+                    "SYSID_MYGCS, SYSID_ENFORCE; 4.7 MAV_GCS_SYSID, MAV_OPTIONS bit 0")
     ap.add_argument("--log-level", default="WARNING")
     return ap
 
@@ -149,7 +153,8 @@ def config(args: argparse.Namespace) -> Config:
                   statuses=tuple(args.status), landings=tuple(args.landed),
                   links=tuple(args.link), profile=args.profile,
                   on_ground=args.on_ground, guided_slew=not args.no_guided_slew,
-                  signing_key=key, sysid_enforce=args.sysid_enforce)
+                  signing_key=key, sysid_enforce=args.sysid_enforce,
+                  param_names=args.param_names)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -19,6 +19,8 @@ TABLE: tuple[tuple[str, float, int], ...] = (
     ("SYSID_THISMAV", 1, INT16),
     ("SYSID_MYGCS", 255, INT16),
     ("SYSID_ENFORCE", 0, INT8),
+    ("MAV_GCS_SYSID", 255, INT16),
+    ("MAV_OPTIONS", 0, INT16),
     ("ROLL_LIMIT_DEG", 45.0, REAL32),
     ("PTCH_LIM_MAX_DEG", 20.0, REAL32),
     ("PTCH_LIM_MIN_DEG", -25.0, REAL32),
@@ -41,6 +43,24 @@ NAMES: tuple[str, ...] = tuple(row[0] for row in TABLE)
 TYPES: tuple[int, ...] = tuple(row[2] for row in TABLE)
 INDEX: dict[str, int] = {name: k for k, name in enumerate(NAMES)}
 COUNT = len(TABLE)
+
+# The GCS's system id and its enforcement, as each ArduPilot generation names them: up to 4.6
+# SYSID_MYGCS and a parameter SYSID_ENFORCE; from 4.7 MAV_GCS_SYSID and bit 0 of MAV_OPTIONS.
+# A fake has one generation's pair; the other pair is not there (no PARAM_VALUE for it).
+GENERATIONS = {"4.5": ("SYSID_MYGCS", "SYSID_ENFORCE"), "4.7": ("MAV_GCS_SYSID", "MAV_OPTIONS")}
+
+
+def visible(generation: str) -> tuple[int, ...]:
+    """Indices of the parameters a fake of ArduPilot `generation` has, in table order."""
+    hidden = {name for g, pair in GENERATIONS.items() if g != generation for name in pair}
+    return tuple(k for k, name in enumerate(NAMES) if name not in hidden)
+
+
+def gcs_lock(values, generation: str) -> tuple[int, bool]:
+    """(the GCS system id, whether only it is obeyed) from one vehicle's parameter row."""
+    gcs, enforce = GENERATIONS[generation]
+    flag = int(values[INDEX[enforce]])
+    return int(values[INDEX[gcs]]), bool(flag & 1 if enforce == "MAV_OPTIONS" else flag)
 
 
 def default_array(n: int) -> np.ndarray:

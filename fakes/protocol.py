@@ -46,6 +46,8 @@ class Vehicle:
         self.ignored_attitude = 0
         self._last_violation_text = -math.inf
         self.after_ack: list[int] = []
+        self.params = P.visible(srv.cfg.param_names)  # the parameters of its generation
+        self._param_index = {k: n for n, k in enumerate(self.params)}
         self.signing = AutopilotSigning()
         self.enforced = 0
         if srv.cfg.signing_key is not None:
@@ -66,7 +68,7 @@ class Vehicle:
     def param_value(self, k: int) -> None:
         value = float(self.srv.fleet.params[self.i, k])
         self.send(self.mav.param_value_encode(P.NAMES[k].encode(), value, P.TYPES[k],
-                                              P.COUNT, k))
+                                              len(self.params), self._param_index[k]))
 
     # --- dispatch ------------------------------------------------------------------------
     def accepts(self, msg) -> bool:
@@ -75,9 +77,9 @@ class Vehicle:
         SYSID_MYGCS (GCS_MAVLINK::accept_packet); RADIO and RADIO_STATUS pass both."""
         if not self.signing.accepts(msg):
             return False
-        params = self.srv.fleet.params[self.i]
-        if (params[P.INDEX["SYSID_ENFORCE"]] and msg.get_msgId() not in UNSIGNED_ACCEPTED
-                and msg.get_srcSystem() not in (self.sysid, int(params[P.INDEX["SYSID_MYGCS"]]))):
+        gcs, enforced = P.gcs_lock(self.srv.fleet.params[self.i], self.srv.cfg.param_names)
+        if (enforced and msg.get_msgId() not in UNSIGNED_ACCEPTED
+                and msg.get_srcSystem() not in (self.sysid, gcs)):
             self.enforced += 1
             return False
         return True
@@ -148,19 +150,21 @@ class Vehicle:
                 self.srv.fleet.alt_target[self.i] = alt
 
     def on_PARAM_REQUEST_LIST(self, msg) -> None:
-        for k in range(P.COUNT):
+        for k in self.params:
             self.param_value(k)
 
     def on_PARAM_REQUEST_READ(self, msg) -> None:
-        k = msg.param_index
-        if k < 0:
+        n = msg.param_index
+        if n < 0:
             k = P.INDEX.get(_param_name(msg.param_id), -1)
-        if 0 <= k < P.COUNT:
+        else:
+            k = self.params[n] if n < len(self.params) else -1
+        if k in self._param_index:
             self.param_value(k)
 
     def on_PARAM_SET(self, msg) -> None:
         k = P.INDEX.get(_param_name(msg.param_id))
-        if k is None or not math.isfinite(msg.param_value):
+        if k not in self._param_index or not math.isfinite(msg.param_value):
             return
         self.srv.fleet.params[self.i, k] = P.coerce(k, msg.param_value)
         self.param_value(k)

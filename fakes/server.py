@@ -81,6 +81,7 @@ class Config:
     guided_slew: bool = True
     signing_key: bytes | None = field(default=None, repr=False)
     sysid_enforce: bool = False
+    param_names: str = "4.5"  # which ArduPilot generation's GCS parameters (fakes.params)
 
 
 class Server:
@@ -95,7 +96,8 @@ class Server:
         self.fleet.params[:, A.P.INDEX["AIRSPEED_CRUISE"]] = cfg.airspeed
         self.fleet.params[:, A.P.INDEX["ROLL_LIMIT_DEG"]] = cfg.roll_limit_deg
         self.fleet.params[:, A.P.INDEX["SIM_SPEEDUP"]] = cfg.speedup
-        self.fleet.params[:, A.P.INDEX["SYSID_ENFORCE"]] = float(cfg.sysid_enforce)
+        if cfg.sysid_enforce:  # the generation's own switch: SYSID_ENFORCE, or MAV_OPTIONS bit 0
+            self.fleet.params[:, A.P.INDEX[A.P.GENERATIONS[cfg.param_names][1]]] = 1.0
         wind_speed = math.hypot(*cfg.wind)
         self.fleet.params[:, A.P.INDEX["SIM_WIND_SPD"]] = wind_speed
         if wind_speed > 0:  # SIM_WIND_DIR is where the wind comes from, degrees from North

@@ -163,3 +163,27 @@ def test_fleet_keys_install_gives_unsigned_aircraft_the_key_and_they_then_fly_si
     key = bytes.fromhex((tmp_path / "fleet.key").read_text().strip())
     for text in (made.stdout, put.stdout, run.stdout, run.stderr, proc.stderr.read()):
         assert key.hex() not in text.lower()
+
+
+def test_enforce_gcs_locks_an_ardupilot_47_by_its_new_parameter_names(tmp_path):
+    """ArduPilot 4.7 names the GCS id MAV_GCS_SYSID and the enforcement bit 0 of MAV_OPTIONS;
+    the station finds which names the aircraft has and locks it all the same."""
+    from e2e_util import STARTS, fleet_run_watching
+    from fakes_util import fakes
+
+    starts = [f"--start={e},{n},100,45" for e, n in STARTS]
+    with fakes(*starts, "--param-names", "4.7", vehicles=5, speedup=10.0) as (_, base):
+        mission = mission_copy(MISSIONS / "gaussian-5.toml", tmp_path / "new.toml",
+                               vehicles={"kind": "endpoints", "speedup": 10.0, "wait": 10.0,
+                                         "endpoints": [f"udpout:127.0.0.1:{base + 10 * i}"
+                                                       for i in range(5)]},
+                               link={"enforce_gcs": True})
+        meddler = Meddler(base, 5, 77, None)
+        try:
+            run = fleet_run_watching(mission, tmp_path / "runs", all_admitted, meddler.start)
+        finally:
+            meddler.stop.set()
+            meddler.join(timeout=5)
+    assert run.stderr.count("only (MAV_GCS_SYSID = 255, MAV_OPTIONS = 1)") == 5, run.stderr
+    assert run.manifest["summary"]["rejected"] == 0, run.stdout  # absent names are no refusals
+    assert_untouched(run, meddler)

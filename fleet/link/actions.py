@@ -74,13 +74,22 @@ class Action:
         return self._maybe_wait(h, wait)
 
     def set_param(self, sysid: int, name: str, value: float, wait: bool = True,
-                  param_type: str = "INT8") -> CommandHandle:
-        """Set parameter `name` (PARAM_SET; `param_type` a MAV_PARAM_TYPE name: "INT8",
+                  param_type: str | int = "INT8") -> CommandHandle:
+        """Set parameter `name` (PARAM_SET; `param_type` a MAV_PARAM_TYPE or its name: "INT8",
         "INT16", "REAL32", ...), done when the vehicle's PARAM_VALUE reads `value` (sent again,
         like a command, while none comes)."""
+        if isinstance(param_type, str):
+            param_type = getattr(mavlink, f"MAV_PARAM_TYPE_{param_type.upper()}")
         h = self.link.commands.submit(ParamHandle(
             sysid, ParamHandle.key(name), (), param=name, value=float(value),
-            param_type=getattr(mavlink, f"MAV_PARAM_TYPE_{param_type.upper()}")))
+            param_type=param_type))
+        return self._maybe_wait(h, wait)
+
+    def read_param(self, sysid: int, name: str, wait: bool = True) -> CommandHandle:
+        """Read parameter `name` (PARAM_REQUEST_READ): the handle's `value` and `param_type`
+        once done; it fails after its tries if the vehicle has no such parameter."""
+        h = self.link.commands.submit(ParamHandle(sysid, ParamHandle.key(name), (), param=name,
+                                                  read=True))
         return self._maybe_wait(h, wait)
 
     def request_message(self, sysid: int, msgid: int, wait: bool = True) -> CommandHandle:

@@ -121,12 +121,16 @@ class CommandHandle:
 class ParamHandle(CommandHandle):
     """A PARAM_SET in flight or done: resolved by the PARAM_VALUE the vehicle answers with,
     accepted if it reads the value set (as float32), refused (FAILED) if it reads another.
-    Its `command` is a key of its own (negative: no MAV_CMD has it), one per parameter name.
+    With `read`, a PARAM_REQUEST_READ instead: accepted with whatever it reads (`value` and
+    `param_type` are then the vehicle's). A vehicle without the parameter does not answer: the
+    handle fails after its tries. Its `command` is a key of its own (negative: no MAV_CMD has
+    it), one per parameter name.
     """
 
     param: str = ""
     value: float = 0.0
     param_type: int = mavlink.MAV_PARAM_TYPE_REAL32
+    read: bool = False
 
     @staticmethod
     def key(param: str) -> int:
@@ -135,20 +139,26 @@ class ParamHandle(CommandHandle):
 
     @property
     def name(self) -> str:
-        return f"PARAM_SET {self.param}"
+        return f"PARAM_{'REQUEST_READ' if self.read else 'SET'} {self.param}"
 
     @property
     def answer(self) -> str:
         return "PARAM_VALUE"
 
     def message(self, component: int, attempt: int):
+        if self.read:
+            return mavlink.MAVLink_param_request_read_message(self.sysid, component,
+                                                              self.param.encode(), -1)
         return mavlink.MAVLink_param_set_message(self.sysid, component, self.param.encode(),
                                                  self.value, self.param_type)
 
     def reads(self, value: float) -> bool:
-        """Whether a PARAM_VALUE of `value` says the set took (float32 round trip)."""
-        return abs(float(np.float32(value)) - float(np.float32(self.value))) <= 1e-6 * max(
-            1.0, abs(self.value))
+        """Whether a PARAM_VALUE of `value` says the set took (float32 round trip; any value
+        answers a read)."""
+        if self.read:
+            return True
+        set_to = float(np.float32(self.value))
+        return abs(float(np.float32(value)) - set_to) <= 1e-6 * max(1.0, abs(self.value))
 
 
 class CommandTracker:
@@ -234,12 +244,17 @@ class CommandTracker:
         self._finish(handle, error)
         return handle
 
-    def on_param(self, sysid: int, param: str, value: float) -> CommandHandle | None:
-        """Apply a PARAM_VALUE; return the ParamHandle it resolved, if any."""
+    def on_param(self, sysid: int, param: str, value: float, param_type: int | None = None
+                 ) -> CommandHandle | None:
+        """Apply a PARAM_VALUE (of MAV_PARAM_TYPE `param_type`); return the ParamHandle it
+        resolved, if any."""
         queue = self._queues.get((sysid, ParamHandle.key(param)))
         if not queue or queue[0].attempts == 0:
             return None
         handle = queue[0]
+        if handle.read:
+            handle.value = value
+            handle.param_type = handle.param_type if param_type is None else param_type
         if handle.reads(value):
             handle.result = ACCEPTED
             self._finish(handle, None)
@@ -288,6 +303,8 @@ def padded(params) -> tuple[float, ...]:
 def outcome(handle: CommandHandle) -> tuple[EventKind, str, str] | None:
     """What to report of a handle the tracker handed back: (kind, level, text) of its event,
     or None when there is nothing to say (accepted, and not to be reported)."""
+    if isinstance(handle, ParamHandle) and handle.read and handle.result is None:
+        return None  # no such parameter: an answer in itself, for the caller to tell
     if not handle.done:  # the tracker hands back a pending handle only when it fell back
         return (EventKind.FALLBACK, "warn", f"vehicle {handle.sysid}: {handle.replaced} "
                 f"rejected with UNSUPPORTED; sending {handle.name} instead")

@@ -247,7 +247,8 @@ class Link:
         if kind == "HEARTBEAT":
             self._pins.pin(s.sysid, ep, addr)
         elif kind in ("COMMAND_ACK", "PARAM_VALUE"):
-            handle = (self.commands.on_param(s.sysid, msg.param_id, msg.param_value)
+            handle = (self.commands.on_param(s.sysid, msg.param_id, msg.param_value,
+                                             msg.param_type)
                       if kind == "PARAM_VALUE" else self.commands.on_ack(
                           s.sysid, msg.command, msg.result)
                       if msg.target_system in (0, GCS_SYSID) else None)

@@ -1,10 +1,13 @@
 """Admission: a vehicle's way into the swarm, step by step, each step retried until it holds.
 
-With `[link] enforce_gcs`, two steps come first, as a ground station locks an ArduPilot to
-itself: GCS_ID sets SYSID_MYGCS to the station's system id, then ENFORCE sets SYSID_ENFORCE = 1,
-after which the aircraft carries out packets from the station only (each done when the
-vehicle's PARAM_VALUE reads the value; in this order, so the second comes from the GCS it
-names). STREAMS asks for every telemetry stream the station reads (MAV_CMD_SET_MESSAGE_INTERVAL); a
+With `[link] enforce_gcs`, three steps come first, as a ground station locks an ArduPilot to
+itself: PARAMS reads which of the GCS parameters its firmware has (fleet.station.gcs_lock),
+GCS_ID sets its GCS system id to the station's, then ENFORCE turns the enforcement on, after
+which the aircraft carries out packets from the station only (each set done when the vehicle's
+PARAM_VALUE reads the value; in this order, so the second comes from the GCS it names). An
+aircraft with none of them is said so and admitted unlocked.
+
+STREAMS asks for every telemetry stream the station reads (MAV_CMD_SET_MESSAGE_INTERVAL); a
 stream the vehicle refuses is used at its default rate (said once), one never acknowledged is
 asked for again. A vehicle on the ground (disarmed, or under TAKEOFF_MIN) takes off as a plain
 ArduPlane does: TAKEOFF mode, arm, climb to TKOFF_ALT (done once it has stopped climbing above
@@ -27,6 +30,7 @@ from fleet.link.actions import Action
 from fleet.link.protocol import GCS_SYSID, PlaneMode
 from fleet.link.state import VehicleState
 from fleet.records import Event, EventKind
+from fleet.station import gcs_lock
 from fleet.station.config import StationConfig
 from fleet.station.vehicle import Phase, Vehicle
 
@@ -55,7 +59,7 @@ class Admission:
         v.admitted_at = now
         v.guided = False
         v.retry_at = now
-        v.enter(Phase.GCS_ID if self.config.enforce_gcs else Phase.STREAMS)
+        v.enter(Phase.PARAMS if self.config.enforce_gcs else Phase.STREAMS)
         v.streams = list(self.config.stream_rates())
         first = ("locking it to this station" if self.config.enforce_gcs
                  else "asking for its streams")
@@ -88,11 +92,11 @@ class Admission:
     def _send(self, v: Vehicle) -> None:
         """The commands of `v`'s current step."""
         sysid, act = v.sysid, self.action
-        if v.phase is Phase.GCS_ID:
-            v.steps = [act.set_param(sysid, "SYSID_MYGCS", GCS_SYSID, wait=False,
-                                     param_type="INT16")]
-        elif v.phase is Phase.ENFORCE:
-            v.steps = [act.set_param(sysid, "SYSID_ENFORCE", 1, wait=False)]
+        if v.phase is Phase.PARAMS:
+            v.steps = [act.read_param(sysid, name, wait=False) for name in gcs_lock.NAMES]
+        elif v.phase in (Phase.GCS_ID, Phase.ENFORCE):
+            name, value, kind = v.lock[0 if v.phase is Phase.GCS_ID else 1]
+            v.steps = [act.set_param(sysid, name, value, wait=False, param_type=kind)]
         elif v.phase is Phase.STREAMS:
             rates = self.config.stream_rates()
             v.steps = act.request_streams({name: rates[name] for name in v.streams}, [sysid])
@@ -107,6 +111,8 @@ class Admission:
 
     def _resolved(self, v: Vehicle, now: float) -> None:
         failed = [h for h in v.steps if not h.ok]
+        if v.phase is Phase.PARAMS and len(failed) < len(v.steps):  # it answers: a firmware
+            failed = []  # without some of them, not a lost request
         if v.phase is Phase.STREAMS:
             # request_streams gives one handle per message, in the order asked for
             for name, h in zip(list(v.streams), v.steps, strict=True):
@@ -126,12 +132,15 @@ class Admission:
     def _next(self, v: Vehicle, now: float) -> None:
         """The step after `v`'s current one, started now."""
         s = self.states.get(v.sysid)
-        if v.phase is Phase.GCS_ID:
+        if v.phase is Phase.PARAMS:
+            self._plan(v, now)
+        elif v.phase is Phase.GCS_ID:
             v.enter(Phase.ENFORCE)
         elif v.phase is Phase.ENFORCE:
             v.enter(Phase.STREAMS)
+            (gcs, sysid, _), (enforce, value, _) = v.lock
             self._event(now, v, "info", f"vehicle {v.sysid} takes commands from this station "
-                        f"only (SYSID_ENFORCE = 1, SYSID_MYGCS = {GCS_SYSID})")
+                        f"only ({gcs} = {sysid:g}, {enforce} = {value:g})")
         elif v.phase is Phase.STREAMS and s is not None and (
                 not s.armed or s.altitude < TAKEOFF_MIN):
             v.enter(Phase.TAKEOFF)
@@ -153,6 +162,18 @@ class Admission:
                         f"{now - v.admitted_at:.1f} s: joining the swarm")
         if v.admitting and v.phase is not Phase.CLIMB:
             self._send(v)
+
+    def _plan(self, v: Vehicle, now: float) -> None:
+        """After PARAMS: lock `v` with the parameters it has, or say why it cannot be."""
+        found = {h.param: (h.value, h.param_type) for h in v.steps if h.ok}
+        lock = gcs_lock.plan(found, GCS_SYSID)
+        if isinstance(lock, str):
+            v.enter(Phase.STREAMS)
+            self._event(now, v, "warn", f"vehicle {v.sysid} cannot be locked to this station "
+                        f"({lock}): admitting it unlocked")
+        else:
+            v.lock = lock
+            v.enter(Phase.GCS_ID)
 
     def _climbing(self, v: Vehicle, now: float) -> None:
         """Done once above TAKEOFF_MIN with the altitude steady (within 1 m) over the last

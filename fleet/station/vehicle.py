@@ -30,8 +30,9 @@ class Phase(enum.Enum):
     """How far a vehicle's set-up has come."""
 
     JOINED = "joined"  # heard; nothing asked of it yet
-    GCS_ID = "gcs id"  # [link] enforce_gcs: SYSID_MYGCS set to the station's system id
-    ENFORCE = "enforce"  # SYSID_ENFORCE = 1: commands from the station only
+    PARAMS = "params"  # [link] enforce_gcs: which GCS parameters it has (fleet.station.gcs_lock)
+    GCS_ID = "gcs id"  # its GCS system id parameter set to the station's
+    ENFORCE = "enforce"  # GCS sysid enforcement on: commands from the station only
     STREAMS = "streams"  # its telemetry streams asked for
     TAKEOFF = "takeoff"  # on the ground: TAKEOFF mode asked for
     ARM = "arm"  # in TAKEOFF: arming asked for
@@ -44,7 +45,8 @@ class Phase(enum.Enum):
     LOST = "lost"  # its link is lost
 
 
-ADMITTING = frozenset({Phase.GCS_ID, Phase.ENFORCE, Phase.STREAMS, Phase.TAKEOFF, Phase.ARM,
+ADMITTING = frozenset({Phase.PARAMS, Phase.GCS_ID, Phase.ENFORCE, Phase.STREAMS, Phase.TAKEOFF,
+                       Phase.ARM,
                        Phase.CLIMB, Phase.MODE, Phase.LAYER})
 FLYING = frozenset({Phase.LAYER, Phase.REJOINING, Phase.SEEKING})  # in GUIDED, ours
 
@@ -70,6 +72,7 @@ class Vehicle:
         admitted_at: vehicle time (s) its latest admission began.
         seeking_time: seconds of vehicle time it spent in the swarm's sums.
         streams: the messages whose stream is still to be asked for (STREAMS).
+        lock: the two parameter sets that lock it to the station (GCS_ID, ENFORCE).
         climb: (time, altitude) samples of its take-off climb, the last CLIMB_WINDOW s;
             climb_since: vehicle time (s) the climb began.
     """
@@ -89,6 +92,7 @@ class Vehicle:
     admitted_at: float = math.nan
     seeking_time: float = 0.0
     streams: list[str] = field(default_factory=list)
+    lock: tuple = ()
     climb: list[tuple[float, float]] = field(default_factory=list)
     climb_since: float = math.nan
 
