@@ -20,19 +20,21 @@ def test_param_list_returns_every_parameter_with_count_and_index():
     with fakes(vehicles=2, speedup=2) as (_, base):
         c = Client(base + 10, target=2)
         c.mav.param_request_list_send(2, 1)
+        names = [params.NAMES[k] for k in params.visible("4.5")]  # the default generation's
+        assert "SYSID_ENFORCE" in names and "MAV_GCS_SYSID" not in names
         got = {}
-        while len(got) < params.COUNT:
+        while len(got) < len(names):
             m = c.recv("PARAM_VALUE", timeout=5)
-            assert m is not None, f"only {len(got)} of {params.COUNT} parameters"
-            assert m.param_count == params.COUNT
+            assert m is not None, f"only {len(got)} of {len(names)} parameters"
+            assert m.param_count == len(names)
             got[m.param_index] = m
-        assert sorted(got) == list(range(params.COUNT))
-        assert [got[k].param_id for k in range(params.COUNT)] == list(params.NAMES)
+        assert sorted(got) == list(range(len(names)))
+        assert [got[k].param_id for k in range(len(names))] == names
         by_name = {m.param_id: m.param_value for m in got.values()}
         assert by_name["SYSID_THISMAV"] == 2 and by_name["WP_LOITER_RAD"] == 60
         c.mav.param_request_read_send(2, 1, b"TKOFF_ALT", -1)
         read = c.recv("PARAM_VALUE", cond=lambda m: m.param_id == "TKOFF_ALT")
-        assert read.param_index == params.INDEX["TKOFF_ALT"]
+        assert read.param_index == names.index("TKOFF_ALT")
 
 
 def test_param_set_is_echoed_and_takes_effect():
