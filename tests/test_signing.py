@@ -156,7 +156,8 @@ def test_what_the_station_sends_is_signed_and_its_timestamp_never_goes_back(tmp_
     assert first[2] & M.MAVLINK_IFLAG_SIGNED and first[-13] == 2
     assert future < stamps[0] < stamps[1]
     assert link.save() and store.load() >= stamps[1]
-    assert Signing(KEY).timestamp >= now_stamp() - 1  # no stored one: the wall clock
+    before = now_stamp()
+    assert Signing(KEY).timestamp >= before  # no stored one: the wall clock
 
 
 def test_a_validly_signed_packet_moves_a_vehicles_route_at_once():
