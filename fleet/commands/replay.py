@@ -39,6 +39,8 @@ def main(args: argparse.Namespace) -> int:
     from fleet.replay.session import recorded_mission, replay
     from fleet.replay.stream import parse_address
 
+    # The API's replay without --to; re-streaming stays the command's own (fleet.replay.stream).
+
     if args.speed is not None and args.speed < 0:
         raise FleetError(f"--speed {args.speed:g}: expected 0 (as fast as possible) or more")
     if args.k_gamma is not None and not args.k_gamma > 0:

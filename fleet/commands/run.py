@@ -28,10 +28,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    from fleet.api.flights import fly
     from fleet.errors import FleetError
     from fleet.mission.check import check_base_port, load_mission
     from fleet.records import EventKind
-    from fleet.station.session import fly
 
     mission = load_mission(args.mission)
     if args.base_port is not None:
@@ -45,8 +45,8 @@ def main(args: argparse.Namespace) -> int:
         when = "  setup  " if math.isnan(event.t_vehicle) else f"{event.t_vehicle:7.1f} s"
         print(f"[{when}] {event.level:5s} {event.text}", file=sys.stderr, flush=True)
 
-    run_dir, summary = fly(mission, out, viewer=args.viewer, base_port=args.base_port,
-                           on_event=show)
+    run = fly(mission, out, viewer=args.viewer, base_port=args.base_port, on_event=show)
+    run_dir, summary = run.folder, run.summary
     for line in summary.lines():
         print(line)
     print(f"recording: {run_dir / 'session.rrd'}  (open it with: fleet view "

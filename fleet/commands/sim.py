@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import time
 from pathlib import Path
 
 from fleet.errors import FleetError
@@ -43,60 +42,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=handler)
 
 
-def _positive(name: str, value: float) -> float:
-    if not (math.isfinite(value) and value > 0):
-        raise FleetError(f"{name} must be a positive number, got {value:g}")
-    return value
-
-
 def experiment(args: argparse.Namespace):
-    """Merge the mission file (if any) and the flags into a fleet.sim.experiment.Experiment;
-    FleetError on a bad value."""
+    """Merge the mission file (if any) and the flags into a fleet.sim.experiment.Experiment
+    (fleet.api.experiment_for); FleetError on a bad value."""
+    from fleet.api.studies import experiment_for
     from fleet.mission.check import load_mission
-    from fleet.mission.spec import Mission
-    from fleet.sim.experiment import Experiment
 
-    if args.mission is not None:
-        mission = load_mission(args.mission)
-    else:
-        mission = Mission(name="paper", path=None, field={"kind": "gaussian", "std": 10.0})
-    field = mission.field_model
-    if field.source is None:
-        raise FleetError("the field has no known source; fleet sim needs one to measure distance")
-    sim, control = mission.sim, mission.control
-
-    def pick(flag, default):
-        return default if flag is None else flag
-
-    swarms = pick(args.swarms, sim.swarms)
-    if swarms < 1:
-        raise FleetError(f"--swarms must be at least 1, got {swarms}")
-    dynamics = pick(args.dynamics, sim.dynamics)
-    epsilons = tuple(args.epsilon) if args.epsilon else sim.epsilons
-    for e in epsilons:
-        _positive("--epsilon", e)
-    rate = control.max_turn_rate
-    outages = tuple(_outage(text, sim.robots) for text in args.outage)
-    stamp = time.strftime("%Y%m%d-%H%M%S")
-    return Experiment(
-        name=mission.name,
-        field=field,
-        swarms=swarms,
-        robots=sim.robots,
-        dynamics=("free", "unicycle") if dynamics == "both" else (dynamics,),
-        k_gamma=_positive("--k-gamma", pick(args.k_gamma, control.k_gamma)),
-        speed=_positive("--speed", pick(args.speed, control.speed)),
-        max_rate=None if math.isinf(rate) else rate,
-        duration=_positive("--duration", pick(args.duration, mission.run.duration)),
-        dt=_positive("--dt", pick(args.dt, sim.dt)),
-        epsilons=epsilons,
-        seed=pick(args.seed, sim.seed),
-        centroid_std=sim.centroid_std,
-        radius=sim.radius,
-        k_gamma_compare=sim.k_gamma_compare,
-        out=args.out if args.out is not None else Path(mission.run.out) / f"sim-{stamp}",
-        outages=outages, rejoin=args.rejoin,
-    )
+    mission = load_mission(args.mission) if args.mission is not None else None
+    robots = mission.sim.robots if mission is not None else 5
+    return experiment_for(
+        mission, swarms=args.swarms, dynamics=args.dynamics, epsilons=args.epsilon or None,
+        k_gamma=args.k_gamma, speed=args.speed, duration=args.duration, dt=args.dt,
+        seed=args.seed, outages=tuple(_outage(text, robots) for text in args.outage),
+        rejoin=args.rejoin, out=args.out)
 
 
 def _outage(text: str, robots: int):

@@ -249,6 +249,26 @@ class Mission:
                 text = f"{self._where}[field] {text}"
             raise MissionError(text) from None
 
+    def replace(self, changes: dict[str, Any] | None = None, /, **sections: dict[str, Any]
+                ) -> Mission:
+        """A variant of this mission, validated as a file would be: `changes` maps dotted keys
+        to values ({"control.k_gamma": 1.0, "swarm.count": 7, "name": "gain-1"}), `sections`
+        whole tables' keys (control={"k_gamma": 1.0}). Relative grid and key files still
+        resolve against this mission's folder. Raises MissionError naming a bad key or value.
+        """
+        import tomllib
+
+        from fleet.mission.check import parse_mission
+        from fleet.mission.toml_text import dumps
+
+        data = tomllib.loads(self.text) if self.text else {"field": dict(self.field)}
+        for section, values in sections.items():
+            data.setdefault(section, {}).update(values)
+        for dotted, value in (changes or {}).items():
+            section, _, name = dotted.rpartition(".")
+            (data.setdefault(section, {}) if section else data)[name] = value
+        return parse_mission(dumps(data), self.path)
+
     @property
     def signing_key_path(self) -> Path | None:
         """The signing key file, resolved against the mission file's folder; None if unsigned."""

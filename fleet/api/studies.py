@@ -1,0 +1,101 @@
+"""`simulate`: the paper's numerical experiment (`fleet sim`) as a function."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from fleet.errors import FleetError
+from fleet.mission.spec import Mission
+from fleet.sim import experiment as ex
+from fleet.sim.outages import Outage
+
+PAPER = Mission(name="paper", path=None, field={"kind": "gaussian", "std": 10.0})
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """One experiment's results.
+
+    experiment: everything it ran with (fleet.sim.experiment.Experiment). summaries: dynamics
+    name -> its statistics (what `fleet sim` prints and writes to summary.json). results:
+    dynamics name -> the simulator's arrays (fleet.sim.dynamics: per-swarm times to each
+    epsilon, final distances, ...). positions (S, N, 2) metres and headings (S, N) radians:
+    the swarms it started from. table: the text `fleet sim` prints.
+    """
+
+    experiment: ex.Experiment
+    summaries: dict
+    results: dict
+    positions: np.ndarray
+    headings: np.ndarray
+
+    @property
+    def table(self) -> str:
+        return ex.table(self.summaries, self.experiment)
+
+    def summary(self, figures: list[Path] = ()) -> dict:
+        """The JSON summary `fleet sim` writes (naming `figures` if drawn)."""
+        return ex.summary(self.experiment, self.summaries, list(figures))
+
+
+def _positive(name: str, value: float) -> float:
+    if not (math.isfinite(value) and value > 0):
+        raise FleetError(f"{name} must be a positive number, got {value:g}")
+    return value
+
+
+def experiment_for(mission: Mission | None = None, *, swarms: int | None = None,
+                   dynamics: str | None = None, epsilons=None, k_gamma: float | None = None,
+                   speed: float | None = None, duration: float | None = None,
+                   dt: float | None = None, seed: int | None = None,
+                   outages: tuple[Outage, ...] = (), rejoin: str = "gate",
+                   out: Path | None = None) -> ex.Experiment:
+    """The experiment of `mission`'s [field], [control], [run] and [sim] (default: the paper's
+    Gaussian of std 10), each keyword overriding its value (k_gamma 1/s, speed m/s, duration
+    and dt s, epsilons m). FleetError on a bad value."""
+    mission = PAPER if mission is None else mission
+    field = mission.field_model
+    if field.source is None:
+        raise FleetError("the field has no known source; fleet sim needs one to measure distance")
+    sim, control = mission.sim, mission.control
+
+    def pick(value, default):
+        return default if value is None else value
+
+    count = pick(swarms, sim.swarms)
+    if count < 1:
+        raise FleetError(f"--swarms must be at least 1, got {count}")
+    kind = pick(dynamics, sim.dynamics)
+    if kind not in ("free", "unicycle", "both"):
+        raise FleetError(f"dynamics {kind!r}: expected free, unicycle or both")
+    eps = tuple(epsilons) if epsilons else sim.epsilons
+    for e in eps:
+        _positive("--epsilon", e)
+    rate = control.max_turn_rate
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    return ex.Experiment(
+        name=mission.name, field=field, swarms=count, robots=sim.robots,
+        dynamics=("free", "unicycle") if kind == "both" else (kind,),
+        k_gamma=_positive("--k-gamma", pick(k_gamma, control.k_gamma)),
+        speed=_positive("--speed", pick(speed, control.speed)),
+        max_rate=None if math.isinf(rate) else rate,
+        duration=_positive("--duration", pick(duration, mission.run.duration)),
+        dt=_positive("--dt", pick(dt, sim.dt)), epsilons=eps, seed=pick(seed, sim.seed),
+        centroid_std=sim.centroid_std, radius=sim.radius, k_gamma_compare=sim.k_gamma_compare,
+        out=out if out is not None else Path(mission.run.out) / f"sim-{stamp}",
+        outages=tuple(outages), rejoin=rejoin,
+    )
+
+
+def simulate(mission: Mission | ex.Experiment | None = None, **overrides) -> SimResult:
+    """Run the experiment of `mission` (or a ready Experiment) with `overrides` (see
+    `experiment_for`: swarms, dynamics, epsilons, k_gamma, speed, duration, dt, seed,
+    outages, rejoin); writes nothing. The same seed gives the same result."""
+    exp = mission if isinstance(mission, ex.Experiment) else experiment_for(mission, **overrides)
+    results, summaries, positions, headings = ex.run(exp)
+    return SimResult(exp, summaries, results, positions, headings)
