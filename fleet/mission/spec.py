@@ -256,10 +256,14 @@ class Mission:
         whole tables' keys (control={"k_gamma": 1.0}). Relative grid and key files still
         resolve against this mission's folder. Raises MissionError naming a bad key or value.
         """
+        import importlib
         import tomllib
 
-        from fleet.mission.check import parse_mission
         from fleet.mission.toml_text import dumps
+
+        # By name: fleet.mission.check imports this module to build missions, so this module
+        # reaches back to it only when a variant is asked for, never while being imported.
+        parse_mission = importlib.import_module("fleet.mission.check").parse_mission
 
         data = tomllib.loads(self.text) if self.text else {"field": dict(self.field)}
         for section, values in sections.items():
