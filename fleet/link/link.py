@@ -227,7 +227,6 @@ class Link:
         `reported` (s), if any, say so if the vehicle rebooted."""
         if self._updater.rejections:
             self._events.extend(self._bad.report(self._updater.rejections, seen))
-            self._updater.rejections.clear()
         if reported is not None:
             self.clock.observe(s.sysid, reported, wall)
             if s.rebooted:
@@ -246,14 +245,12 @@ class Link:
         kind = msg.get_type()
         if kind == "HEARTBEAT":
             self._pins.pin(s.sysid, ep, addr)
-        elif kind in ("COMMAND_ACK", "PARAM_VALUE"):
-            handle = (self.commands.on_param(s.sysid, msg.param_id, msg.param_value,
-                                             msg.param_type)
-                      if kind == "PARAM_VALUE" else self.commands.on_ack(
-                          s.sysid, msg.command, msg.result)
-                      if msg.target_system in (0, GCS_SYSID) else None)
-            if handle is not None:
-                self._report(handle)
+        elif kind == "COMMAND_ACK":
+            if msg.target_system in (0, GCS_SYSID):
+                self._report(self.commands.on_ack(s.sysid, msg.command, msg.result))
+        elif kind == "PARAM_VALUE":
+            self._report(self.commands.on_param(s.sysid, msg.param_id, msg.param_value,
+                                                msg.param_type))
         else:
             self._applied(s, self._updater.apply(s, msg, seen, wall), seen, wall)
 
@@ -295,8 +292,8 @@ class Link:
     def _event(self, kind: EventKind, level: str, text: str, vehicle: int | None = None) -> None:
         self._events.append(Event(self.clock.now(), kind, level, text, vehicle))
 
-    def _report(self, handle: CommandHandle) -> None:
-        if (said := outcome(handle)) is not None:
+    def _report(self, handle: CommandHandle | None) -> None:
+        if handle is not None and (said := outcome(handle)) is not None:
             self._event(*said, handle.sysid)
 
     def ids(self, alive_only: bool = True) -> list[int]:

@@ -24,7 +24,7 @@ class BadData:
     def report(self, rejections: list[tuple[VehicleState, str, str]], now: float
                ) -> list[Event]:
         """Events for `rejections` ((state, message name, why) as the updater lists them) at
-        mission time `now`; the caller clears the list."""
+        mission time `now`; the list is emptied (each rejection is reported once)."""
         events = []
         for s, name, why in rejections:
             sysid = s.sysid
@@ -37,4 +37,5 @@ class BadData:
             self._reported_at[sysid] = now
             events.append(Event(now, EventKind.BAD_DATA, "warn",
                                 f"vehicle {sysid}: dropped {name} ({why}){earlier}", sysid))
+        rejections.clear()
         return events

@@ -30,6 +30,8 @@ _TWO_PI = 2 * math.pi
 def leap(t: float, last_t: float, seen: float, last_seen: float) -> str | None:
     """Why vehicle time `t` (s) cannot follow `last_t` reported at mission time `last_seen`,
     seen now at `seen`; None when it can (a restart backwards is a reboot: it can)."""
+    if 0.0 <= t - last_t <= TIME_SLACK:  # the usual report, just after the last one (NaN: no)
+        return None
     if not math.isfinite(t):
         return f"time_boot_ms {t}"
     if math.isnan(last_t) or t < last_t:

@@ -269,10 +269,7 @@ class StateUpdater:
         t_ms, lat, lon, _, relative_alt, vx, vy, _, hdg = values
         t = t_ms * 1e-3
         lat, lon = lat * 1e-7, lon * 1e-7
-        # The usual report is a little after the last one: no leap to judge (NaN: judge it).
-        ahead = t - s.t_position
-        why = None if 0.0 <= ahead <= sanity.TIME_SLACK else sanity.leap(
-            t, s.t_position, seen, s.seen_position)
+        why = sanity.leap(t, s.t_position, seen, s.seen_position)
         if why is None:
             east, north = self.frame.to_enu(lat, lon) if abs(lat) <= 90 else (NAN, NAN)
             v_east, v_north = vy * 1e-2, vx * 1e-2
@@ -301,9 +298,7 @@ class StateUpdater:
         """ATTITUDE fields in wire order (time_boot_ms, roll, pitch, yaw, ...): bank and (if
         newer) heading."""
         t = values[0] * 1e-3
-        ahead = t - s.t_position
-        why = ((None if 0.0 <= ahead <= sanity.TIME_SLACK else sanity.leap(
-            t, s.t_position, seen, s.seen_position))
+        why = (sanity.leap(t, s.t_position, seen, s.seen_position)
                or sanity.attitude(values[1], values[2], values[3]))
         if why is not None:
             self._reject(s, "ATTITUDE", why)

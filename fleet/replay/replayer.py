@@ -169,7 +169,6 @@ class Replayer:
         reported = self._updater.apply(s, msg, now, self._wall)
         if self._updater.rejections:
             self._events(self._bad.report(self._updater.rejections, now))
-            self._updater.rejections.clear()
         if reported is not None:
             self.clock.observe(src, reported, self._wall)
             if s.rebooted:
