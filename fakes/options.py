@@ -93,31 +93,21 @@ def reboot(text: str) -> Reboot:
     return Reboot(sysid, at, mode, down)
 
 
-def power_on(text: str) -> PowerOn:
-    try:
-        sysid, at = text.split(":")
-        return PowerOn(int(sysid), float(at))
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"--power-on wants SYSID:SIM_SECONDS, got {text!r}") from None
+def _at(flag: str, cls):
+    """The argument type of a fault given as SYSID:SIM_SECONDS (`cls(sysid, at)`)."""
+    def parse(text: str):
+        try:
+            sysid, at = text.split(":")
+            return cls(int(sysid), float(at))
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"{flag} wants SYSID:SIM_SECONDS, got {text!r}") from None
+    return parse
 
 
-def disarm(text: str) -> Disarm:
-    try:
-        sysid, at = text.split(":")
-        return Disarm(int(sysid), float(at))
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"--disarm wants SYSID:SIM_SECONDS, got {text!r}") from None
-
-
-def landed(text: str) -> Landed:
-    try:
-        sysid, at = text.split(":")
-        return Landed(int(sysid), float(at))
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"--landed wants SYSID:SIM_SECONDS, got {text!r}") from None
+power_on = _at("--power-on", PowerOn)
+disarm = _at("--disarm", Disarm)
+landed = _at("--landed", Landed)
 
 
 def status(text: str) -> Status:

@@ -219,8 +219,8 @@ class LinkSigning:
         return s
 
     def last_stamp(self) -> int:
-        """The newest timestamp used or seen on any endpoint."""
-        return max([self.floor] + [s._stamp for s in self.signings])
+        """The newest timestamp used or seen on any endpoint (never behind the wall clock)."""
+        return max([self.floor] + [s.timestamp for s in self.signings])
 
     def maybe_save(self) -> None:
         """Keep the timestamp if SAVE_EVERY wall seconds passed since it was last kept."""
