@@ -6,7 +6,7 @@ import numpy as np
 
 from fleet.core import formation
 from fleet.core.fields import GaussianField
-from fleet.core.lock import LockWatch, core_members
+from fleet.core.lock import LockWatch, break_lock, core_members
 
 
 def ring(n: int, radius: float, centre=(0.0, 0.0)) -> np.ndarray:
@@ -78,3 +78,26 @@ def test_breaking_a_lock_keeps_the_core_and_sends_the_stragglers_back():
     positions = np.array([[0.0, 0], [20, 0], [0, 20], [-20, -10], [400, 0]])
     assert core_members(positions, margin=60.0).tolist() == [True, True, True, True, False]
     assert core_members(ring(5, 50.0), margin=60.0).all()  # compact: nobody to send back
+
+
+def test_a_compact_formation_still_locked_contracts_by_its_farthest_vehicle():
+    # four aircraft within the core's spread plus the margin: step 1 finds nobody
+    positions = np.array([[0.0, 0], [30, 0], [0, 30], [-45, -45]])
+    assert core_members(positions, margin=60.0).all()
+    keep, margin = break_lock(positions, margin=60.0)
+    assert keep.tolist() == [True, True, True, False]  # the farthest from the centroid leaves
+    assert margin == 0.0  # and may come back only inside the core's own spread
+    core = positions[keep]
+    spread = formation.rejoin_radius(core, 0.0)
+    # where it is now it may not enter; at the core's centroid it may
+    assert not formation.inside(core, positions[~keep], 0.0).any()
+    assert formation.inside(core, core.mean(axis=0, keepdims=True), 0.0).all()
+    assert spread < formation.rejoin_radius(positions, 0.0)
+
+
+def test_breaking_a_lock_sends_stragglers_back_with_the_margin_and_spares_a_core_of_three():
+    positions = np.array([[0.0, 0], [20, 0], [0, 20], [-20, -10], [400, 0]])
+    keep, margin = break_lock(positions, margin=60.0)
+    assert keep.tolist() == [True, True, True, True, False] and margin == 60.0
+    keep, _ = break_lock(ring(3, 200.0), margin=60.0)
+    assert keep.all()  # three are the least that seek: nobody leaves

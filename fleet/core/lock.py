@@ -10,11 +10,20 @@ then orbits the source far out, for ever. `LockWatch` notices it from what the s
     moved by more than RIGID of the spread D from where it was at the start of the turn, and the
     mean reading rose by less than STALLED of itself (or fell).
 
-The rule that breaks it (`core_members`): the vehicles farther from the centroid than the core
-(the MIN_CORE closest ones) plus the rejoin margin leave the sums and fly back in, as a
-returning vehicle does (fleet.core.formation); the compact core keeps seeking, and the others
-rejoin it once inside. At the source itself (a swarm orbiting the peak) the rule finds nobody
-outside the core and changes nothing.
+The rule that breaks it (`break_lock`), in two steps:
+
+1. spread out: the vehicles farther from the centroid than the core (the MIN_CORE closest
+   ones) plus the rejoin margin leave the sums and fly back in, as a returning vehicle does
+   (fleet.core.formation); the compact core keeps seeking, and the others rejoin it once inside;
+2. compact but still locked (nobody beyond the core plus the margin, more than MIN_CORE
+   vehicles): the vehicle farthest from the centroid leaves the sums and may enter again only
+   inside the core's own spread (a rejoin margin of 0), so the formation contracts by one
+   vehicle's worth of stretch each time the lock is seen.
+
+A swarm orbiting the peak itself is just as rigid and its readings do not rise either; for it
+step 2 only draws the formation tighter around the peak (a tighter formation estimates L_hat
+better, Prop. 2.3), once per full turn of m_d, and the vehicle flies straight back to the
+centroid; the swarm stays where it is.
 """
 
 from __future__ import annotations
@@ -85,3 +94,17 @@ def core_members(positions: np.ndarray, margin: float) -> np.ndarray:
     distance = np.linalg.norm(positions - centre, axis=1)
     core = np.sort(distance)[MIN_CORE - 1]
     return distance <= core + margin
+
+
+def break_lock(positions: np.ndarray, margin: float) -> tuple[np.ndarray, float]:
+    """The rule that breaks a lock of the vehicles at positions (N, 2) metres, `margin` the
+    rejoin margin (2 u_r / k_gamma metres): (which stay in the sums (N,) bool, the margin the
+    others rejoin with). Step 1 of the module's rule when anybody lies beyond the core plus
+    `margin`, else step 2 (the farthest leaves, to rejoin with a margin of 0); nobody leaves a
+    swarm of MIN_CORE or fewer."""
+    keep = core_members(positions, margin)
+    if keep.all() and len(keep) > MIN_CORE:
+        distance = np.linalg.norm(positions - seeking.centroid(positions), axis=1)
+        keep[int(np.argmax(distance))] = False
+        return keep, 0.0
+    return keep, margin

@@ -24,6 +24,7 @@ every retry is an event.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 from fleet.link.actions import Action
@@ -58,6 +59,7 @@ class Admission:
         v.admissions += 1
         v.admitted_at = now
         v.guided = False
+        v.rejoin_margin = math.nan  # it rejoins as any returning vehicle does
         v.retry_at = now
         v.enter(Phase.PARAMS if self.config.enforce_gcs else Phase.STREAMS)
         v.streams = list(self.config.stream_rates())

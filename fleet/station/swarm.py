@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from fleet.core import formation
-from fleet.core.lock import LockWatch, core_members
+from fleet.core.lock import LockWatch, break_lock
 from fleet.core.sensor import Sensor
 from fleet.link.protocol import FAILSAFE, ON_GROUND, STALE_AFTER, PlaneMode, mavlink_state_name
 from fleet.link.state import Telemetry
@@ -123,11 +123,17 @@ class Swarm:
             return joining
         st = self.station
         formed = members.sum() >= formation.MIN_MEMBERS  # a formation to join, not the start
-        inside = formation.inside(snap.positions[members], snap.positions[joining],
-                                  st.config.formation_margin)
+        margins = np.array([st.vehicles[int(snap.ids[i])].rejoin_margin for i in joining])
+        margins[np.isnan(margins)] = st.config.formation_margin
+        inside = np.zeros(len(joining), dtype=bool)
+        for margin in np.unique(margins).tolist():
+            has = margins == margin
+            inside[has] = formation.inside(snap.positions[members], snap.positions[joining[has]],
+                                           margin)
         for i in joining[inside].tolist():
             sysid = int(snap.ids[i])
             st.vehicles[sysid].phase = Phase.SEEKING
+            st.vehicles[sysid].rejoin_margin = math.nan
             members[i] = True
             if formed:
                 st.note(EventKind.ADMISSION, "info", f"vehicle {sysid} is inside the "
@@ -135,20 +141,23 @@ class Swarm:
         return joining[~inside]
 
     def _watch_lock(self, frame: ControlFrame) -> None:
-        """Break a rigid-orbit lock (fleet.core.lock): the vehicles outside the formation's
-        core leave the sums from the next tick and fly back in."""
+        """Break a rigid-orbit lock (fleet.core.lock.break_lock): the vehicles it sends out
+        leave the sums from the next tick and fly back in, entering again with its margin."""
         if not frame.m_d_valid or not self.lock.update(frame.ids, frame.positions, frame.m_d,
                                                         frame.values):
             return
-        out = frame.ids[~core_members(frame.positions, self.station.config.formation_margin)]
+        keep, margin = break_lock(frame.positions, self.station.config.formation_margin)
+        out = frame.ids[~keep]
         if not len(out):
             return
         self.lock.reset()
         for sysid in out.tolist():
             self.station.vehicles[sysid].phase = Phase.REJOINING
+            self.station.vehicles[sysid].rejoin_margin = margin
+        where = "its core" if margin else "its core's own spread"
         self.station.note(EventKind.LOCK, "warn", "rigid orbit: the formation did not change "
                           "over a full turn of m_d and the readings did not rise; vehicles "
-                          f"{out.tolist()} fly back into its core")
+                          f"{out.tolist()} fly back into {where}")
 
     def _toward(self, snap: Telemetry, back: np.ndarray, centre: np.ndarray) -> np.ndarray:
         """Turn rates that fly the vehicles `back` toward the members' centroid `centre`."""

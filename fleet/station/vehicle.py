@@ -71,6 +71,8 @@ class Vehicle:
         losses: how often its link was lost.  admissions: how often it was (re)admitted.
         admitted_at: vehicle time (s) its latest admission began.
         seeking_time: seconds of vehicle time it spent in the swarm's sums.
+        rejoin_margin: metres beyond the members' spread it may enter the sums from while
+            REJOINING; NaN: the configured formation margin (fleet.core.lock sets 0).
         streams: the messages whose stream is still to be asked for (STREAMS).
         lock: the two parameter sets that lock it to the station (GCS_ID, ENFORCE).
         climb: (time, altitude) samples of its take-off climb, the last CLIMB_WINDOW s;
@@ -91,6 +93,7 @@ class Vehicle:
     admissions: int = 0
     admitted_at: float = math.nan
     seeking_time: float = 0.0
+    rejoin_margin: float = math.nan
     streams: list[str] = field(default_factory=list)
     lock: tuple = ()
     climb: list[tuple[float, float]] = field(default_factory=list)
