@@ -23,6 +23,7 @@ bench: $(STAMP)
 	$(PY) bench/fakes_scale.py
 	$(PY) bench/station_scale.py
 	$(PY) bench/replay_speed.py
+	$(PY) bench/sweep_scale.py
 
 bench-resilience: $(STAMP)
 	$(PY) bench/resilience.py --out bench-resilience.json

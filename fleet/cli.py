@@ -14,7 +14,7 @@ import sys
 from fleet import __version__
 from fleet.errors import FleetError
 
-COMMANDS = ("run", "sim", "view", "replay", "keys")
+COMMANDS = ("run", "sim", "sweep", "view", "replay", "keys")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -24,8 +24,9 @@ ALLOWED = {
     "mission": {"core", "link", "record"},
     "replay": {"core", "link", "record", "mission"},
     "station": {"core", "link", "record", "mission"},
+    "study": {"core", "sim", "mission", "api"},
 }
-THIRD_PARTY_ONLY_IN = {"rerun": {"record"}, "pyarrow": {"record"},
+THIRD_PARTY_ONLY_IN = {"rerun": {"record"}, "pyarrow": {"record", "study"},
                        "pymavlink": {"link", "replay"}}
 
 

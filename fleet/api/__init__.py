@@ -9,6 +9,8 @@
     run = fleet.fly(faster, out="runs")                   # against the fakes, as `fleet run`
     print(run.converged, run.summary.time_to_source, run.folder)
     again = fleet.api.replay(run.tlog)                    # rebuild and recompute its recording
+    study = fleet.sweep("missions/sweep-gains.toml")      # cells on a local Dask cluster
+    print(study.table, study.folder)
 
 Units as everywhere in fleet: metres, seconds, radians inside (degrees in mission files).
 """
@@ -21,7 +23,9 @@ WHERE = {"RunResult": "fleet.api.flights", "fly": "fleet.api.flights",
          "replay": "fleet.api.flights", "SimResult": "fleet.api.studies",
          "experiment_for": "fleet.api.studies", "simulate": "fleet.api.studies",
          "load_mission": "fleet.mission.check", "parse_mission": "fleet.mission.check",
-         "Mission": "fleet.mission.spec", "ReplayResult": "fleet.replay.session"}
+         "Mission": "fleet.mission.spec", "ReplayResult": "fleet.replay.session",
+         "load_sweep": "fleet.study.plan", "sweep": "fleet.study.runner",
+         "SweepResult": "fleet.study.runner"}
 __all__ = sorted(WHERE)
 
 

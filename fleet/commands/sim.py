@@ -9,7 +9,6 @@ The mission file's [field], [control] (k_gamma, speed, max_turn_rate), [run] (du
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 
 from fleet.errors import FleetError
@@ -47,30 +46,16 @@ def experiment(args: argparse.Namespace):
     (fleet.api.experiment_for); FleetError on a bad value."""
     from fleet.api.studies import experiment_for
     from fleet.mission.check import load_mission
+    from fleet.sim.outages import parse_outage
 
     mission = load_mission(args.mission) if args.mission is not None else None
     robots = mission.sim.robots if mission is not None else 5
     return experiment_for(
         mission, swarms=args.swarms, dynamics=args.dynamics, epsilons=args.epsilon or None,
         k_gamma=args.k_gamma, speed=args.speed, duration=args.duration, dt=args.dt,
-        seed=args.seed, outages=tuple(_outage(text, robots) for text in args.outage),
+        seed=args.seed, outages=tuple(parse_outage(text, robots, "--outage")
+                                     for text in args.outage),
         rejoin=args.rejoin, out=args.out)
-
-
-def _outage(text: str, robots: int):
-    """--outage ROBOT:START[:END] as a fleet.sim.outages.Outage; FleetError naming it."""
-    from fleet.sim.outages import Outage
-
-    parts = text.split(":")
-    try:
-        robot, start = int(parts[0]), float(parts[1])
-        end = float(parts[2]) if len(parts) > 2 else math.inf
-        if len(parts) > 3 or not 1 <= robot <= robots or not 0 <= start < end:
-            raise ValueError
-    except (IndexError, ValueError):
-        raise FleetError(f"--outage {text!r}: expected ROBOT:START[:END] with ROBOT in "
-                         f"1..{robots} and 0 <= START < END seconds") from None
-    return Outage(robot - 1, start, end)
 
 
 def handler(args: argparse.Namespace) -> int:

@@ -77,6 +77,7 @@ def run(exp: Experiment) -> tuple[dict, dict, np.ndarray, np.ndarray]:
         wrapped = sim.UnicycleDynamics(exp.speed, exp.k_gamma, exp.max_rate, heading="wrapped")
         res = simulate_outages(exp.field, pos, headings, wrapped, exp.duration, exp.outages,
                                exp.rejoin, dt=exp.dt, epsilons=exp.epsilons)
+        results[OUTAGES] = res
         summaries[OUTAGES] = summarize(res.stats, exp.speed)
         summaries[OUTAGES]["seconds"] = round(time.perf_counter() - started, 2)
         summaries[OUTAGES]["outages"] = [vars(o) | {"robot": o.robot + 1} for o in exp.outages]

@@ -26,6 +26,8 @@ def figures(exp: Experiment, results: dict, pos: np.ndarray, headings: np.ndarra
     tau = 1.0 / exp.field.hessian_bound if exp.field.hessian_bound > 0 else exp.duration / 60
     free_horizon, free_dt = max(exp.duration, 60 * tau), max(exp.dt, 0.1 * tau)
     for dyn, res in results.items():
+        if dyn not in names:  # the drop-out row: in the table, not the centroid figures
+            continue
         file, title = names[dyn]
         if dyn == "free" and free_horizon > exp.duration:
             res = sim.simulate(exp.field, pos[res.record], sim.FreeDynamics(), free_horizon,

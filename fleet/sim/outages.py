@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fleet.core import formation, seeking
+from fleet.errors import FleetError
 from fleet.sim.dynamics import SimResult, UnicycleDynamics, step_count, swarm_major
 from fleet.sim.stats import Tracker
 
@@ -34,6 +35,21 @@ class Outage:
     robot: int
     start: float
     end: float = math.inf
+
+
+def parse_outage(text: str, robots: int, where: str) -> Outage:
+    """ROBOT:START[:END] (ROBOT 1-based in 1..robots, seconds, END left out: for good) as an
+    Outage; FleetError naming `where` (the flag or key it came from) when it is not one."""
+    parts = str(text).split(":")
+    try:
+        robot, start = int(parts[0]), float(parts[1])
+        end = float(parts[2]) if len(parts) > 2 else math.inf
+        if len(parts) > 3 or not 1 <= robot <= robots or not 0 <= start < end:
+            raise ValueError
+    except (IndexError, ValueError):
+        raise FleetError(f"{where} {text!r}: expected ROBOT:START[:END] with ROBOT in "
+                         f"1..{robots} and 0 <= START < END seconds") from None
+    return Outage(robot - 1, start, end)
 
 
 def contact(outages: Sequence[Outage], t: float, shape: tuple[int, int]) -> np.ndarray:
