@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import signal
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -82,7 +83,11 @@ class Flight:
             "started": now_iso(), "ended": None, "status": "running",
             "files": {"recording": "session.rrd", "tlog": "session.tlog"},
         }
-        self._previous = signal.signal(signal.SIGTERM, _on_sigterm)
+        # SIGTERM closes every file as Ctrl-C does; signals reach the main thread only, so a
+        # flight in another thread (a Dask worker's task) leaves them to the process's owner
+        self._previous = None
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGTERM, _on_sigterm)
         try:
             self._open(mission, opts)
         except BaseException as exc:
@@ -140,7 +145,8 @@ class Flight:
         try:
             self._stack.close()
         finally:
-            signal.signal(signal.SIGTERM, self._previous)
+            if self._previous is not None:
+                signal.signal(signal.SIGTERM, self._previous)
             if exc_type is not None and issubclass(exc_type, KeyboardInterrupt):
                 self.manifest["status"] = "interrupted"
             elif exc is not None:

@@ -123,6 +123,9 @@ def _on_dask(plan: Sweep, todo: list[Cell], folder: Path, results: dict, progres
              scheduler: str | None, workers: int | None) -> None:
     from distributed import Client, LocalCluster, as_completed
 
+    # the scheduler and its comms log in this process at INFO: only errors, unless -v asked
+    root = logging.getLogger().level
+    logging.getLogger("distributed").setLevel(root if root < logging.WARNING else logging.ERROR)
     cluster = None
     if scheduler is None:
         cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
