@@ -119,10 +119,22 @@ def test_rejects_name_a_known_command(tmp_path):
         parse_mission(text.replace("do_set_mode", "fly_away"), path)
 
 
-@pytest.mark.parametrize("path", sorted((Path(__file__).parents[1] / "missions").glob("*.toml")),
-                         ids=lambda p: p.stem)
+SHIPPED = sorted((Path(__file__).parents[1] / "missions").glob("*.toml"))
+SWEEPS = [p for p in SHIPPED if p.stem.startswith("sweep-")]
+
+
+@pytest.mark.parametrize("path", [p for p in SHIPPED if p not in SWEEPS], ids=lambda p: p.stem)
 def test_every_shipped_mission_is_valid(path):
     m = load_mission(path)
     assert m.name == path.stem and m.field_model.source is not None
     if m.vehicles.kind == "endpoints":
         assert len(m.vehicles.endpoints) == m.swarm.count
+
+
+@pytest.mark.parametrize("path", SWEEPS, ids=lambda p: p.stem)
+def test_every_shipped_sweep_is_valid(path):
+    from fleet.study.plan import load_sweep
+
+    sweep = load_sweep(path)
+    assert sweep.name == path.stem.removeprefix("sweep-") and len(sweep.cells) >= 4
+    assert len(sweep.heatmap) == 2
