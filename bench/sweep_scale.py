@@ -7,7 +7,7 @@ cluster's wall time includes starting it), and the per-task overhead: the same 1
 one swarm of one second each, on the cluster, in ms per cell (start-up excluded) against the
 serial figure.
 
-    python bench/sweep_scale.py [--swarms 150] [--workers 2] [--repeats 3]
+    python bench/sweep_scale.py [--swarms 200] [--workers 2] [--repeats 3]
 """
 
 from __future__ import annotations
@@ -66,7 +66,7 @@ def cluster_overhead(the_plan, workers: int) -> float:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--swarms", type=int, default=150, help="swarms a cell")
+    ap.add_argument("--swarms", type=int, default=200, help="swarms a cell")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 2)
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args(argv)

@@ -138,8 +138,11 @@ def _on_dask(plan: Sweep, todo: list[Cell], folder: Path, results: dict, progres
             cluster.close()
         raise FleetError(f"cannot reach the Dask scheduler {scheduler}: {exc}") from None
     runs = str((folder / "runs").resolve())
-    futures = {client.submit(run_cell, cell, runs, key=f"cell-{cell.key}"): cell
-               for cell in todo}
+    # longest first (Dask runs higher priorities first): the big cells do not end up alone
+    # at the tail while the other workers idle
+    futures = {client.submit(run_cell, cell, runs, key=f"cell-{cell.key}",
+                             priority=cost(cell)): cell
+               for cell in sorted(todo, key=cost, reverse=True)}
     try:
         for future in as_completed(futures):
             cell = futures[future]
@@ -155,6 +158,18 @@ def _on_dask(plan: Sweep, todo: list[Cell], folder: Path, results: dict, progres
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+def cost(cell: Cell) -> int:
+    """A cell's expected work, to order the tasks by: sim, swarms x robots x steps x rows of
+    dynamics; live, its seconds of vehicle time (whole seconds; only the order matters)."""
+    from fleet.mission.check import parse_mission
+
+    m = parse_mission(cell.text, None, read_key=False)
+    if cell.mode == "live":
+        return int(m.run.duration)
+    rows = (2 if m.sim.dynamics == "both" else 1) + bool(cell.outages)
+    return int(m.sim.swarms * m.sim.robots * m.run.duration / m.sim.dt * rows)
 
 
 def _finish(plan: Sweep, folder: Path, results: dict, computed: int) -> SweepResult:
