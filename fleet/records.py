@@ -38,6 +38,7 @@ class ControlFrame:
         sigma_centroid: field value at the centroid (model), NaN when unknown.
         distance_to_source: metres from centroid to the known source, NaN when unknown.
         degeneracy: smallest singular value of X over sqrt(N)*D; 0 means collinear.
+        feed_forward: rad/s added to every omega (fleet.core.feedforward; 0 without).
     """
 
     t_vehicle: float
@@ -56,6 +57,7 @@ class ControlFrame:
     sigma_centroid: float = float("nan")
     distance_to_source: float = float("nan")
     degeneracy: float = float("nan")
+    feed_forward: float = 0.0
 
 
 @dataclass(frozen=True)

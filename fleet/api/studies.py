@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -40,7 +41,7 @@ class SimResult:
 
     def summary(self, figures: list[Path] = ()) -> dict:
         """The JSON summary `fleet sim` writes (naming `figures` if drawn)."""
-        return ex.summary(self.experiment, self.summaries, list(figures))
+        return ex.summary(self.experiment, self.summaries, list(figures), self.results)
 
 
 def _positive(name: str, value: float) -> float:
@@ -54,20 +55,37 @@ def experiment_for(mission: Mission | None = None, *, swarms: int | None = None,
                    speed: float | None = None, duration: float | None = None,
                    dt: float | None = None, seed: int | None = None,
                    outages: tuple[Outage, ...] = (), rejoin: str = "gate",
+                   heading: str | None = None, feed_forward: str | None = None,
+                   initial=None,
                    out: Path | None = None) -> ex.Experiment:
     """The experiment of `mission`'s [field], [control], [run] and [sim] (default: the paper's
     Gaussian of std 10), each keyword overriding its value (k_gamma 1/s, speed m/s, duration
-    and dt s, epsilons m). FleetError on a bad value."""
+    and dt s, epsilons m, heading "wrapped" or "augmented", feed_forward "none", "estimate"
+    or "exact"). `initial`: the swarms to fly, an
+    .npz file (fleet.sim.initial: its field, when it has one, replaces the mission's) or
+    (positions (S, N, 2) m, headings (S, N) rad); their count and size replace swarms and
+    [sim] robots. FleetError on a bad value."""
     mission = PAPER if mission is None else mission
+    start, start_file = None, None
+    if initial is not None:
+        mission, start, start_file = _with_initial(mission, initial)
     field = mission.field_model
     if field.source is None:
         raise FleetError("the field has no known source; fleet sim needs one to measure distance")
     sim, control = mission.sim, mission.control
+    heading = sim.heading if heading is None else heading
+    if heading not in ("wrapped", "augmented"):
+        raise FleetError(f"heading {heading!r}: expected wrapped or augmented")
+    feed = control.feed_forward if feed_forward is None else feed_forward
+    if feed not in ("none", "estimate", "exact"):
+        raise FleetError(f"feed-forward {feed!r}: expected none, estimate or exact")
 
     def pick(value, default):
         return default if value is None else value
 
-    count = pick(swarms, sim.swarms)
+    count = pick(swarms, sim.swarms) if start is None else len(start[0])
+    if start is not None and swarms is not None and swarms != count:
+        raise FleetError(f"--swarms {swarms}: the initial swarms are {count}; leave it out")
     if count < 1:
         raise FleetError(f"--swarms must be at least 1, got {count}")
     kind = pick(dynamics, sim.dynamics)
@@ -79,7 +97,8 @@ def experiment_for(mission: Mission | None = None, *, swarms: int | None = None,
     rate = control.max_turn_rate
     stamp = time.strftime("%Y%m%d-%H%M%S")
     return ex.Experiment(
-        name=mission.name, field=field, swarms=count, robots=sim.robots,
+        name=mission.name, field=field, swarms=count,
+        robots=sim.robots if start is None else start[0].shape[1],
         dynamics=("free", "unicycle") if kind == "both" else (kind,),
         k_gamma=_positive("--k-gamma", pick(k_gamma, control.k_gamma)),
         speed=_positive("--speed", pick(speed, control.speed)),
@@ -88,8 +107,27 @@ def experiment_for(mission: Mission | None = None, *, swarms: int | None = None,
         dt=_positive("--dt", pick(dt, sim.dt)), epsilons=eps, seed=pick(seed, sim.seed),
         centroid_std=sim.centroid_std, radius=sim.radius, k_gamma_compare=sim.k_gamma_compare,
         out=out if out is not None else Path(mission.run.out) / f"sim-{stamp}",
-        outages=tuple(outages), rejoin=rejoin,
+        outages=tuple(outages), rejoin=rejoin, heading=heading, start=start,
+        start_file=start_file,
     )
+
+
+def _with_initial(mission: Mission, initial) -> tuple[Mission, tuple, str | None]:
+    """(the mission with the initial file's field, if any; (positions, headings); the file)."""
+    from fleet.sim.initial import load_initial
+
+    if isinstance(initial, str | Path):
+        pos, head, field = load_initial(initial)
+        if field is not None:
+            # the file's field in place of the mission's whole [field] table (its text, for a
+            # flight's run.json, is of no use to an experiment)
+            mission = dataclasses.replace(mission, field=field, text="", path=None)
+        return mission, (pos, head), str(initial)
+    pos, head = (np.asarray(a, dtype=float) for a in initial)
+    if pos.ndim != 3 or pos.shape[-1] != 2 or head.shape != pos.shape[:2]:
+        raise FleetError(f"initial: expected positions (S, N, 2) and headings (S, N), got "
+                         f"{pos.shape} and {head.shape}")
+    return mission, (pos, head), None
 
 
 def simulate(mission: Mission | ex.Experiment | None = None, **overrides) -> SimResult:

@@ -35,6 +35,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="robot ROBOT (1-based, in every swarm) out of contact from START to "
                         "END s (END left out: lost for good; START 0: a late joiner); adds a "
                         "row of wrapped-heading unicycles with these outages (repeatable)")
+    parser.add_argument("--heading", choices=("wrapped", "augmented"),
+                        help="the unicycles' heading error: wrapped into (-pi, pi] as the "
+                        "station flies (default), or the paper's augmented eq. 9 from delta(0)")
+    parser.add_argument("--feed-forward", choices=("none", "estimate", "exact"),
+                        help="omega_i = -k_gamma delta_i + A: none (the paper's A = 0), "
+                        "estimate (A from the turn of m_d, as the station) or exact (omega_d)")
+    parser.add_argument("--initial", type=Path, metavar="FILE.npz",
+                        help="fly exactly these swarms: arrays positions (S, N, 2) m, headings "
+                        "(S, N) rad, optional field (the [field] table as JSON)")
     parser.add_argument("--rejoin", choices=("gate", "immediate"), default="gate",
                         help="a robot back in contact enters the sums once inside the formation "
                         "(gate, as the station) or at once (immediate)")
@@ -55,7 +64,8 @@ def experiment(args: argparse.Namespace):
         k_gamma=args.k_gamma, speed=args.speed, duration=args.duration, dt=args.dt,
         seed=args.seed, outages=tuple(parse_outage(text, robots, "--outage")
                                      for text in args.outage),
-        rejoin=args.rejoin, out=args.out)
+        rejoin=args.rejoin, heading=args.heading,
+        feed_forward=args.feed_forward, initial=args.initial, out=args.out)
 
 
 def handler(args: argparse.Namespace) -> int:
@@ -76,7 +86,7 @@ def handler(args: argparse.Namespace) -> int:
         from fleet.sim.figures import figures as draw
 
         figures = draw(exp, results, pos, headings)
-    summary = ex.summary(exp, summaries, figures)
+    summary = ex.summary(exp, summaries, figures, results)
     (exp.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(f"wrote {exp.out}/summary.json" + (f" and {len(figures)} figures" if figures else ""))
     return 0

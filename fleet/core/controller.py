@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fleet.core import seeking
+from fleet.core import feedforward, seeking
 from fleet.records import ControlFrame, Event, EventKind
 
 
@@ -21,7 +21,8 @@ from fleet.records import ControlFrame, Event, EventKind
 class ControllerConfig:
     """k_gamma: 1/s. max_rate: rad/s turn-rate saturation (inf = none). degenerate_below: the
     degeneracy measure under which the geometry is reported degenerate. source: (2,) metres or
-    None. epsilon: metres. hold: seconds within epsilon that count as arrived (0: first entry)."""
+    None. epsilon: metres. hold: seconds within epsilon that count as arrived (0: first entry).
+    feed_forward, feed_tau, noise_std: the feed-forward of omega_d (fleet.core.feedforward)."""
 
     k_gamma: float
     max_rate: float = math.inf
@@ -29,6 +30,9 @@ class ControllerConfig:
     source: tuple[float, float] | None = None
     epsilon: float = 1.0
     hold: float = 0.0
+    feed_forward: str = "none"  # "none" or "estimate" (fleet.core.feedforward)
+    feed_tau: float = 0.2  # s, the estimate's low-pass time constant
+    noise_std: float = 0.0  # the readings' noise std, for the estimate's fade
 
 
 class SwarmController:
@@ -45,6 +49,10 @@ class SwarmController:
         self._last_t = -math.inf
         self.entered_at: float | None = None
         self.arrived_at: float | None = None
+        self._turn = (feedforward.TurnEstimate(config.feed_tau,
+                                               feedforward.default_limit(config.k_gamma))
+                      if config.feed_forward == "estimate" else None)
+        self._tick_t: float | None = None
 
     def tick(
         self,
@@ -70,6 +78,9 @@ class SwarmController:
         values = np.asarray(values, dtype=float).reshape(n)
         events = self._watch_count(t_vehicle, n)
         centroid, l_hat, m_d, valid, delta, omega, degen = self._law(positions, headings, values)
+        feed = self._feed(t_vehicle, positions, l_hat, m_d, valid)
+        if feed:
+            omega = seeking.turn_rate(delta, cfg.k_gamma, cfg.max_rate, feed)
         events += self._watch_geometry(t_vehicle, n, valid, degen)
         distance = math.nan
         if cfg.source is not None and n > 0:
@@ -83,9 +94,22 @@ class SwarmController:
             altitudes=np.asarray(altitudes, dtype=float).reshape(n), values=values,
             centroid=centroid, l_hat=np.asarray(l_hat), m_d=np.asarray(m_d), m_d_valid=valid,
             delta=np.asarray(delta), omega=np.asarray(omega), sigma_centroid=sigma_c,
-            distance_to_source=distance, degeneracy=degen,
+            distance_to_source=distance, degeneracy=degen, feed_forward=feed,
         )
         return frame, events
+
+    def _feed(self, t: float, positions, l_hat, m_d, valid: bool) -> float:
+        """The feed-forward A of this tick (rad/s; 0 without one): the estimate of omega_d
+        from the turn of m_d since the previous tick, faded by |L_hat| against the noise."""
+        if self._turn is None:
+            return 0.0
+        dt = 0.0 if self._tick_t is None else t - self._tick_t
+        self._tick_t = t
+        weight = 0.0
+        if valid:
+            noise = feedforward.noise_level(self.config.noise_std, positions)
+            weight = feedforward.trust(l_hat, noise, True)
+        return float(self._turn.update(np.asarray(m_d), valid, max(dt, 0.0), weight))
 
     def _law(self, positions: np.ndarray, headings: np.ndarray, values: np.ndarray):
         """The law over the N vehicles of this tick: (centroid, L_hat, m_d, valid, delta, omega,

@@ -137,9 +137,13 @@ def heading_error(alpha: np.ndarray, m_d: np.ndarray) -> np.ndarray:
     return np.asarray(wrap_pi(np.asarray(alpha, dtype=float) - theta_d[..., None]))
 
 
-def turn_rate(delta: np.ndarray, k_gamma: float, max_rate: float | None = None) -> np.ndarray:
-    """omega_i = -k_gamma delta_i (rad/s, counter-clockwise), saturated at +-max_rate rad/s."""
+def turn_rate(delta: np.ndarray, k_gamma: float, max_rate: float | None = None,
+              feed: np.ndarray | float = 0.0) -> np.ndarray:
+    """omega_i = -k_gamma delta_i + feed (rad/s, counter-clockwise; `feed` the feed-forward
+    A of eq. 13, broadcast over the last axis of delta), saturated at +-max_rate rad/s."""
     omega = -float(k_gamma) * np.asarray(delta, dtype=float)
+    if np.any(feed):
+        omega = omega + np.asarray(feed, dtype=float)[..., None]
     if max_rate is not None and np.isfinite(max_rate):
         omega = np.clip(omega, -max_rate, max_rate)
     return omega

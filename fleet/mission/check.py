@@ -34,10 +34,12 @@ _NUMBER = (int, float)
 _CHOICES = {
     ("swarm", "layout"): ("random", "circle", "line", "explicit"),
     ("control", "profile"): ("ardupilot", "rate"),
+    ("control", "feed_forward"): ("none", "estimate", "exact"),
     ("run", "end"): ("loiter", "rtl"),
     ("vehicles", "kind"): ("fake", "endpoints"),
     ("sensor", "source"): ("model", "vehicle"),
     ("sim", "dynamics"): ("free", "unicycle", "both"),
+    ("sim", "heading"): ("wrapped", "augmented"),
 }
 
 MAX_VEHICLES = 254  # MAVLink system ids 1..255, 255 being the ground station

@@ -16,6 +16,7 @@ from fleet import angles
 from fleet.core.controller import ControllerConfig, SwarmController
 from fleet.core.fields import describe
 from fleet.core.sensor import Sensor
+from fleet.errors import MissionError
 from fleet.link import geo
 from fleet.link.admit import AdmitPolicy
 from fleet.link.turns import TurnConfig
@@ -59,11 +60,16 @@ def controller_config(mission: Mission, k_gamma: float | None = None,
     """The controller `mission` flies, with optional what-if overrides of k_gamma (1/s) and the
     turn profile (replay's recompute)."""
     c, source = mission.control, mission.field_model.source
+    if c.feed_forward == "exact":
+        where = f"{mission.path}: " if mission.path is not None else ""
+        raise MissionError(f'{where}[control] feed_forward: "exact" needs the field\'s gradient '
+                           'at every vehicle, which only fleet sim has; use "estimate"')
     return ControllerConfig(
         k_gamma=c.k_gamma if k_gamma is None else k_gamma,
         max_rate=max_turn_rate(mission, profile), degenerate_below=c.degenerate_below,
         source=None if source is None else (float(source[0]), float(source[1])),
-        epsilon=mission.run.epsilon, hold=mission.run.hold,
+        epsilon=mission.run.epsilon, hold=mission.run.hold, feed_forward=c.feed_forward,
+        feed_tau=c.feed_tau or 2.0 / c.rate_hz, noise_std=mission.sensor.noise_std,
     )
 
 

@@ -23,6 +23,7 @@ RANGES: dict[tuple[str, str], tuple[float, float, str]] = {
     ("control", "max_turn_rate"): (1e-4, math.inf, "a turn rate in rad/s"),
     ("control", "rate_hz"): (0.5, 100.0, "control ticks per second of vehicle time"),
     ("control", "degenerate_below"): (0.0, 1.0, "a degeneracy measure"),
+    ("control", "feed_tau"): (0.0, 60.0, "seconds (0: two control ticks)"),
     ("run", "duration"): (1e-3, 1e6, "seconds of vehicle time"),
     ("run", "epsilon"): (1e-6, 1e6, "metres"),
     ("run", "hold"): (0.0, 1e6, "seconds of vehicle time"),

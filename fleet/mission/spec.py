@@ -48,6 +48,9 @@ class ControlSpec:
     max_turn_rate: rad/s saturation (inf = none). rate_hz: station control rate in vehicle time.
     profile: "ardupilot" (bank via SET_ATTITUDE_TARGET roll) or "rate" (body yaw rate).
     degenerate_below: degeneracy measure under which the geometry is reported degenerate.
+    feed_forward: "none" (the paper's A_i = 0), "estimate" (A ~ omega_d from the turn of m_d,
+    fleet.core.feedforward) or "exact" (the analytic omega_d; fleet sim only). feed_tau: the
+    estimate's low-pass time constant, seconds (0: two control ticks).
     """
 
     k_gamma: float = 1.0
@@ -56,6 +59,8 @@ class ControlSpec:
     rate_hz: float = 10.0
     profile: str = "ardupilot"
     degenerate_below: float = 0.05
+    feed_forward: str = "none"
+    feed_tau: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -205,7 +210,8 @@ class SimSpec:
     dt: fixed step, seconds. centroid_std: standard deviation of the random centroids, metres.
     radius: [min, max] distance of robots from their centroid, metres.
     epsilons: the neighbourhoods to report. k_gamma_compare: [low, high] gains for Figure 6.
-    seed: random seed.
+    seed: random seed. heading: the unicycles' heading error, "wrapped" (in (-pi, pi], what
+    the station flies) or "augmented" (the paper's eq. 9, fleet.sim.dynamics).
     """
 
     swarms: int = 1000
@@ -217,6 +223,7 @@ class SimSpec:
     epsilons: tuple[float, ...] = (1.0, 2.0)
     k_gamma_compare: tuple[float, float] = (0.2, 5.0)
     seed: int = 0
+    heading: str = "wrapped"
 
 
 @dataclass(frozen=True)

@@ -7,15 +7,20 @@ Constant-speed unicycles (eq. 2, Theorem 3.5 with m_hat_d of eq. 11):
     r_i' = u_r (cos a_i, sin a_i),   a_i' = omega_i = -k_gamma delta_i  (saturated at max_rate).
 
 The heading error, two ways (`UnicycleDynamics.heading`):
-- "tracked" (default) is the paper's augmented system (eq. 9): delta_{i,*} = a_i - theta_d, where
-  theta_d is a continuous angle of m_hat_d carried as a state with theta_d' = omega_d (Lemma 3.3,
-  computed exactly from the field's gradient). The right-hand side is then smooth, so RK4 keeps its
-  order and solve_ivp takes large steps, and delta_j - delta_i = a_j - a_i decays as e^{-k t}, so
-  the deformation bound |x_i(t) - x_i(0)| <= 2 pi u_r / k_gamma (Corollary A.2) holds exactly.
-  theta_d serves only to pick the branch of angle(m_hat_d) (within pi of theta_d), so an error in
-  integrating omega_d cannot change the control law.
-- "wrapped" is what the station does each tick: delta_i = seeking.heading_error in (-pi, pi].
-  It jumps at +-pi, where a fixed-step integrator loses an order and the bound is not guaranteed.
+- "wrapped" (default) is what the station does each tick: delta_i = seeking.heading_error in
+  (-pi, pi], so every robot turns the short way toward m_hat_d. It jumps at +-pi (a robot
+  flying exactly away from m_hat_d), where a fixed-step integrator loses an order for that
+  step; such steps are rare and the crossing times still agree with a tight solve_ivp to well
+  under 0.01 s (bench/sim_batch.py, tests/test_sim_fidelity.py).
+- "augmented" is the paper's augmented system (eq. 9): delta_{i,*} = a_i - theta_d, where
+  theta_d is a continuous angle of m_hat_d carried as a state with theta_d' = omega_d (Lemma
+  3.3, computed exactly from the field's gradient), started as eq. 9 says from delta_*(0) =
+  delta(0) in (-pi, pi] (each heading taken on the branch within pi of theta_d(0)). The
+  right-hand side is then smooth, and delta_j - delta_i = a_j - a_i decays as e^{-k t}, so the
+  deformation bound |x_i(t) - x_i(0)| <= 2 pi u_r / k_gamma (Corollary A.2) holds exactly.
+  theta_d serves only to pick the branch of angle(m_hat_d) (within pi of theta_d), so an error
+  in integrating omega_d cannot change the control law. delta_* is never wrapped again: when
+  m_hat_d swings by more than pi (near the source), robots turn the long way and loop.
 
 Everything is vectorised over S swarms of N robots: positions (S, N, 2) metres ENU, headings
 (S, N) radians counter-clockwise from East, and calls the same fleet.seeking functions as the
@@ -31,10 +36,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fleet.core import seeking
+from fleet.angles import wrap_pi
+from fleet.core import feedforward, seeking
 from fleet.sim.stats import SwarmStats, Tracker, stats_from_events
 
-HEADINGS = ("tracked", "wrapped")
+HEADINGS = ("wrapped", "augmented")
 
 
 @dataclass(frozen=True)
@@ -51,11 +57,16 @@ class UnicycleDynamics:
     speed: float = 1.0
     k_gamma: float = 1.0
     max_rate: float | None = None
-    heading: str = "tracked"
+    heading: str = "wrapped"
+    feed_forward: str = "none"  # "none", "estimate" or "exact" (fleet.core.feedforward)
+    feed_tau: float = 0.0  # s, the estimate's low-pass time constant (0: two steps)
 
     def __post_init__(self) -> None:
         if self.heading not in HEADINGS:
             raise ValueError(f"heading must be one of {HEADINGS}, got {self.heading!r}")
+        if self.feed_forward not in feedforward.MODES:
+            raise ValueError(f"feed_forward must be one of {feedforward.MODES}, got "
+                             f"{self.feed_forward!r}")
 
     @property
     def deformation_bound(self) -> float:
@@ -84,23 +95,25 @@ class SimResult:
     final_headings: np.ndarray | None
 
 
-def _unicycle_rhs(field, dyn: UnicycleDynamics, pos, alpha, theta):
+def _unicycle_rhs(field, dyn: UnicycleDynamics, pos, alpha, theta, bias=None, seen=None):
     """Derivatives (r', a', theta_d') of the augmented unicycle system and the centroid velocity.
 
-    pos (..., N, 2), alpha (..., N), theta (...). Where |L_hat| vanishes, m_hat_d falls back to
-    the direction theta_d (the last guiding direction) and omega_d is 0.
+    pos (..., N, 2), alpha (..., N), theta (...). Where |L_hat| vanishes (under 1e-12 of its
+    scale), m_hat_d falls back to the direction theta_d (the last guiding direction; in the
+    wrapped form, which holds theta_d still, the first one) and omega_d is 0. The feed-forward
+    added to every omega: omega_d itself ("exact"), `bias` (...) rad/s held over the step
+    ("estimate"), or none. `seen`, a dict, receives L_hat, m_d and valid.
     """
     values = field.value(pos)
     l_hat = seeking.ascending_direction(pos, values)
     last = np.stack([np.cos(theta), np.sin(theta)], axis=-1)
     m_d, valid = seeking.guiding_direction(l_hat, fallback=last,
                                            scale=seeking.reading_scale(pos, values))
-    if dyn.heading == "tracked":
+    if dyn.heading == "augmented":
         # theta_d = branch of angle(m_d) nearest theta; delta_* = a - theta_d.
         delta = (alpha - theta[..., None]) + seeking.heading_error(theta[..., None], m_d)
     else:
         delta = seeking.heading_error(alpha, m_d)
-    omega = seeking.turn_rate(delta, dyn.k_gamma, dyn.max_rate)
     vel = swarm_major(seeking.unicycle_velocity(alpha, dyn.speed))
     v_c = seeking.centroid(vel)
     # omega_d = (L x L') / |L|^2 with L = sum sigma_i x_i; the 1/(N D^2) factor only scales L
@@ -115,7 +128,14 @@ def _unicycle_rhs(field, dyn: UnicycleDynamics, pos, alpha, theta):
     norm2 = np.einsum("...i,...i->...", big_l, big_l)
     cross = big_l[..., 0] * big_l_dot[..., 1] - big_l[..., 1] * big_l_dot[..., 0]
     omega_d = np.where(valid & (norm2 > 0), cross / np.where(norm2 > 0, norm2, 1.0), 0.0)
-    return vel, omega, omega_d, v_c
+    feed = {"exact": omega_d, "estimate": bias}.get(dyn.feed_forward)
+    omega = seeking.turn_rate(delta, dyn.k_gamma, dyn.max_rate, 0.0 if feed is None else feed)
+    if seen is not None:
+        seen.update(l_hat=l_hat, m_d=m_d, valid=valid)
+    # theta_d matters to the augmented form only; the wrapped one keeps it still, so that the
+    # rare instants where |L| passes through 0 (omega_d unbounded) do not stiffen the system
+    theta_rate = omega_d if dyn.heading == "augmented" else np.zeros_like(omega_d)
+    return vel, omega, theta_rate, v_c
 
 
 def _free_velocity(field, dyn: FreeDynamics, centre, offsets):
@@ -185,8 +205,11 @@ def simulate(
     state = system.state0
     times, cents, robots = [0.0], [c], [pos[rec]]
     k1, v0 = system.rhs(state)
+    turn = system.turn_estimate(dt)
     for n in range(steps):
         state, k1, v1 = _rk4_step(system.rhs, state, k1, dt)
+        if turn is not None:  # a sampled filter: updated once a step, held through the next
+            k1, v1 = system.feed(turn, state, dt)
         c1 = system.centre(state)
         tracker.update(n * dt, dt, c, c1, v0, v1, system.offsets(state, c1))
         c, v0 = c1, v1
@@ -217,14 +240,38 @@ class _System:
         if self.unicycle:
             if headings is None:
                 raise ValueError("unicycle dynamics need headings (S, N)")
-            self.state0 = (pos, swarm_major(headings), _initial_theta(field, pos))
+            theta = _initial_theta(field, pos)
+            alpha = swarm_major(headings)
+            if dynamics.heading == "augmented":  # delta_*(0) = delta(0) in (-pi, pi], eq. 9
+                alpha = swarm_major(theta[:, None] + wrap_pi(alpha - theta[:, None]))
+            self.state0 = (pos, alpha, theta)
         else:
             self.state0 = (seeking.centroid(pos),)
+        self.bias = np.zeros(len(pos))  # the feed-forward "estimate", rad/s, held over a step
+        self.seen: dict = {}  # L_hat, m_d and valid of the latest right-hand side
+
+    def turn_estimate(self, dt: float) -> feedforward.TurnEstimate | None:
+        """The estimate of omega_d over the swarms ("estimate" only), ticking every `dt` s."""
+        dyn = self.dynamics
+        if not self.unicycle or dyn.feed_forward != "estimate":
+            return None
+        return feedforward.TurnEstimate(dyn.feed_tau or 2 * dt,
+                                        feedforward.default_limit(dyn.k_gamma),
+                                        shape=(len(self.offsets0),))
+
+    def feed(self, turn: feedforward.TurnEstimate, state: tuple, dt: float):
+        """Update the estimate from m_d at `state` (the step's end, where the right-hand side
+        was just evaluated; noise-free readings: full trust where m_d is valid) and return
+        the derivative there with the new feed-forward, (k1, centroid velocity)."""
+        seen = self.seen
+        self.bias = turn.update(seen["m_d"], seen["valid"], dt, np.where(seen["valid"], 1.0, 0))
+        return self.rhs(state)
 
     def rhs(self, s: tuple) -> tuple[tuple, np.ndarray]:
         """(derivatives of the state, centroid velocities (S, 2))."""
         if self.unicycle:
-            vel, omega, omega_d, v_c = _unicycle_rhs(self.field, self.dynamics, *s)
+            vel, omega, omega_d, v_c = _unicycle_rhs(self.field, self.dynamics, *s,
+                                                     bias=self.bias, seen=self.seen)
             return (vel, omega, omega_d), v_c
         v = _free_velocity(self.field, self.dynamics, s[0], self.offsets0)
         return (v,), v
@@ -276,15 +323,29 @@ def simulate_reference(
     on its dense output; orbit radius and deformation come from the dense output sampled every
     `sample_dt` seconds. rtol/atol default to scipy's (what the paper used). Returns SwarmStats
     for a batch of one.
+
+    The wrapped heading error jumps by 2 pi where a robot's delta passes +-pi, which no
+    adaptive step can straddle at a tight tolerance. So it is integrated exactly instead: as
+    the augmented system (smooth), stopped by an event whenever a robot's delta_* reaches +-pi,
+    its heading moved by -+2 pi (the same direction, delta_* back in (-pi, pi]) and started
+    again: piecewise, the wrapped system itself.
     """
+    from dataclasses import replace
+
     from scipy.integrate import solve_ivp
 
+    if getattr(dynamics, "feed_forward", "none") == "estimate":
+        raise ValueError("the feed-forward estimate is a sampled filter: no solve_ivp reference")
+
+    wrapped = isinstance(dynamics, UnicycleDynamics) and dynamics.heading == "wrapped"
+    smooth = replace(dynamics, heading="augmented") if wrapped else dynamics
     pos0 = np.array(positions, dtype=float)[None]
     source = np.asarray(field.source, dtype=float)
-    system = _System(field, dynamics, pos0, None if headings is None else
+    system = _System(field, smooth, pos0, None if headings is None else
                      np.array(headings, dtype=float)[None])
     shapes = [y.shape for y in system.state0]
     cuts = np.cumsum([int(np.prod(sh)) for sh in shapes])[:-1]
+    n = pos0.shape[1]
 
     def unpack(y):
         return tuple(part.reshape(sh) for part, sh in zip(np.split(y, cuts), shapes, strict=True))
@@ -295,23 +356,64 @@ def simulate_reference(
     def centre(y):
         return system.centre(unpack(y))[0]
 
-    y0 = np.concatenate([y.ravel() for y in system.state0])
-    sol = solve_ivp(
-        fun, (0.0, duration), y0, method="RK45", rtol=rtol, atol=atol,
-        events=_crossings(centre, source, epsilons), dense_output=True,
-    )
-    if sol.status < 0:
-        raise RuntimeError(f"solve_ivp failed: {sol.message}")
+    crossings = _crossings(centre, source, epsilons)
+    events = crossings + (_wraps(unpack, n) if wrapped else [])
+    y, t0, found = np.concatenate([y.ravel() for y in system.state0]), 0.0, []
+    t_events = [[] for _ in crossings]
+    while True:
+        sol = solve_ivp(fun, (t0, duration), y, method="RK45", rtol=rtol, atol=atol,
+                        events=events, dense_output=True)
+        if sol.status < 0:
+            raise RuntimeError(f"solve_ivp failed: {sol.message}")
+        found.append(sol)
+        for k in range(len(crossings)):
+            t_events[k] += list(sol.t_events[k])
+        if sol.status == 0:
+            break
+        y, t0 = _wrapped_again(sol, n, len(crossings), cuts), sol.t[-1]
     t = np.linspace(0.0, duration, max(2, int(np.ceil(duration / sample_dt)) + 1))
-    ys = sol.sol(t).T
-    cents = np.array([centre(y) for y in ys])
+    ys = np.vstack([_dense(found, ti) for ti in t])
+    cents = np.array([centre(yi) for yi in ys])
     deform = 0.0
     if system.unicycle:
-        p = np.array([system.robots(unpack(y), 0) for y in ys])
+        p = np.array([system.robots(unpack(yi), 0) for yi in ys])
         deform = np.max(np.linalg.norm(p - cents[:, None, :] - system.offsets0[0], axis=-1))
     return stats_from_events(
-        source, epsilons, t, cents, sol.t_events, deform, tail_start=duration * (1 - tail)
-    )
+        source, epsilons, t, cents, [np.array(e) for e in t_events], deform,
+        tail_start=duration * (1 - tail))
+
+
+def _wraps(unpack, n: int) -> list:
+    """Terminal events of each robot's delta_* = a_i - theta_d reaching +pi (rising) or -pi
+    (falling)."""
+    events = []
+    for i in range(n):
+        for sign in (1.0, -1.0):
+            def event(_t, y, i=i, sign=sign):
+                _, alpha, theta = unpack(y)
+                return float(alpha[0, i] - theta[0]) - sign * np.pi
+
+            event.terminal, event.direction = True, sign
+            events.append(event)
+    return events
+
+
+def _wrapped_again(sol, n: int, skip: int, cuts) -> np.ndarray:
+    """The state where `sol` stopped, the robot whose delta_* reached +-pi turned by -+2 pi."""
+    y = sol.y[:, -1].copy()
+    for k in range(n):
+        for j, sign in enumerate((1.0, -1.0)):
+            if len(sol.t_events[skip + 2 * k + j]):
+                y[cuts[0] + k] -= sign * 2 * np.pi
+    return y
+
+
+def _dense(solutions: list, t: float) -> np.ndarray:
+    """The state at time t from the segment that covers it."""
+    for sol in solutions:
+        if t <= sol.t[-1]:
+            return sol.sol(t)
+    return solutions[-1].sol(t)
 
 
 def _crossings(centre, source: np.ndarray, epsilons: Sequence[float]) -> list:

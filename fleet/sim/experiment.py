@@ -46,14 +46,22 @@ class Experiment:
     out: Path
     outages: tuple[Outage, ...] = ()
     rejoin: str = "gate"
+    heading: str = "wrapped"  # the unicycles' heading error (fleet.sim.dynamics)
+    feed_forward: str = "none"  # the unicycles' feed-forward of omega_d (fleet.core.feedforward)
+    start: tuple[np.ndarray, np.ndarray] | None = None  # given swarms, else random ones
+    start_file: str | None = None  # where `start` came from (--initial)
 
     def unicycle(self, k_gamma: float | None = None) -> sim.UnicycleDynamics:
         """The unicycle dynamics of this experiment (with another gain, for Figure 6)."""
         return sim.UnicycleDynamics(self.speed, self.k_gamma if k_gamma is None else k_gamma,
-                                    self.max_rate)
+                                    self.max_rate, heading=self.heading,
+                                    feed_forward=self.feed_forward)
 
     def initial(self) -> tuple[np.ndarray, np.ndarray]:
-        """The random swarms: positions (S, N, 2) metres and headings (S, N) radians."""
+        """The swarms: positions (S, N, 2) metres and headings (S, N) radians, the given ones
+        or random ones."""
+        if self.start is not None:
+            return self.start
         return swarms.random_swarms(self.swarms, self.robots, centroid_std=self.centroid_std,
                                     radius=self.radius, seed=self.seed)
 
@@ -110,13 +118,19 @@ def table(summaries: dict, exp: Experiment) -> str:
     lines.append(
         f"ratio: time to the first epsilon ({exp.epsilons[0]:g} m) over (d0 - eps)/u_r, median"
         f" and 90th percentile; orbit: median over swarms of the mean centroid distance over the"
-        f" last 20% of {exp.duration:g} s; deform: largest max|x_i(t) - x_i(0)|"
+        f" last 20% of {exp.duration:g} s; deform: largest max|x_i(t) - x_i(0)|; unicycles"
+        f" with the {exp.heading} heading error, feed-forward {exp.feed_forward}"
+        + ("" if exp.start_file is None else f"; swarms from {exp.start_file}")
     )
     return "\n".join(lines)
 
 
-def summary(exp: Experiment, summaries: dict, figures: list[Path]) -> dict:
-    """The summary.json of a run: the experiment and every dynamics' statistics."""
+def summary(exp: Experiment, summaries: dict, figures: list[Path],
+            results: dict | None = None) -> dict:
+    """The summary.json of a run: the experiment, every dynamics' statistics and, given the
+    `results`, every swarm's (fleet.sim.initial.per_swarm)."""
+    from fleet.sim.initial import per_swarm
+
     return {
         "mission": exp.name,
         "swarms": exp.swarms,
@@ -131,6 +145,11 @@ def summary(exp: Experiment, summaries: dict, figures: list[Path]) -> dict:
         "radius": list(exp.radius),
         "epsilons": list(exp.epsilons),
         "deformation_bound": exp.unicycle().deformation_bound,
+        "heading": exp.heading,
+        "feed_forward": exp.feed_forward,
+        "initial": exp.start_file,
         "dynamics": summaries,
         "figures": [p.name for p in figures],
+        "per_swarm": {dyn: per_swarm(res.stats, None if dyn == "free" else exp.speed)
+                      for dyn, res in (results or {}).items()},
     }

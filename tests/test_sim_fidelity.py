@@ -1,0 +1,108 @@
+"""fleet sim against the paper to the last digit: the wrapped heading error by default, the
+augmented form started from delta(0) as eq. 9 says, given initial swarms flown exactly and
+compared swarm by swarm with a tight RK45 reference; and the feed-forward of omega_d."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from e2e_util import MISSIONS, fleet
+
+import fleet as api
+from fleet.sim import dynamics as sim
+from fleet.sim import swarms
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return api.load_mission(MISSIONS / "paper-sim.toml")
+
+
+def starts(count: int, seed: int = 7):
+    return swarms.random_swarms(count, 5, centroid_std=20.0, radius=(0.5, 2.0), seed=seed)
+
+
+def test_fleet_sim_flies_the_wrapped_heading_error_by_default(paper):
+    # today's main integrated delta_* = a - theta_d unwrapped from a0 - theta_d(0) in
+    # (-2 pi, 2 pi): a quarter of the robots turned the long way and 96 % reached 1 m
+    assert sim.UnicycleDynamics().heading == "wrapped"
+    study = api.simulate(paper, swarms=300, dynamics="unicycle", seed=11)
+    assert study.experiment.heading == "wrapped"
+    reached = study.summaries["unicycle"]["epsilon"]["1"]["reached"]
+    assert reached >= 0.985, reached
+
+
+def test_the_augmented_form_starts_from_delta_0_as_eq_9_says(paper):
+    pos, head = starts(200)
+    head = head + 2 * np.pi * np.where(np.arange(5) % 2, 1.0, -1.0)  # same headings, other turns
+    system = sim._System(paper.field_model, sim.UnicycleDynamics(heading="augmented"), pos, head)
+    _, alpha, theta = system.state0
+    delta = alpha - theta[:, None]
+    assert np.all((delta > -np.pi) & (delta <= np.pi))  # delta_*(0) = delta(0)
+    np.testing.assert_allclose(np.cos(alpha), np.cos(head))  # the same aircraft, pointing
+    np.testing.assert_allclose(np.sin(alpha), np.sin(head))  # the same way
+
+
+def test_given_swarms_fly_exactly_and_match_a_tight_rk45_reference_swarm_by_swarm(tmp_path,
+                                                                                  paper):
+    pos, head = starts(40)
+    np.savez(tmp_path / "start.npz", positions=pos, headings=head)
+    out = tmp_path / "sim"
+    proc = fleet("sim", str(MISSIONS / "paper-sim.toml"), "--initial", str(tmp_path / "start.npz"),
+                 "--dynamics", "unicycle", "--duration", "120", "--no-plots", "--out", str(out),
+                 cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["swarms"] == 40 and summary["initial"].endswith("start.npz")
+    mine = summary["per_swarm"]["unicycle"]["time"]
+    dyn = sim.UnicycleDynamics(1.0, 1.0)
+    close = []
+    for i in range(40):
+        ref = sim.simulate_reference(paper.field_model, pos[i], dyn, 120.0, head[i],
+                                     epsilons=(1.0, 2.0), rtol=1e-10, atol=1e-10).first_time[0]
+        for k, eps in enumerate(("1", "2")):
+            t = mine[eps][i]
+            close.append(np.isnan(ref[k]) if t is None else abs(t - ref[k]) <= 0.01)
+    assert np.mean(close) >= 0.99, np.mean(close)
+
+
+@pytest.mark.parametrize("arrays, message", [
+    ({"positions": np.zeros((3, 5, 2))}, r"start.npz: no array 'headings'"),
+    ({"positions": np.zeros((3, 5)), "headings": np.zeros((3, 5))},
+     r"start.npz: positions: expected shape \(S, N, 2\)"),
+    ({"positions": np.zeros((3, 5, 2)), "headings": np.zeros((3, 4))},
+     r"start.npz: headings: expected shape \(3, 5\)"),
+    ({"positions": np.full((3, 5, 2), np.nan), "headings": np.zeros((3, 5))},
+     r"start.npz: positions: expected finite numbers"),
+])
+def test_a_bad_initial_file_is_one_line_naming_the_file_and_the_array(tmp_path, arrays,
+                                                                      message):
+    import re
+
+    np.savez(tmp_path / "start.npz", **arrays)
+    proc = fleet("sim", "--initial", str(tmp_path / "start.npz"), "--no-plots", cwd=tmp_path)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+    assert re.search(message, proc.stderr), proc.stderr
+
+
+def test_an_initial_file_may_bring_its_own_field(tmp_path):
+    pos, head = starts(20)
+    field = {"kind": "gaussian", "peak": 2.0, "centre": [30.0, -10.0], "std": 12.0}
+    np.savez(tmp_path / "start.npz", positions=pos + [30.0, -10.0], headings=head,
+             field=json.dumps(field))
+    study = api.simulate(None, initial=tmp_path / "start.npz", dynamics="unicycle",
+                         duration=60.0)
+    assert tuple(study.experiment.field.source) == (30.0, -10.0)
+    np.testing.assert_array_equal(study.positions, pos + [30.0, -10.0])
+
+
+def test_feeding_omega_d_forward_tightens_the_orbit_at_the_source(paper):
+    runs = {ff: api.simulate(paper, swarms=150, dynamics="unicycle", seed=5, feed_forward=ff)
+            .summaries["unicycle"] for ff in ("none", "estimate", "exact")}
+    orbit = {ff: s["orbit_radius"]["median"] for ff, s in runs.items()}
+    assert orbit["exact"] <= orbit["estimate"] <= 0.7 * orbit["none"], orbit
+    ratio = {ff: s["epsilon"]["1"]["ratio_median"] for ff, s in runs.items()}
+    assert ratio["estimate"] <= ratio["none"] * 1.01, ratio
+    assert runs["estimate"]["epsilon"]["1"]["reached"] >= runs["none"]["epsilon"]["1"]["reached"]
