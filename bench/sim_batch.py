@@ -38,7 +38,9 @@ def main() -> None:
     m = load_mission(MISSION)
     field, s = m.field_model, m.sim
     duration, eps = m.run.duration, s.epsilons
-    dyn = sim.UnicycleDynamics(m.control.speed, m.control.k_gamma)
+    # the augmented form (eq. 9): smooth, so RK4 keeps its order and the tight reference is
+    # a true one; the wrapped default jumps at delta = +-pi (fleet.sim.dynamics)
+    dyn = sim.UnicycleDynamics(m.control.speed, m.control.k_gamma, heading="augmented")
     pos, head = swarms.random_swarms(args.swarms, s.robots, centroid_std=s.centroid_std,
                                      radius=s.radius, seed=s.seed)
     print(f"{args.swarms} paper swarms, {duration:g} s, epsilons {list(eps)}, RK4 dt {s.dt:g} s")

@@ -95,7 +95,7 @@ def test_recording_has_every_entity_and_a_blueprint(recording):
     expected = {
         bp.FIELD, bp.SOURCE, bp.SOURCE_EPSILON, bp.VEHICLES, bp.TRAILS, bp.HEADINGS,
         bp.CENTROID, bp.M_D, bp.DISTANCE, bp.SIGMA_CENTROID, bp.L_HAT_NORM, bp.DEGENERACY,
-        bp.DELTA, bp.OMEGA, bp.ALIVE, bp.EVENTS,
+        bp.DELTA, bp.OMEGA, bp.ALIVE, bp.EVENTS, bp.FEED_FORWARD,
     }  # fmt: skip
     assert expected <= rec.entities
     assert rec.blueprint_count == 1

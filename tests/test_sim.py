@@ -36,19 +36,21 @@ def non_degenerate(count, robots, seed, radius):
        robots=st.integers(3, 7))
 def test_unicycle_geometry_deforms_at_most_2pi_ur_over_k(seed, k_gamma, speed, robots):
     pos, head = swarms.random_swarms(6, robots, centroid_std=15.0, radius=(0.3, 4.0), seed=seed)
-    dyn = sim.UnicycleDynamics(speed=speed, k_gamma=k_gamma)
+    dyn = sim.UnicycleDynamics(speed=speed, k_gamma=k_gamma, heading="augmented")
     res = sim.simulate(PAPER_FIELD, pos, dyn, 40.0, head, dt=min(0.05, 0.2 / k_gamma))
     # Corollary A.2, checked at every RK4 step (the tracker takes the max over all of them).
     assert np.all(res.stats.deformation <= dyn.deformation_bound + 1e-9)
     # Lemma A.1 itself: relative headings decay exactly as exp(-k t) in the augmented system.
-    rel0 = head - head[:, :1]
+    # (the headings as eq. 9 starts them: each within pi of theta_d(0))
+    start = sim._System(PAPER_FIELD, dyn, pos, head).state0[1]
+    rel0 = start - start[:, :1]
     rel = res.final_headings - res.final_headings[:, :1]
     np.testing.assert_allclose(rel, rel0 * np.exp(-k_gamma * 40.0), atol=1e-6)
 
 
 def test_deformation_bound_is_not_vacuous_for_a_low_gain():
     pos, head = swarms.random_swarms(50, 5, centroid_std=15.0, radius=(0.5, 2.0), seed=3)
-    dyn = sim.UnicycleDynamics(speed=1.0, k_gamma=0.5)
+    dyn = sim.UnicycleDynamics(speed=1.0, k_gamma=0.5, heading="augmented")
     res = sim.simulate(PAPER_FIELD, pos, dyn, 60.0, head, dt=0.05)
     assert res.stats.deformation.max() > 0.3 * dyn.deformation_bound
 
@@ -96,7 +98,7 @@ def test_rk4_and_solve_ivp_agree_on_unicycle_times():
     # ~1e-5 s; 1 ms leaves a wide margin. A swarm that grazes epsilon (distance minimum just at
     # epsilon) can count the graze with one integrator and not the other, so allow one in ten.
     pos, head = swarms.random_swarms(12, 5, centroid_std=20.0, radius=(0.5, 2.0), seed=11)
-    dyn = sim.UnicycleDynamics()
+    dyn = sim.UnicycleDynamics(heading="augmented")
     rk4 = sim.simulate(PAPER_FIELD, pos, dyn, 60.0, head, dt=0.05)
     ref = np.vstack([
         sim.simulate_reference(PAPER_FIELD, pos[i], dyn, 60.0, head[i], rtol=1e-8,

@@ -107,7 +107,7 @@ def experiment_for(mission: Mission | None = None, *, swarms: int | None = None,
         dt=_positive("--dt", pick(dt, sim.dt)), epsilons=eps, seed=pick(seed, sim.seed),
         centroid_std=sim.centroid_std, radius=sim.radius, k_gamma_compare=sim.k_gamma_compare,
         out=out if out is not None else Path(mission.run.out) / f"sim-{stamp}",
-        outages=tuple(outages), rejoin=rejoin, heading=heading, start=start,
+        outages=tuple(outages), rejoin=rejoin, heading=heading, feed_forward=feed, start=start,
         start_file=start_file,
     )
 

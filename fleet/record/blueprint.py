@@ -22,6 +22,7 @@ DISTANCE = "series/distance_to_source"
 SIGMA_CENTROID = "series/sigma_centroid"
 L_HAT_NORM = "series/l_hat_norm"
 DEGENERACY = "series/degeneracy"
+FEED_FORWARD = "series/feed_forward"  # A of omega = -k delta + A, rad/s
 DELTA = "series/delta"
 OMEGA = "series/omega"
 ALIVE = "series/links/alive"

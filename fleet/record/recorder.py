@@ -274,6 +274,7 @@ class Recorder:
             (bp.SIGMA_CENTROID, frame.sigma_centroid),
             (bp.L_HAT_NORM, l_hat_norm),
             (bp.DEGENERACY, frame.degeneracy),
+            (bp.FEED_FORWARD, frame.feed_forward),
         ):
             emit(at, entity, (SCALARS,), row(SCALARS, [value]))
         emit(at, bp.DELTA, (SCALARS,), self._per_slot(slots, frame.delta))

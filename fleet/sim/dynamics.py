@@ -10,8 +10,10 @@ The heading error, two ways (`UnicycleDynamics.heading`):
 - "wrapped" (default) is what the station does each tick: delta_i = seeking.heading_error in
   (-pi, pi], so every robot turns the short way toward m_hat_d. It jumps at +-pi (a robot
   flying exactly away from m_hat_d), where a fixed-step integrator loses an order for that
-  step; such steps are rare and the crossing times still agree with a tight solve_ivp to well
-  under 0.01 s (bench/sim_batch.py, tests/test_sim_fidelity.py).
+  step. A robot there is at a parting of the ways (either side turns away from it), so two
+  integrators can send it different ways: on 30 of the paper's swarms, RK4 at 0.05 s and a
+  tight solve_ivp (rtol 1e-10) agree within 0.01 s on both epsilons for 27. theta_d is held
+  still in this form (it is not used), which keeps the system non-stiff.
 - "augmented" is the paper's augmented system (eq. 9): delta_{i,*} = a_i - theta_d, where
   theta_d is a continuous angle of m_hat_d carried as a state with theta_d' = omega_d (Lemma
   3.3, computed exactly from the field's gradient), started as eq. 9 says from delta_*(0) =
@@ -323,29 +325,18 @@ def simulate_reference(
     on its dense output; orbit radius and deformation come from the dense output sampled every
     `sample_dt` seconds. rtol/atol default to scipy's (what the paper used). Returns SwarmStats
     for a batch of one.
-
-    The wrapped heading error jumps by 2 pi where a robot's delta passes +-pi, which no
-    adaptive step can straddle at a tight tolerance. So it is integrated exactly instead: as
-    the augmented system (smooth), stopped by an event whenever a robot's delta_* reaches +-pi,
-    its heading moved by -+2 pi (the same direction, delta_* back in (-pi, pi]) and started
-    again: piecewise, the wrapped system itself.
     """
-    from dataclasses import replace
-
     from scipy.integrate import solve_ivp
 
     if getattr(dynamics, "feed_forward", "none") == "estimate":
         raise ValueError("the feed-forward estimate is a sampled filter: no solve_ivp reference")
 
-    wrapped = isinstance(dynamics, UnicycleDynamics) and dynamics.heading == "wrapped"
-    smooth = replace(dynamics, heading="augmented") if wrapped else dynamics
     pos0 = np.array(positions, dtype=float)[None]
     source = np.asarray(field.source, dtype=float)
-    system = _System(field, smooth, pos0, None if headings is None else
+    system = _System(field, dynamics, pos0, None if headings is None else
                      np.array(headings, dtype=float)[None])
     shapes = [y.shape for y in system.state0]
     cuts = np.cumsum([int(np.prod(sh)) for sh in shapes])[:-1]
-    n = pos0.shape[1]
 
     def unpack(y):
         return tuple(part.reshape(sh) for part, sh in zip(np.split(y, cuts), shapes, strict=True))
@@ -356,64 +347,23 @@ def simulate_reference(
     def centre(y):
         return system.centre(unpack(y))[0]
 
-    crossings = _crossings(centre, source, epsilons)
-    events = crossings + (_wraps(unpack, n) if wrapped else [])
-    y, t0, found = np.concatenate([y.ravel() for y in system.state0]), 0.0, []
-    t_events = [[] for _ in crossings]
-    while True:
-        sol = solve_ivp(fun, (t0, duration), y, method="RK45", rtol=rtol, atol=atol,
-                        events=events, dense_output=True)
-        if sol.status < 0:
-            raise RuntimeError(f"solve_ivp failed: {sol.message}")
-        found.append(sol)
-        for k in range(len(crossings)):
-            t_events[k] += list(sol.t_events[k])
-        if sol.status == 0:
-            break
-        y, t0 = _wrapped_again(sol, n, len(crossings), cuts), sol.t[-1]
+    y0 = np.concatenate([y.ravel() for y in system.state0])
+    sol = solve_ivp(
+        fun, (0.0, duration), y0, method="RK45", rtol=rtol, atol=atol,
+        events=_crossings(centre, source, epsilons), dense_output=True,
+    )
+    if sol.status < 0:
+        raise RuntimeError(f"solve_ivp failed: {sol.message}")
     t = np.linspace(0.0, duration, max(2, int(np.ceil(duration / sample_dt)) + 1))
-    ys = np.vstack([_dense(found, ti) for ti in t])
-    cents = np.array([centre(yi) for yi in ys])
+    ys = sol.sol(t).T
+    cents = np.array([centre(y) for y in ys])
     deform = 0.0
     if system.unicycle:
-        p = np.array([system.robots(unpack(yi), 0) for yi in ys])
+        p = np.array([system.robots(unpack(y), 0) for y in ys])
         deform = np.max(np.linalg.norm(p - cents[:, None, :] - system.offsets0[0], axis=-1))
     return stats_from_events(
-        source, epsilons, t, cents, [np.array(e) for e in t_events], deform,
-        tail_start=duration * (1 - tail))
-
-
-def _wraps(unpack, n: int) -> list:
-    """Terminal events of each robot's delta_* = a_i - theta_d reaching +pi (rising) or -pi
-    (falling)."""
-    events = []
-    for i in range(n):
-        for sign in (1.0, -1.0):
-            def event(_t, y, i=i, sign=sign):
-                _, alpha, theta = unpack(y)
-                return float(alpha[0, i] - theta[0]) - sign * np.pi
-
-            event.terminal, event.direction = True, sign
-            events.append(event)
-    return events
-
-
-def _wrapped_again(sol, n: int, skip: int, cuts) -> np.ndarray:
-    """The state where `sol` stopped, the robot whose delta_* reached +-pi turned by -+2 pi."""
-    y = sol.y[:, -1].copy()
-    for k in range(n):
-        for j, sign in enumerate((1.0, -1.0)):
-            if len(sol.t_events[skip + 2 * k + j]):
-                y[cuts[0] + k] -= sign * 2 * np.pi
-    return y
-
-
-def _dense(solutions: list, t: float) -> np.ndarray:
-    """The state at time t from the segment that covers it."""
-    for sol in solutions:
-        if t <= sol.t[-1]:
-            return sol.sol(t)
-    return solutions[-1].sol(t)
+        source, epsilons, t, cents, sol.t_events, deform, tail_start=duration * (1 - tail)
+    )
 
 
 def _crossings(centre, source: np.ndarray, epsilons: Sequence[float]) -> list:
