@@ -128,6 +128,11 @@ def _on_dask(plan: Sweep, todo: list[Cell], folder: Path, results: dict, progres
     logging.getLogger("distributed").setLevel(root if root < logging.WARNING else logging.ERROR)
     cluster = None
     if scheduler is None:
+        # a cell is one long numpy loop: the workers' stack sampler (every 10 ms) would only
+        # take its time
+        import dask
+
+        dask.config.set({"distributed.worker.profile.enabled": False})
         cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
                                processes=True, host="127.0.0.1", dashboard_address=None,
                                silence_logs=logging.ERROR)
