@@ -29,12 +29,6 @@ def grid(sweep: Sweep, results: dict[str, dict]) -> tuple[list, list, np.ndarray
     return xs, ys, success, ratio
 
 
-def _key(v):
-    from fleet.study.results import _scalar
-
-    return _scalar(v)
-
-
 def draw(sweep: Sweep, results: dict[str, dict], path: Path) -> Path:
     """Write the two heat maps side by side to `path` (PNG)."""
     import matplotlib

@@ -64,8 +64,13 @@ def scalar(v: Any) -> Any:
     return v if v is None or isinstance(v, bool | int | float | str) else json.dumps(v)
 
 
+def _axis_values(sweep: Sweep, cell: Cell) -> dict:
+    """The cell's value of every axis, as a table column holds it."""
+    return {name: scalar(cell.values.get(name)) for name in sweep.axes}
+
+
 def _head(sweep: Sweep, cell: Cell, result: dict) -> dict:
-    row = {name: scalar(cell.values.get(name)) for name in sweep.axes}
+    row = _axis_values(sweep, cell)
     row.update(cell=cell.index + 1, key=cell.key, status=result["status"],
                error=result.get("error"), seconds=result.get("seconds"))
     return row
@@ -88,8 +93,8 @@ def swarm_rows(sweep: Sweep, results: dict[str, dict]) -> list[dict]:
     for cell in sweep.cells:
         result = results.get(cell.key)
         if result is not None:
-            head = {name: scalar(cell.values.get(name)) for name in sweep.axes}
-            rows += [head | {"cell": cell.index + 1} | row for row in result["swarms"]]
+            head = _axis_values(sweep, cell) | {"cell": cell.index + 1}
+            rows += [head | row for row in result["swarms"]]
     return rows
 
 
@@ -124,8 +129,10 @@ def _column(values: list) -> list:
 def primary(result: dict) -> dict | None:
     """The row a sim cell is judged by: the drop-out row when it has one, else the unicycles,
     else the first."""
+    from fleet.sim.experiment import OUTAGES
+
     rows = {row.get("dynamics"): row for row in result["rows"]}
-    for dyn in ("outages", "unicycle"):
+    for dyn in (OUTAGES, "unicycle"):
         if dyn in rows:
             return rows[dyn]
     return result["rows"][0] if result["rows"] else None

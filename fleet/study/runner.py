@@ -145,9 +145,10 @@ def _on_dask(plan: Sweep, todo: list[Cell], folder: Path, results: dict, progres
     runs = str((folder / "runs").resolve())
     # longest first (Dask runs higher priorities first): the big cells do not end up alone
     # at the tail while the other workers idle
+    costs = {cell.key: cost(cell) for cell in todo}  # each mission parsed once
     futures = {client.submit(run_cell, cell, runs, key=f"cell-{cell.key}",
-                             priority=cost(cell)): cell
-               for cell in sorted(todo, key=cost, reverse=True)}
+                             priority=costs[cell.key]): cell
+               for cell in sorted(todo, key=lambda c: costs[c.key], reverse=True)}
     try:
         for future in as_completed(futures):
             cell = futures[future]
