@@ -39,6 +39,7 @@ class ControlFrame:
         distance_to_source: metres from centroid to the known source, NaN when unknown.
         degeneracy: smallest singular value of X over sqrt(N)*D; 0 means collinear.
         feed_forward: rad/s added to every omega (fleet.core.feedforward; 0 without).
+        searching: m_d is a leg of the faint-plume search (fleet.core.search), not L_hat's.
     """
 
     t_vehicle: float
@@ -58,6 +59,7 @@ class ControlFrame:
     distance_to_source: float = float("nan")
     degeneracy: float = float("nan")
     feed_forward: float = 0.0
+    searching: bool = False
 
 
 @dataclass(frozen=True)
@@ -103,6 +105,7 @@ class EventKind(enum.Enum):
     ENDPOINT = "endpoint"  # an endpoint closed by its peer
     SWARM = "swarm"  # too few vehicles to seek, or enough again
     HELD = "held"  # |L_hat| ~ 0: the last guiding direction is kept
+    SEARCH = "search"  # no gradient above the noise: a search began, or the gradient is found
     DEGENERATE = "degenerate"  # the geometry became nearly degenerate, or not any more
     LOCK = "lock"  # a rigid orbit far from the source, broken
     ARRIVAL = "arrival"  # the centroid reached the source

@@ -56,12 +56,16 @@ def experiment_for(mission: Mission | None = None, *, swarms: int | None = None,
                    dt: float | None = None, seed: int | None = None,
                    outages: tuple[Outage, ...] = (), rejoin: str = "gate",
                    heading: str | None = None, feed_forward: str | None = None,
-                   initial=None,
+                   initial=None, noise_std: float | None = None,
+                   heading_noise_deg: float | None = None, filter: str | None = None,
+                   search: str | None = None, sampled: bool | None = None,
                    out: Path | None = None) -> ex.Experiment:
     """The experiment of `mission`'s [field], [control], [run] and [sim] (default: the paper's
     Gaussian of std 10), each keyword overriding its value (k_gamma 1/s, speed m/s, duration
     and dt s, epsilons m, heading "wrapped" or "augmented", feed_forward "none", "estimate"
-    or "exact"). `initial`: the swarms to fly, an
+    or "exact"; noise_std field units and heading_noise_deg degrees of the sampled law's
+    sensor, filter "none" or "kalman", search "none" or "square", sampled: the sampled law
+    even without noise; fleet.sim.sampled). `initial`: the swarms to fly, an
     .npz file (fleet.sim.initial: its field, when it has one, replaces the mission's) or
     (positions (S, N, 2) m, headings (S, N) rad); their count and size replace swarms and
     [sim] robots. FleetError on a bad value."""
@@ -73,22 +77,14 @@ def experiment_for(mission: Mission | None = None, *, swarms: int | None = None,
     if field.source is None:
         raise FleetError("the field has no known source; fleet sim needs one to measure distance")
     sim, control = mission.sim, mission.control
-    heading = sim.heading if heading is None else heading
-    if heading not in ("wrapped", "augmented"):
-        raise FleetError(f"heading {heading!r}: expected wrapped or augmented")
-    feed = control.feed_forward if feed_forward is None else feed_forward
-    if feed not in ("none", "estimate", "exact"):
-        raise FleetError(f"feed-forward {feed!r}: expected none, estimate or exact")
+    heading, feed = _heading_and_feed(mission, heading, feed_forward)
 
-    def pick(value, default):
-        return default if value is None else value
-
-    count = pick(swarms, sim.swarms) if start is None else len(start[0])
+    count = _pick(swarms, sim.swarms) if start is None else len(start[0])
     if start is not None and swarms is not None and swarms != count:
         raise FleetError(f"--swarms {swarms}: the initial swarms are {count}; leave it out")
     if count < 1:
         raise FleetError(f"--swarms must be at least 1, got {count}")
-    kind = pick(dynamics, sim.dynamics)
+    kind = _pick(dynamics, sim.dynamics)
     if kind not in ("free", "unicycle", "both"):
         raise FleetError(f"dynamics {kind!r}: expected free, unicycle or both")
     eps = tuple(epsilons) if epsilons else sim.epsilons
@@ -96,20 +92,72 @@ def experiment_for(mission: Mission | None = None, *, swarms: int | None = None,
         _positive("--epsilon", e)
     rate = control.max_turn_rate
     stamp = time.strftime("%Y%m%d-%H%M%S")
+    law = _sampled_law(mission, noise_std, heading_noise_deg, filter, search, sampled)
+    if law is not None and feed == "exact":
+        raise FleetError('feed-forward "exact" needs the continuous simulator: no noise, '
+                         "filter, search nor --sampled")
     return ex.Experiment(
         name=mission.name, field=field, swarms=count,
         robots=sim.robots if start is None else start[0].shape[1],
         dynamics=("free", "unicycle") if kind == "both" else (kind,),
-        k_gamma=_positive("--k-gamma", pick(k_gamma, control.k_gamma)),
-        speed=_positive("--speed", pick(speed, control.speed)),
+        k_gamma=_positive("--k-gamma", _pick(k_gamma, control.k_gamma)),
+        speed=_positive("--speed", _pick(speed, control.speed)),
         max_rate=None if math.isinf(rate) else rate,
-        duration=_positive("--duration", pick(duration, mission.run.duration)),
-        dt=_positive("--dt", pick(dt, sim.dt)), epsilons=eps, seed=pick(seed, sim.seed),
+        duration=_positive("--duration", _pick(duration, mission.run.duration)),
+        dt=_positive("--dt", _pick(dt, sim.dt)), epsilons=eps, seed=_pick(seed, sim.seed),
         centroid_std=sim.centroid_std, radius=sim.radius, k_gamma_compare=sim.k_gamma_compare,
         out=out if out is not None else Path(mission.run.out) / f"sim-{stamp}",
         outages=tuple(outages), rejoin=rejoin, heading=heading, feed_forward=feed, start=start,
-        start_file=start_file,
+        start_file=start_file, law=law,
     )
+
+
+def _pick(value, default):
+    return default if value is None else value
+
+
+def _heading_and_feed(mission: Mission, heading, feed_forward) -> tuple[str, str]:
+    """The unicycles' heading error and feed-forward: the mission's, or the overrides."""
+    heading = mission.sim.heading if heading is None else heading
+    if heading not in ("wrapped", "augmented"):
+        raise FleetError(f"heading {heading!r}: expected wrapped or augmented")
+    feed = mission.control.feed_forward if feed_forward is None else feed_forward
+    if feed not in ("none", "estimate", "exact"):
+        raise FleetError(f"feed-forward {feed!r}: expected none, estimate or exact")
+    return heading, feed
+
+
+def _sampled_law(mission: Mission, noise_std, heading_noise_deg, filter, search, sampled):
+    """The sampled law (fleet.sim.sampled) of `mission` with the overrides, or None when the
+    unicycles fly the continuous law (no noise, filter, search nor `sampled`)."""
+    from fleet.core import robust
+    from fleet.core import search as searching
+    from fleet.core.fields import length_scale
+    from fleet.core.guidance import GuidanceConfig
+    from fleet.sim.sampled import SampledLaw
+
+    control, sim = mission.control, mission.sim
+    noise = mission.sensor.noise_std if noise_std is None else noise_std
+    turn = sim.heading_noise_deg if heading_noise_deg is None else heading_noise_deg
+    kind = control.filter if filter is None else filter
+    pattern = control.search if search is None else search
+    if not (math.isfinite(noise) and noise >= 0):
+        raise FleetError(f"--noise-std must be >= 0, got {noise}")
+    if not (math.isfinite(turn) and 0 <= turn <= 90):
+        raise FleetError(f"--heading-noise must be within [0, 90] degrees, got {turn}")
+    if kind not in robust.FILTERS:
+        raise FleetError(f"filter {kind!r}: expected one of {', '.join(robust.FILTERS)}")
+    if pattern not in searching.MODES:
+        raise FleetError(f"search {pattern!r}: expected one of {', '.join(searching.MODES)}")
+    on = sim.sampled if sampled is None else sampled
+    if not (on or noise > 0 or turn > 0 or kind != "none" or pattern != "none"):
+        return None
+    field = mission.field_model
+    guidance = GuidanceConfig(
+        noise_std=float(noise), heading_noise=math.radians(turn), filter=kind, search=pattern,
+        search_after=control.search_after, search_spacing=control.search_spacing,
+        hessian=field.hessian_bound, scale=length_scale(field))
+    return SampledLaw(tick=1.0 / control.rate_hz, guidance=guidance, seed=mission.sensor.seed)
 
 
 def _with_initial(mission: Mission, initial) -> tuple[Mission, tuple, str | None]:
@@ -133,7 +181,9 @@ def _with_initial(mission: Mission, initial) -> tuple[Mission, tuple, str | None
 def simulate(mission: Mission | ex.Experiment | None = None, **overrides) -> SimResult:
     """Run the experiment of `mission` (or a ready Experiment) with `overrides` (see
     `experiment_for`: swarms, dynamics, epsilons, k_gamma, speed, duration, dt, seed,
-    outages, rejoin); writes nothing. The same seed gives the same result."""
+    outages, rejoin, heading, feed_forward, initial, noise_std, heading_noise_deg, filter,
+    search, sampled); writes nothing. The same seeds ([sim] seed for the swarms, [sensor]
+    seed for the noise) give the same result."""
     exp = mission if isinstance(mission, ex.Experiment) else experiment_for(mission, **overrides)
     results, summaries, positions, headings = ex.run(exp)
     return SimResult(exp, summaries, results, positions, headings)

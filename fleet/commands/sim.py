@@ -44,6 +44,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--initial", type=Path, metavar="FILE.npz",
                         help="fly exactly these swarms: arrays positions (S, N, 2) m, headings "
                         "(S, N) rad, optional field (the [field] table as JSON)")
+    parser.add_argument("--noise-std", type=float, metavar="STD",
+                        help="Gaussian noise on every reading, field units (default [sensor] "
+                        "noise_std); the unicycles then fly the law sampled at [control] "
+                        "rate_hz, as the station does")
+    parser.add_argument("--heading-noise", type=float, metavar="DEG",
+                        help="turn L_hat by an angle uniform in +-DEG degrees at every tick")
+    parser.add_argument("--filter", choices=("none", "kalman"),
+                        help="L_hat as read (none) or the noise-robust estimate (kalman)")
+    parser.add_argument("--search", choices=("none", "square"),
+                        help="where no gradient stands out of the noise: drift (none) or fly "
+                        "an expanding square (square)")
+    parser.add_argument("--sampled", action="store_true", default=None,
+                        help="the sampled law even without noise, filter or search")
     parser.add_argument("--rejoin", choices=("gate", "immediate"), default="gate",
                         help="a robot back in contact enters the sums once inside the formation "
                         "(gate, as the station) or at once (immediate)")
@@ -65,7 +78,9 @@ def experiment(args: argparse.Namespace):
         seed=args.seed, outages=tuple(parse_outage(text, robots, "--outage")
                                      for text in args.outage),
         rejoin=args.rejoin, heading=args.heading,
-        feed_forward=args.feed_forward, initial=args.initial, out=args.out)
+        feed_forward=args.feed_forward, initial=args.initial, out=args.out,
+        noise_std=args.noise_std, heading_noise_deg=args.heading_noise, filter=args.filter,
+        search=args.search, sampled=args.sampled)
 
 
 def handler(args: argparse.Namespace) -> int:

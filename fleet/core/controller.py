@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fleet.core import feedforward, seeking
+from fleet.core.guidance import Guidance, GuidanceConfig
 from fleet.records import ControlFrame, Event, EventKind
 
 
@@ -22,7 +23,9 @@ class ControllerConfig:
     """k_gamma: 1/s. max_rate: rad/s turn-rate saturation (inf = none). degenerate_below: the
     degeneracy measure under which the geometry is reported degenerate. source: (2,) metres or
     None. epsilon: metres. hold: seconds within epsilon that count as arrived (0: first entry).
-    feed_forward, feed_tau, noise_std: the feed-forward of omega_d (fleet.core.feedforward)."""
+    feed_forward, feed_tau, noise_std: the feed-forward of omega_d (fleet.core.feedforward).
+    guidance: the noise-robust L_hat and the faint-plume search (fleet.core.guidance), None
+    for the paper's law as it is."""
 
     k_gamma: float
     max_rate: float = math.inf
@@ -33,6 +36,7 @@ class ControllerConfig:
     feed_forward: str = "none"  # "none" or "estimate" (fleet.core.feedforward)
     feed_tau: float = 0.2  # s, the estimate's low-pass time constant
     noise_std: float = 0.0  # the readings' noise std, for the estimate's fade
+    guidance: GuidanceConfig | None = None
 
 
 class SwarmController:
@@ -53,6 +57,12 @@ class SwarmController:
                                                feedforward.default_limit(config.k_gamma))
                       if config.feed_forward == "estimate" else None)
         self._tick_t: float | None = None
+        plain = config.guidance is None or config.guidance.plain
+        self._guidance = None if plain else Guidance(config.guidance)
+        self._guided_t: float | None = None
+        self._guided: tuple | None = None  # this tick's (L_hat, m_d, valid) from the guidance
+        self._searching = False
+        self._noise = None  # the std of the L_hat used, from the guidance (None: raw)
 
     def tick(
         self,
@@ -78,10 +88,15 @@ class SwarmController:
         values = np.asarray(values, dtype=float).reshape(n)
         events = self._watch_count(t_vehicle, n)
         centroid, l_hat, m_d, valid, delta, omega, degen = self._law(positions, headings, values)
+        events += self._guide(t_vehicle, positions, values, headings, n)
+        if self._guidance is not None and n >= 3:
+            l_hat, m_d, valid = self._guided
+            delta = seeking.heading_error(headings, m_d)
+            omega = seeking.turn_rate(delta, cfg.k_gamma, cfg.max_rate)
         feed = self._feed(t_vehicle, positions, l_hat, m_d, valid)
         if feed:
             omega = seeking.turn_rate(delta, cfg.k_gamma, cfg.max_rate, feed)
-        events += self._watch_geometry(t_vehicle, n, valid, degen)
+        events += self._watch_geometry(t_vehicle, n, valid or self._searching, degen)
         distance = math.nan
         if cfg.source is not None and n > 0:
             distance = float(np.linalg.norm(centroid - np.asarray(cfg.source)))
@@ -95,6 +110,7 @@ class SwarmController:
             centroid=centroid, l_hat=np.asarray(l_hat), m_d=np.asarray(m_d), m_d_valid=valid,
             delta=np.asarray(delta), omega=np.asarray(omega), sigma_centroid=sigma_c,
             distance_to_source=distance, degeneracy=degen, feed_forward=feed,
+            searching=self._searching,
         )
         return frame, events
 
@@ -107,9 +123,39 @@ class SwarmController:
         self._tick_t = t
         weight = 0.0
         if valid:
-            noise = feedforward.noise_level(self.config.noise_std, positions)
+            noise = (feedforward.noise_level(self.config.noise_std, positions)
+                     if self._noise is None else self._noise)
             weight = feedforward.trust(l_hat, noise, True)
         return float(self._turn.update(np.asarray(m_d), valid, max(dt, 0.0), weight))
+
+    def _guide(self, t: float, positions, values, headings, n: int) -> list[Event]:
+        """Run the guidance (filter and search) on this tick's readings when the controller
+        has one and three vehicles or more fly; keeps (L_hat, m_d, valid) for the tick and
+        returns the events of a search starting or ending."""
+        if self._guidance is None or n < 3:
+            return []
+        dt = 0.0 if self._guided_t is None else max(t - self._guided_t, 0.0)
+        self._guided_t = t
+        l_hat = seeking.ascending_direction(positions, values)
+        fallback = self._m_d if self._m_d is not None else seeking.guiding_direction(
+            l_hat, scale=seeking.reading_scale(positions, values))[0]
+        g = self._guidance.step(positions, values, l_hat, dt, fallback)
+        valid = bool(g.valid)
+        if valid:
+            self._m_d = np.asarray(g.m_d, dtype=float)
+        self._guided = (np.asarray(g.l_hat), np.asarray(g.m_d), valid)
+        self._noise = float(g.noise)
+        searching, was = bool(g.searching), self._searching
+        self._searching = searching
+        if searching == was:
+            return []
+        if searching:
+            leg = float(self._guidance.search.unit)
+            return [Event(t, EventKind.SEARCH, "warn",
+                          f"no gradient above the noise (signal/noise {float(g.snr):.1f}): "
+                          f"searching, an expanding square of {leg:.0f} m legs")]
+        return [Event(t, EventKind.SEARCH, "info",
+                      f"gradient found (signal/noise {float(g.snr):.1f}): seeking")]
 
     def _law(self, positions: np.ndarray, headings: np.ndarray, values: np.ndarray):
         """The law over the N vehicles of this tick: (centroid, L_hat, m_d, valid, delta, omega,
@@ -128,7 +174,7 @@ class SwarmController:
             m_d = self._m_d
             delta = seeking.heading_error(headings, m_d)
             omega = seeking.turn_rate(delta, cfg.k_gamma, cfg.max_rate)
-        if valid:
+        if valid and self._guidance is None:  # with one, _guide keeps the direction flown
             self._m_d = m_d
         return centroid, l_hat, m_d, valid, delta, omega, degen
 

@@ -294,6 +294,26 @@ def as_pair(value, what: str = "centre") -> tuple[float, float]:
     return x, y
 
 
+def length_scale(field: Field) -> float:
+    """The distance in metres over which the field changes by its own size: a Gaussian's
+    smallest standard deviation (the smallest component's, for a sum); otherwise
+    sqrt(range / H) with H the Hessian bound and range the peak (quadratic) or the spread of
+    the grid's values; 1 m where that is 0. The noise-robust L_hat averages over the time the
+    swarm needs to fly it (fleet.core.robust), and the search's legs are at least this long."""
+    if isinstance(field, GaussianField):
+        return float(np.sqrt(np.linalg.eigvalsh(np.asarray(field.covariance, float)).min()))
+    if isinstance(field, GaussianSumField):
+        return min(length_scale(c) for c in field.components)
+    if isinstance(field, QuadraticField):
+        spread = abs(field.peak)
+    elif isinstance(field, GridField):
+        spread = float(np.ptp(field.values))
+    else:
+        spread = 0.0
+    h = field.hessian_bound
+    return float(np.sqrt(spread / h)) if spread > 0 and h > 0 else 1.0
+
+
 def describe(field: Field) -> dict:
     """The model as a JSON-ready dict that `from_description` rebuilds exactly (grids carry
     their values)."""

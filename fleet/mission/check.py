@@ -35,6 +35,8 @@ _CHOICES = {
     ("swarm", "layout"): ("random", "circle", "line", "explicit"),
     ("control", "profile"): ("ardupilot", "rate"),
     ("control", "feed_forward"): ("none", "estimate", "exact"),
+    ("control", "filter"): ("none", "kalman"),
+    ("control", "search"): ("none", "square"),
     ("run", "end"): ("loiter", "rtl"),
     ("vehicles", "kind"): ("fake", "endpoints"),
     ("sensor", "source"): ("model", "vehicle"),

@@ -24,6 +24,8 @@ RANGES: dict[tuple[str, str], tuple[float, float, str]] = {
     ("control", "rate_hz"): (0.5, 100.0, "control ticks per second of vehicle time"),
     ("control", "degenerate_below"): (0.0, 1.0, "a degeneracy measure"),
     ("control", "feed_tau"): (0.0, 60.0, "seconds (0: two control ticks)"),
+    ("control", "search_after"): (0.0, 1e5, "seconds (0: derived)"),
+    ("control", "search_spacing"): (0.0, 1e5, "metres (0: derived)"),
     ("run", "duration"): (1e-3, 1e6, "seconds of vehicle time"),
     ("run", "epsilon"): (1e-6, 1e6, "metres"),
     ("run", "hold"): (0.0, 1e6, "seconds of vehicle time"),
@@ -45,6 +47,7 @@ RANGES: dict[tuple[str, str], tuple[float, float, str]] = {
     ("sim", "epsilons"): (1e-9, 1e6, "metres"),
     ("sim", "k_gamma_compare"): (1e-4, 100.0, "gains in 1/s"),
     ("sim", "seed"): SEED,
+    ("sim", "heading_noise_deg"): (0.0, 90.0, "degrees"),
 }
 
 MAX_TOP_LAYER = 20000.0  # m above home: altitude + (count - 1) * altitude_step at the most

@@ -51,6 +51,11 @@ class ControlSpec:
     feed_forward: "none" (the paper's A_i = 0), "estimate" (A ~ omega_d from the turn of m_d,
     fleet.core.feedforward) or "exact" (the analytic omega_d; fleet sim only). feed_tau: the
     estimate's low-pass time constant, seconds (0: two control ticks).
+    filter: "none" (each tick's L_hat as it is) or "kalman" (the noise-robust L_hat of
+    fleet.core.robust, from [sensor] noise_std). search: "none" or "square" (fly an expanding
+    square where no gradient stands out of the noise, fleet.core.search); search_after:
+    seconds untrusted before a search starts, search_spacing: the square's leg unit, metres
+    (0: derived, see fleet.core.search).
     """
 
     k_gamma: float = 1.0
@@ -61,6 +66,10 @@ class ControlSpec:
     degenerate_below: float = 0.05
     feed_forward: str = "none"
     feed_tau: float = 0.0
+    filter: str = "none"
+    search: str = "none"
+    search_after: float = 0.0
+    search_spacing: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -212,6 +221,10 @@ class SimSpec:
     epsilons: the neighbourhoods to report. k_gamma_compare: [low, high] gains for Figure 6.
     seed: random seed. heading: the unicycles' heading error, "wrapped" (in (-pi, pi], what
     the station flies) or "augmented" (the paper's eq. 9, fleet.sim.dynamics).
+    sampled: fly the unicycles under the law sampled at [control] rate_hz with noisy readings
+    ([sensor] noise_std), as the station does (fleet.sim.sampled); on whenever there is noise
+    or a filter or a search. heading_noise_deg: the bound of a uniform angle error on L_hat
+    at each tick, degrees (sampled only).
     """
 
     swarms: int = 1000
@@ -224,6 +237,8 @@ class SimSpec:
     k_gamma_compare: tuple[float, float] = (0.2, 5.0)
     seed: int = 0
     heading: str = "wrapped"
+    sampled: bool = False
+    heading_noise_deg: float = 0.0
 
 
 @dataclass(frozen=True)

@@ -23,6 +23,7 @@ SIGMA_CENTROID = "series/sigma_centroid"
 L_HAT_NORM = "series/l_hat_norm"
 DEGENERACY = "series/degeneracy"
 FEED_FORWARD = "series/feed_forward"  # A of omega = -k delta + A, rad/s
+SEARCHING = "series/searching"  # 1 while the swarm flies the faint-plume search
 DELTA = "series/delta"
 OMEGA = "series/omega"
 ALIVE = "series/links/alive"

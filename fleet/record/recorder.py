@@ -275,6 +275,7 @@ class Recorder:
             (bp.L_HAT_NORM, l_hat_norm),
             (bp.DEGENERACY, frame.degeneracy),
             (bp.FEED_FORWARD, frame.feed_forward),
+            (bp.SEARCHING, float(frame.searching)),
         ):
             emit(at, entity, (SCALARS,), row(SCALARS, [value]))
         emit(at, bp.DELTA, (SCALARS,), self._per_slot(slots, frame.delta))

@@ -17,6 +17,7 @@ import numpy as np
 from fleet.sim import dynamics as sim
 from fleet.sim import swarms
 from fleet.sim.outages import Outage, simulate_outages
+from fleet.sim.sampled import SampledLaw, simulate_sampled
 from fleet.sim.stats import summarize
 
 PLOTTED = 30  # swarms drawn in the centroid figures
@@ -50,6 +51,7 @@ class Experiment:
     feed_forward: str = "none"  # the unicycles' feed-forward of omega_d (fleet.core.feedforward)
     start: tuple[np.ndarray, np.ndarray] | None = None  # given swarms, else random ones
     start_file: str | None = None  # where `start` came from (--initial)
+    law: SampledLaw | None = None  # the unicycles under the sampled law with noise, else None
 
     def unicycle(self, k_gamma: float | None = None) -> sim.UnicycleDynamics:
         """The unicycle dynamics of this experiment (with another gain, for Figure 6)."""
@@ -75,11 +77,19 @@ def run(exp: Experiment) -> tuple[dict, dict, np.ndarray, np.ndarray]:
     results, summaries = {}, {}
     for dyn in exp.dynamics:
         started = time.perf_counter()
-        res = sim.simulate(exp.field, pos, models[dyn], exp.duration, headings, dt=exp.dt,
-                           epsilons=exp.epsilons, record=record)
+        searching = None
+        if dyn == "unicycle" and exp.law is not None:
+            res, searching = simulate_sampled(exp.field, pos, headings, models[dyn], exp.law,
+                                              exp.duration, epsilons=exp.epsilons, record=record)
+        else:
+            res = sim.simulate(exp.field, pos, models[dyn], exp.duration, headings, dt=exp.dt,
+                               epsilons=exp.epsilons, record=record)
         results[dyn] = res
         summaries[dyn] = summarize(res.stats, exp.speed if dyn == "unicycle" else None)
         summaries[dyn]["seconds"] = round(time.perf_counter() - started, 2)
+        if searching is not None:
+            summaries[dyn]["searching"] = {"mean": float(searching.mean()),
+                                           "median": float(np.median(searching))}
     if exp.outages:
         started = time.perf_counter()
         wrapped = sim.UnicycleDynamics(exp.speed, exp.k_gamma, exp.max_rate, heading="wrapped")
@@ -120,9 +130,18 @@ def table(summaries: dict, exp: Experiment) -> str:
         f" and 90th percentile; orbit: median over swarms of the mean centroid distance over the"
         f" last 20% of {exp.duration:g} s; deform: largest max|x_i(t) - x_i(0)|; unicycles"
         f" with the {exp.heading} heading error, feed-forward {exp.feed_forward}"
+        + ("" if exp.law is None else "; " + law_text(exp.law))
         + ("" if exp.start_file is None else f"; swarms from {exp.start_file}")
     )
     return "\n".join(lines)
+
+
+def law_text(law: SampledLaw) -> str:
+    """One phrase naming the sampled law: its rate, noise, filter and search."""
+    g = law.guidance
+    return (f"unicycles sampled at {1 / law.tick:g} Hz, reading noise std {g.noise_std:g}, "
+            f"L_hat turned by up to {np.degrees(g.heading_noise):g} deg, filter {g.filter}, "
+            f"search {g.search}")
 
 
 def summary(exp: Experiment, summaries: dict, figures: list[Path],
@@ -148,6 +167,11 @@ def summary(exp: Experiment, summaries: dict, figures: list[Path],
         "heading": exp.heading,
         "feed_forward": exp.feed_forward,
         "initial": exp.start_file,
+        "sampled": None if exp.law is None else {
+            "rate_hz": 1 / exp.law.tick, "noise_std": exp.law.guidance.noise_std,
+            "heading_noise_deg": float(np.degrees(exp.law.guidance.heading_noise)),
+            "filter": exp.law.guidance.filter, "search": exp.law.guidance.search,
+            "noise_seed": exp.law.seed},
         "dynamics": summaries,
         "figures": [p.name for p in figures],
         "per_swarm": {dyn: per_swarm(res.stats, None if dyn == "free" else exp.speed)

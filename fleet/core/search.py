@@ -1,0 +1,102 @@
+"""Faint plumes: when no gradient stands out of the noise, fly an expanding square, not noise.
+
+Far out in a plume the readings differ across the swarm by less than their noise, so L_hat
+points anywhere and m_d wanders: the swarm drifts on a noise direction. `Search` decides, tick
+by tick, whether there is a gradient to follow, and while there is none gives the direction of
+a search pattern instead of m_d:
+
+- **detect**: the filtered L_hat's signal-to-noise ratio (fleet.core.robust.LhatFilter.snr)
+  against the thresholds of fleet.core.feedforward.FADE, with hysteresis: below FADE[0] (2)
+  the gradient is untrusted, above FADE[1] (4) it is detected (a 2-D Gaussian error exceeds 4
+  of its std once in 3000 ticks). A tick whose m_d is not valid (L_hat ~ 0) is untrusted too.
+- **enter**: after `after` seconds untrusted without a break (default 2 l / u_r, the time to
+  fly two length scales l of the field (fleet.core.fields.length_scale), so that the dips of
+  trust while the swarm circles the source, where the gradient vanishes, do not start one;
+  the very first ticks count as long untrusted, so a swarm that starts in a faint plume
+  searches at once).
+- **pattern**: an expanding square of the centroid from where the search starts. Legs of
+  length a, a, 2a, 2a, 3a, 3a, ..., each turned a quarter left of the one before, the first
+  along the direction the swarm was flying. The spacing a = max(2 D, 2 pi u_r / k_gamma, l):
+  the swarm's own width (so neighbouring legs' footprints touch), at least one full turn's
+  circumference (so the turn at a corner does not eat the leg), and at least the field's
+  length scale (a gradient becomes detectable within a few of them of its source, so
+  shorter legs only add corners). A leg ends when the centroid has advanced its length
+  along it.
+- **leave**: as soon as the gradient is detected; the swarm seeks from there.
+
+Vectorised over any leading shape (S swarms in the simulator, one in the station).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fleet.core.feedforward import FADE
+
+MODES = ("none", "square")
+
+
+def default_spacing(spread: np.ndarray | float, speed: float, k_gamma: float,
+                    scale: float) -> np.ndarray:
+    """a = max(2 D, 2 pi u_r / k_gamma, l) metres for a swarm of spread D metres in a field
+    of length scale l metres."""
+    return np.maximum(np.maximum(2.0 * np.asarray(spread, dtype=float),
+                                 2 * math.pi * speed / k_gamma), scale)
+
+
+def default_after(speed: float, scale: float) -> float:
+    """Seconds untrusted before a search starts: 2 l / u_r, the time to fly two length
+    scales of the field."""
+    return 2.0 * scale / speed
+
+
+class Search:
+    """Detection and the expanding square of one swarm or of many (`shape`)."""
+
+    def __init__(self, speed: float, k_gamma: float, scale: float, after: float = 0.0,
+                 spacing: float = 0.0, shape: tuple[int, ...] = ()) -> None:
+        self.speed, self.k_gamma, self.scale = float(speed), float(k_gamma), float(scale)
+        self.after = float(after) or default_after(speed, scale)
+        self.spacing = float(spacing)  # 0: default_spacing at each search's start
+        self.active = np.zeros(shape, dtype=bool)
+        self.untrusted = np.full(shape, self.after)  # seconds untrusted without a break
+        self.leg = np.zeros(shape, dtype=int)
+        self.angle = np.zeros(shape)  # direction of the current leg, rad
+        self.start = np.zeros(shape + (2,))  # centroid where the current leg began
+        self.unit = np.zeros(shape)  # a, metres
+
+    def update(self, snr: np.ndarray, valid: np.ndarray | bool, centroid: np.ndarray,
+               spread: np.ndarray | float, heading: np.ndarray, dt: float
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One tick. snr (...) of the filtered L_hat, valid (...) m_d valid, centroid (..., 2)
+        metres, spread (...) D metres, heading (...) rad: the direction the swarm flies now
+        (the first leg's). Returns (active (...) bool, direction (..., 2) unit vector of the
+        leg while active, started (...) bool: a search began this tick)."""
+        snr = np.where(np.asarray(valid, dtype=bool), snr, 0.0)
+        detected, low = snr >= FADE[1], snr < FADE[0]
+        self.untrusted = np.where(low, self.untrusted + dt, np.where(detected, 0.0,
+                                                                       self.untrusted))
+        started = ~self.active & low & (self.untrusted >= self.after)
+        self.active = (self.active | started) & ~detected
+        self._begin(started, centroid, spread, heading)
+        self._advance(self.active & ~started, centroid)
+        direction = np.stack([np.cos(self.angle), np.sin(self.angle)], axis=-1)
+        return self.active.copy(), direction, started
+
+    def _begin(self, started: np.ndarray, centroid: np.ndarray, spread, heading) -> None:
+        unit = (np.broadcast_to(self.spacing, started.shape) if self.spacing > 0
+                else default_spacing(spread, self.speed, self.k_gamma, self.scale))
+        self.unit = np.where(started, unit, self.unit)
+        self.leg = np.where(started, 0, self.leg)
+        self.angle = np.where(started, heading, self.angle)
+        self.start = np.where(started[..., None], centroid, self.start)
+
+    def _advance(self, going: np.ndarray, centroid: np.ndarray) -> None:
+        direction = np.stack([np.cos(self.angle), np.sin(self.angle)], axis=-1)
+        along = np.einsum("...i,...i->...", centroid - self.start, direction)
+        done = going & (along >= self.unit * (self.leg // 2 + 1))
+        self.leg = np.where(done, self.leg + 1, self.leg)
+        self.angle = np.where(done, self.angle + math.pi / 2, self.angle)
+        self.start = np.where(done[..., None], centroid, self.start)

@@ -1,0 +1,139 @@
+"""The sampled-data simulator: the law as the station flies it, once per control tick, with
+noisy sensors.
+
+`fleet.sim.dynamics` integrates the paper's continuous law. A station reads its sensors and
+commands turn rates `rate_hz` times a second, and holds each command until the next tick; with
+noisy readings the noise is drawn once per tick, so the tick rate is part of the sensor model.
+Here every tick of `tick` seconds, for S swarms at once:
+
+1. readings sigma(r_i) + n_i, n_i ~ N(0, noise_std^2), independent per robot and tick;
+2. L_hat of those readings (fleet.core.seeking), turned by an angle uniform in
+   +-heading_noise per swarm and tick (the bearing error other source-seeking work models);
+3. fleet.core.guidance: the Kalman filter of L_hat, the faint-plume search, m_d;
+4. omega_i = -k_gamma delta_i (+ the feed-forward estimate, faded by the filtered L_hat's
+   trust), saturated, held over the tick;
+5. every unicycle flies the exact arc of its constant turn rate for the tick (no integration
+   error: positions and headings are the closed form of eq. 2 under a constant omega).
+
+The statistics are fleet.sim.stats', the same as `simulate`'s. Noise comes from a seeded
+generator, so a run is reproducible.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from fleet.core import feedforward, seeking
+from fleet.core.guidance import Guidance, GuidanceConfig
+from fleet.sim.dynamics import SimResult, UnicycleDynamics, step_count, swarm_major
+from fleet.sim.stats import Tracker
+
+
+@dataclass(frozen=True)
+class SampledLaw:
+    """The sensor and the law at each tick. tick: seconds between ticks. guidance: noise,
+    filter and search (fleet.core.guidance; its speed and k_gamma are the dynamics'). seed:
+    of the noise."""
+
+    tick: float = 0.1
+    guidance: GuidanceConfig = GuidanceConfig()
+    seed: int = 0
+
+
+def arc(pos: np.ndarray, alpha: np.ndarray, omega: np.ndarray, speed: float, h: float):
+    """Unicycles at pos (..., N, 2), alpha (..., N) flying at `speed` m/s with a constant turn
+    rate omega (..., N) rad/s for h seconds: the new (pos, alpha), exactly."""
+    half = 0.5 * omega * h
+    chord = speed * h * np.sinc(half / np.pi)  # |displacement|: sin(half) / half, 1 at 0
+    mid = alpha + half
+    return pos + chord[..., None] * np.stack([np.cos(mid), np.sin(mid)], axis=-1), alpha + 2 * half
+
+
+def _turned(l_hat: np.ndarray, bound: float, rng: np.random.Generator) -> np.ndarray:
+    """l_hat (S, 2) each turned by an angle uniform in +-bound rad."""
+    if bound <= 0:
+        return l_hat
+    phi = rng.uniform(-bound, bound, l_hat.shape[:-1])
+    c, s = np.cos(phi), np.sin(phi)
+    return np.stack([c * l_hat[..., 0] - s * l_hat[..., 1], s * l_hat[..., 0] + c * l_hat[..., 1]],
+                    axis=-1)
+
+
+class _Law:
+    """The per-tick law of S swarms: readings, guidance, feed-forward, turn rates."""
+
+    def __init__(self, field, dyn: UnicycleDynamics, law: SampledLaw, pos: np.ndarray) -> None:
+        s = len(pos)
+        self.field, self.dyn, self.law = field, dyn, law
+        self.rng = np.random.default_rng(law.seed)
+        cfg = law.guidance
+        self.guidance = Guidance(GuidanceConfig(**{**vars(cfg), "speed": dyn.speed,
+                                                   "k_gamma": dyn.k_gamma}), (s,))
+        self.turn = (feedforward.TurnEstimate(dyn.feed_tau or 2 * law.tick,
+                                              feedforward.default_limit(dyn.k_gamma), (s,))
+                     if dyn.feed_forward == "estimate" else None)
+        self.m_d = np.tile([1.0, 0.0], (s, 1))
+        self.first = True
+        self.searching = np.zeros(s)  # ticks spent searching, per swarm
+
+    def omega(self, pos: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+        """The turn rates (S, N) rad/s of this tick."""
+        cfg = self.law.guidance
+        values = self.field.value(pos)
+        if cfg.noise_std > 0:
+            values = values + self.rng.normal(0.0, cfg.noise_std, values.shape)
+        l_hat = _turned(seeking.ascending_direction(pos, values), cfg.heading_noise, self.rng)
+        if self.first:  # the first direction: no previous one to hold
+            self.m_d, _ = seeking.guiding_direction(
+                l_hat, scale=seeking.reading_scale(pos, values))
+        g = self.guidance.step(pos, values, l_hat, 0.0 if self.first else self.law.tick,
+                               self.m_d)
+        self.first = False
+        self.m_d = np.where((g.valid | g.searching)[:, None], g.m_d, self.m_d)
+        self.searching += g.searching
+        delta = seeking.heading_error(alpha, g.m_d)
+        feed = 0.0
+        if self.turn is not None:
+            weight = feedforward.trust(g.l_hat, g.noise, g.valid)
+            feed = self.turn.update(g.m_d, g.valid, self.law.tick, weight)
+        return seeking.turn_rate(delta, self.dyn.k_gamma, self.dyn.max_rate, feed)
+
+
+def simulate_sampled(field, positions: np.ndarray, headings: np.ndarray, dyn: UnicycleDynamics,
+                     law: SampledLaw, duration: float, epsilons: Sequence[float] = (1.0, 2.0),
+                     tail: float = 0.2, record_every: float = 0.1, record: Sequence[int] = ()
+                     ) -> tuple[SimResult, np.ndarray]:
+    """S swarms (positions (S, N, 2) metres, headings (S, N) rad) for `duration` seconds under
+    the sampled law. Returns the SimResult (as fleet.sim.dynamics.simulate) and the fraction
+    of the run each swarm spent searching (S,)."""
+    if dyn.feed_forward == "exact":
+        raise ValueError('the sampled law has no analytic omega_d: feed_forward "exact" is for '
+                         "the continuous simulator")
+    pos, alpha = swarm_major(positions), swarm_major(headings)
+    steps = step_count(duration, law.tick)
+    h = duration / steps
+    every = max(1, round(record_every / h))
+    rec = np.asarray(record, dtype=int)
+    c = seeking.centroid(pos)
+    tracker = Tracker(np.asarray(field.source, dtype=float), epsilons, c,
+                      pos - c[:, None, :], tail_start=duration * (1 - tail))
+    control = _Law(field, dyn, law, pos)
+    v0 = seeking.centroid(seeking.unicycle_velocity(alpha, dyn.speed))
+    times, cents, robots = [0.0], [c], [pos[rec]]
+    for n in range(steps):
+        pos, alpha = arc(pos, alpha, control.omega(pos, alpha), dyn.speed, h)
+        c1 = seeking.centroid(pos)
+        v1 = seeking.centroid(seeking.unicycle_velocity(alpha, dyn.speed))
+        tracker.update(n * h, h, c, c1, v0, v1, pos - c1[:, None, :])
+        c, v0 = c1, v1
+        if (n + 1) % every == 0 or n + 1 == steps:
+            times.append((n + 1) * h)
+            cents.append(c1)
+            robots.append(pos[rec])
+    result = SimResult(stats=tracker.result(), times=np.array(times),
+                       centroids=np.stack(cents, axis=1), positions=np.stack(robots, axis=1),
+                       record=rec, final_positions=pos, final_headings=alpha)
+    return result, control.searching / steps
