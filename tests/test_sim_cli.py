@@ -118,3 +118,19 @@ def test_a_bad_outage_is_one_line_naming_it(outage):
     proc = fleet_sim("--swarms", "3", "--outage", outage, "--no-plots")
     assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1
     assert f"--outage {outage!r}" in proc.stderr
+
+
+def test_a_reader_that_goes_away_stops_the_command_quietly(tmp_path):
+    """`fleet sim ... | head -1`: before, the closed pipe ended in a BrokenPipeError traceback."""
+    # unbuffered, so the table reaches us at once; the figures take a second more, and then
+    # the last line is written to the closed pipe
+    env = dict(os.environ, PYTHONPATH=str(ROOT), MPLBACKEND="Agg", PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen([sys.executable, "-m", "fleet.cli", "sim", "--swarms", "5",
+                             "--duration", "5", "--out", str(tmp_path / "o")],
+                            cwd=tmp_path, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().startswith("dynamics")
+    proc.stdout.close()  # what `head -1` does after its line
+    _, err = proc.communicate(timeout=60)
+    assert "Traceback" not in err and "BrokenPipe" not in err
+    assert proc.returncode in (0, 141)

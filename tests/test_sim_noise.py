@@ -95,3 +95,24 @@ def test_the_cli_takes_the_noise_and_writes_it_down(tmp_path):
     exact = fleet("sim", str(PAPER), "--noise-std", "0.01", "--feed-forward", "exact",
                   "--no-plots", cwd=tmp_path)
     assert exact.returncode != 0 and "continuous simulator" in exact.stderr
+
+
+def test_compare_flies_the_baselines_and_draws_them(tmp_path):
+    proc = fleet("sim", str(PAPER), "--swarms", "20", "--dynamics", "unicycle", "--duration",
+                 "60", "--noise-std", "0.02", "--filter", "kalman", "--feed-forward", "estimate",
+                 "--compare", "--out", str(tmp_path / "o"), cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert {"feedforward.png", "noise.png"} <= set(summary["figures"])
+    for name in ("feedforward.png", "noise.png"):
+        assert (tmp_path / "o" / name).stat().st_size > 10_000
+    rows = summary["compare"]["noise"]
+    assert [r["noise_std"] for r in rows] == pytest.approx(
+        [0.0, 0.0, 0.005, 0.005, 0.01, 0.01, 0.02, 0.02, 0.04, 0.04])
+    assert {r["law"] for r in rows} == {"raw", "robust"}
+    own = summary["compare"]["feed_forward"]["estimate"]
+    assert own["reached"] == summary["dynamics"]["unicycle"]["epsilon"]["1"]["reached"]
+    assert set(summary["compare"]["feed_forward"]) == {"estimate", "none"}
+    plain = fleet("sim", str(PAPER), "--swarms", "5", "--duration", "10", "--compare",
+                  "--no-plots", "--out", str(tmp_path / "p"), cwd=tmp_path)
+    assert plain.returncode == 0 and "nothing to compare" in plain.stdout

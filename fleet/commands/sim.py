@@ -57,6 +57,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         "an expanding square (square)")
     parser.add_argument("--sampled", action="store_true", default=None,
                         help="the sampled law even without noise, filter or search")
+    parser.add_argument("--compare", action="store_true",
+                        help="also fly the baselines of what this run adds: the same swarms "
+                        "without the feed-forward, and at 0-2 times the noise with the raw and "
+                        "the robust L_hat (feedforward.png, noise.png, summary.json 'compare')")
     parser.add_argument("--rejoin", choices=("gate", "immediate"), default="gate",
                         help="a robot back in contact enters the sums once inside the formation "
                         "(gate, as the station) or at once (immediate)")
@@ -101,7 +105,17 @@ def handler(args: argparse.Namespace) -> int:
         from fleet.sim.figures import figures as draw
 
         figures = draw(exp, results, pos, headings)
+    compared = {}
+    if args.compare:
+        from fleet.sim.beyond import compare
+
+        compared, more = compare(exp, results, pos, headings, draw=not args.no_plots)
+        figures += more
+        if not compared:
+            print("--compare: nothing to compare (no feed-forward, no reading noise)")
     summary = ex.summary(exp, summaries, figures, results)
+    if compared:
+        summary["compare"] = compared
     (exp.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(f"wrote {exp.out}/summary.json" + (f" and {len(figures)} figures" if figures else ""))
     return 0
