@@ -34,11 +34,11 @@ def test_the_faint_plume_is_searched_then_sought(tmp_path):
     assert np.all(searching[(t_s > began[0]) & (t_s < found[0]), 0] == 1.0)
     t_c, centroid = rec.points(bp.CENTROID)
     centroid = np.array([c[0] for c in centroid])
-    # While searching the centroid flew away from where it began in straight legs, not toward
-    # a noise direction and back: it covered the first two legs' corner (188 m out, then
-    # 188 m to the left) before the gradient was found.
+    # While searching the centroid flew the square's legs, not a noise direction: it went
+    # round the first two corners (188 m out, 188 m to the left: 266 m from the start) before
+    # the gradient was found.
     during = centroid[(t_c > began[0]) & (t_c < found[0])]
-    assert np.max(np.linalg.norm(during - during[0], axis=1)) > 188.0
+    assert np.max(np.linalg.norm(during - during[0], axis=1)) > 250.0
     # Once found, it flew to the source: within epsilon at the end.
     t_d, distance = rec.scalars(bp.DISTANCE)
     assert distance[-1, 0] < 100.0 < distance[t_d < found[0], 0].min()

@@ -75,23 +75,42 @@ def test_the_search_flies_an_expanding_square_turning_left():
     assert sr.leg == 4 and sr.angle == pytest.approx(2 * math.pi)  # heading East again
 
 
+def tick(sr: search.Search, snr: float, reading: float, heading: float = 0.0):
+    """One tick of 0.1 s at the origin with signal/noise `snr` and mean reading `reading`."""
+    return sr.update(np.float64(snr), True, np.zeros(2), 1.0, np.float64(heading), 0.1,
+                     np.float64(reading))
+
+
 def test_the_search_starts_at_once_in_a_faint_plume_but_not_on_a_short_dip():
     sr = search.Search(speed=1.0, k_gamma=1.0, scale=10.0)
-    active, _, started = sr.update(np.float64(0.5), True, np.zeros(2), 1.0, np.float64(0.3), 0.1)
+    active, _, started = tick(sr, 0.5, 0.0, 0.3)
     assert active and started
     # detected: seeking; then a dip shorter than `after` (2 l / u = 20 s) does not search
-    active, _, _ = sr.update(np.float64(5.0), True, np.zeros(2), 1.0, np.float64(0.0), 0.1)
-    assert not active
-    for _ in range(150):  # 15 s untrusted
-        active, _, _ = sr.update(np.float64(1.0), True, np.zeros(2), 1.0, np.float64(0.0), 0.1)
+    for _ in range(50):
+        active, _, _ = tick(sr, 5.0, 1.0)  # in the plume: the readings rose
+        assert not active
+    for _ in range(150):  # 15 s untrusted, the readings back at the background
+        active, _, _ = tick(sr, 1.0, 0.0)
         assert not active
     for _ in range(60):  # 6 s more: over 20 s in all
-        active, direction, _ = sr.update(np.float64(1.0), True, np.zeros(2), 1.0,
-                                         np.float64(1.0), 0.1)
+        active, direction, _ = tick(sr, 1.0, 0.0, 1.0)
     assert active and direction == pytest.approx([math.cos(1.0), math.sin(1.0)])
     # between the thresholds (2 <= snr < 4) a search goes on; above 4 it ends
-    assert sr.update(np.float64(3.0), True, np.zeros(2), 1.0, np.float64(0.0), 0.1)[0]
-    assert not sr.update(np.float64(4.0), True, np.zeros(2), 1.0, np.float64(0.0), 0.1)[0]
+    assert tick(sr, 3.0, 0.0)[0]
+    assert not tick(sr, 4.0, 0.0)[0]
+
+
+def test_no_search_at_the_source():
+    """The gradient vanishes at the peak and stays untrusted there, but the readings are the
+    highest the swarm had with a gradient detected: it orbits, and never searches."""
+    sr = search.Search(speed=1.0, k_gamma=1.0, scale=10.0)
+    for reading in np.linspace(0.0, 1.0, 300):  # 30 s seeking up the plume
+        assert not tick(sr, 8.0, reading)[0]
+    for _ in range(1000):  # 100 s at the peak, untrusted
+        assert not tick(sr, 1.0, 1.0)[0]
+    for _ in range(400):  # blown out of the plume: the readings fall to the background
+        active, _, _ = tick(sr, 1.0, 0.0)
+    assert active
 
 
 def test_plain_guidance_is_the_papers_law():
@@ -149,3 +168,17 @@ def test_the_arc_is_exact():
             b = b + w * 0.5 / 20000
         np.testing.assert_allclose(p, q, atol=1e-9)
         np.testing.assert_allclose(a, b)
+
+
+def test_a_planar_field_filters_without_end():
+    """H = 0 (a plane: the gradient never changes) is a valid field: no process noise, so the
+    filter averages ever longer instead of failing."""
+    from fleet.core.fields import GridField
+
+    xs = np.linspace(0.0, 100.0, 11)
+    plane = GridField(np.tile(0.01 * xs, (11, 1)), (0.0, 100.0, 0.0, 100.0))
+    assert plane.hessian_bound == 0.0
+    filt = robust.LhatFilter(plane.hessian_bound, 1.0)
+    for _ in range(3):
+        filt.update(np.array([1.0, 0.0]), 0.01, 0.1)
+    assert filt.variance < 0.01 / 2.5

@@ -133,4 +133,4 @@ def test_a_reader_that_goes_away_stops_the_command_quietly(tmp_path):
     proc.stdout.close()  # what `head -1` does after its line
     _, err = proc.communicate(timeout=60)
     assert "Traceback" not in err and "BrokenPipe" not in err
-    assert proc.returncode in (0, 141)
+    assert proc.returncode == 141  # the last line met the closed pipe: 128 + SIGPIPE

@@ -116,3 +116,24 @@ def test_compare_flies_the_baselines_and_draws_them(tmp_path):
     plain = fleet("sim", str(PAPER), "--swarms", "5", "--duration", "10", "--compare",
                   "--no-plots", "--out", str(tmp_path / "p"), cwd=tmp_path)
     assert plain.returncode == 0 and "nothing to compare" in plain.stdout
+
+
+def test_a_swarm_at_the_source_orbits_there_and_does_not_search():
+    """At the peak the gradient truly vanishes and stays untrusted under noise; the readings
+    are the highest the swarm has had, so it must orbit, not fly search legs away (before the
+    out-of-plume rule, 99 of these 100 swarms searched again and again: 5.5 % of the time)."""
+    from fleet.core.fields import GaussianField
+    from fleet.core.guidance import GuidanceConfig
+    from fleet.sim import swarms
+    from fleet.sim.dynamics import UnicycleDynamics
+    from fleet.sim.sampled import SampledLaw, simulate_sampled
+
+    field = GaussianField.isotropic(1.0, (0.0, 0.0), 10.0)
+    pos, heads = swarms.random_swarms(100, 5, centroid_std=1e-3, radius=(0.5, 2.0), seed=2)
+    law = SampledLaw(0.1, GuidanceConfig(noise_std=0.02, filter="kalman", search="square",
+                                         hessian=field.hessian_bound, scale=10.0))
+    res, searching = simulate_sampled(field, pos + [15.0, 0.0], heads, UnicycleDynamics(), law,
+                                      300.0, epsilons=(1.0, 3.0))
+    assert np.all(~np.isnan(res.stats.first_time))  # all got there
+    assert searching.mean() < 0.005
+    assert np.median(res.stats.orbit_radius) < 2.0

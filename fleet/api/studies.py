@@ -93,9 +93,7 @@ def experiment_for(mission: Mission | None = None, *, swarms: int | None = None,
     rate = control.max_turn_rate
     stamp = time.strftime("%Y%m%d-%H%M%S")
     law = _sampled_law(mission, noise_std, heading_noise_deg, filter, search, sampled)
-    if law is not None and feed == "exact":
-        raise FleetError('feed-forward "exact" needs the continuous simulator: no noise, '
-                         "filter, search nor --sampled")
+    _continuous_only(law, heading, feed, outages)
     return ex.Experiment(
         name=mission.name, field=field, swarms=count,
         robots=sim.robots if start is None else start[0].shape[1],
@@ -125,6 +123,17 @@ def _heading_and_feed(mission: Mission, heading, feed_forward) -> tuple[str, str
     if feed not in ("none", "estimate", "exact"):
         raise FleetError(f"feed-forward {feed!r}: expected none, estimate or exact")
     return heading, feed
+
+
+def _continuous_only(law, heading: str, feed: str, outages) -> None:
+    """FleetError when the sampled law `law` meets what only the continuous simulator has."""
+    if law is None or not (feed == "exact" or heading != "wrapped" or outages):
+        return
+    what = ('feed-forward "exact"' if feed == "exact" else "--outage" if outages
+            else f"heading {heading!r}")
+    raise FleetError(f"{what} needs the continuous simulator: no noise, filter, search nor "
+                     "--sampled (the sampled law flies the wrapped heading error, as the "
+                     "station does)")
 
 
 def _sampled_law(mission: Mission, noise_std, heading_noise_deg, filter, search, sampled):

@@ -132,7 +132,10 @@ class SwarmController:
         """Run the guidance (filter and search) on this tick's readings when the controller
         has one and three vehicles or more fly; keeps (L_hat, m_d, valid) for the tick and
         returns the events of a search starting or ending."""
-        if self._guidance is None or n < 3:
+        if self._guidance is None:
+            return []
+        if n < 3:  # too few to seek (an event says so): the direction is held, not a leg
+            self._searching = False
             return []
         dt = 0.0 if self._guided_t is None else max(t - self._guided_t, 0.0)
         self._guided_t = t

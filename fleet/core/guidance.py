@@ -9,6 +9,7 @@ how far the L_hat used stands above its noise (for the feed-forward's fade).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,7 +25,7 @@ class GuidanceConfig:
     search: "none" or "square" (fleet.core.search), with search_after seconds (0: default)
     and search_spacing metres (0: default). hessian: the field's Hessian bound (field units
     per m^2), scale its length scale (metres, fleet.core.fields.length_scale), speed u_r m/s,
-    k_gamma 1/s."""
+    k_gamma 1/s, max_rate the turn-rate limit rad/s (the search's spacing)."""
 
     noise_std: float = 0.0
     heading_noise: float = 0.0
@@ -36,6 +37,7 @@ class GuidanceConfig:
     scale: float = 10.0
     speed: float = 1.0
     k_gamma: float = 1.0
+    max_rate: float = math.inf
 
     @property
     def plain(self) -> bool:
@@ -73,7 +75,8 @@ class Guidance:
         self.average = (robust.LhatAverage(config.scale / config.speed, shape) if kalman
                         else None)
         self.search = (search.Search(config.speed, config.k_gamma, config.scale,
-                                     config.search_after, config.search_spacing, shape)
+                                     config.search_after, config.search_spacing, shape,
+                                     config.max_rate)
                        if config.search == "square" else None)
 
     def step(self, positions: np.ndarray, values: np.ndarray, l_hat: np.ndarray, dt: float,
@@ -104,7 +107,8 @@ class Guidance:
             centre = seeking.centroid(positions)
             spread = np.max(np.linalg.norm(positions - centre[..., None, :], axis=-1), axis=-1)
             heading = np.arctan2(fallback[..., 1], fallback[..., 0])
-            searching, leg, started = self.search.update(snr, valid, centre, spread, heading, dt)
+            searching, leg, started = self.search.update(snr, valid, centre, spread, heading, dt,
+                                                         np.mean(values, axis=-1))
             m_d = np.where(searching[..., None], leg, m_d)
             valid = valid & ~searching
         return GuidanceStep(used, m_d, valid, searching, started, np.broadcast_to(std, norm.shape),

@@ -22,12 +22,13 @@ the filtered L_hat stands above noise.
 
 H bounds the Hessian over the whole field (at a Gaussian's peak); far out in the plume the
 gradient changes far more slowly, and that filter averages too little to see it. So
-`LhatAverage` runs beside it: the plain average over l / u_r seconds (the time to fly the
+`LhatAverage` runs beside it: the exponential average over l / u_r seconds (the time to fly the
 field's length scale l, fleet.core.fields.length_scale), whose direction is steady where the
 source is many l away. fleet.core.guidance flies the Kalman estimate unless it is untrusted
 (snr < FADE[0]) while the average is trusted (snr >= FADE[1]); fleet.core.search reads the
 snr of the one flown to decide whether there is a gradient at all (the README's noise table
-measures each part). Everything works on any leading shape (one swarm, or S swarms).
+measures the raw law against this estimate with the search). Everything works on any leading
+shape (one swarm, or S swarms).
 """
 
 from __future__ import annotations
@@ -49,8 +50,8 @@ class LhatFilter:
     """The Kalman filter of L_hat for one swarm or many (`shape`), tick by tick."""
 
     def __init__(self, hessian: float, speed: float, shape: tuple[int, ...] = ()) -> None:
-        if not (hessian > 0 and speed > 0):
-            raise ValueError(f"hessian and speed must be positive, got {hessian}, {speed}")
+        if not (hessian >= 0 and speed > 0):  # a planar field (H = 0): L never changes
+            raise ValueError(f"hessian must be >= 0 and speed > 0, got {hessian}, {speed}")
         self.rate = float(hessian) * float(speed)  # field units per metre per second
         self.value = np.zeros(shape + (2,))  # the filtered L_hat
         self.variance = np.full(shape, np.inf)  # its error's total variance

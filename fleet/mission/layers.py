@@ -71,21 +71,24 @@ def controller_config(mission: Mission, k_gamma: float | None = None,
         source=None if source is None else (float(source[0]), float(source[1])),
         epsilon=mission.run.epsilon, hold=mission.run.hold, feed_forward=c.feed_forward,
         feed_tau=c.feed_tau or 2.0 / c.rate_hz, noise_std=mission.sensor.noise_std,
-        guidance=guidance_config(mission, k_gamma),
+        guidance=guidance_config(mission, k_gamma, max_turn_rate(mission, profile)),
     )
 
 
-def guidance_config(mission: Mission, k_gamma: float | None = None) -> GuidanceConfig | None:
+def guidance_config(mission: Mission, k_gamma: float | None = None,
+                    max_rate: float = math.inf) -> GuidanceConfig | None:
     """The noise-robust L_hat and the faint-plume search `mission` flies ([control] filter,
     search, search_after, search_spacing; [sensor] noise_std; the field model's scales), or
-    None for the paper's law as it is. `k_gamma` overrides the mission's (1/s)."""
+    None for the paper's law as it is. `k_gamma` overrides the mission's (1/s); `max_rate`
+    is the turn-rate limit flown (rad/s, the search's spacing)."""
     c, field = mission.control, mission.field_model
     if c.filter == "none" and c.search == "none":
         return None
     return GuidanceConfig(noise_std=mission.sensor.noise_std, filter=c.filter, search=c.search,
                           search_after=c.search_after, search_spacing=c.search_spacing,
                           hessian=field.hessian_bound, scale=length_scale(field),
-                          speed=c.speed, k_gamma=c.k_gamma if k_gamma is None else k_gamma)
+                          speed=c.speed, k_gamma=c.k_gamma if k_gamma is None else k_gamma,
+                          max_rate=max_rate)
 
 
 def controller(mission: Mission, k_gamma: float | None = None,

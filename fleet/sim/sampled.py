@@ -21,6 +21,7 @@ generator, so a run is reproducible.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -65,14 +66,17 @@ def _turned(l_hat: np.ndarray, bound: float, rng: np.random.Generator) -> np.nda
 class _Law:
     """The per-tick law of S swarms: readings, guidance, feed-forward, turn rates."""
 
-    def __init__(self, field, dyn: UnicycleDynamics, law: SampledLaw, pos: np.ndarray) -> None:
+    def __init__(self, field, dyn: UnicycleDynamics, law: SampledLaw, pos: np.ndarray,
+                 h: float) -> None:
         s = len(pos)
-        self.field, self.dyn, self.law = field, dyn, law
+        self.field, self.dyn, self.law, self.h = field, dyn, law, h  # h: the tick flown, s
         self.rng = np.random.default_rng(law.seed)
         cfg = law.guidance
+        limit = math.inf if dyn.max_rate is None else dyn.max_rate
         self.guidance = Guidance(GuidanceConfig(**{**vars(cfg), "speed": dyn.speed,
-                                                   "k_gamma": dyn.k_gamma}), (s,))
-        self.turn = (feedforward.TurnEstimate(dyn.feed_tau or 2 * law.tick,
+                                                   "k_gamma": dyn.k_gamma, "max_rate": limit}),
+                                 (s,))
+        self.turn = (feedforward.TurnEstimate(dyn.feed_tau or 2 * h,
                                               feedforward.default_limit(dyn.k_gamma), (s,))
                      if dyn.feed_forward == "estimate" else None)
         self.m_d = np.tile([1.0, 0.0], (s, 1))
@@ -89,8 +93,7 @@ class _Law:
         if self.first:  # the first direction: no previous one to hold
             self.m_d, _ = seeking.guiding_direction(
                 l_hat, scale=seeking.reading_scale(pos, values))
-        g = self.guidance.step(pos, values, l_hat, 0.0 if self.first else self.law.tick,
-                               self.m_d)
+        g = self.guidance.step(pos, values, l_hat, 0.0 if self.first else self.h, self.m_d)
         self.first = False
         self.m_d = np.where((g.valid | g.searching)[:, None], g.m_d, self.m_d)
         self.searching += g.searching
@@ -98,7 +101,7 @@ class _Law:
         feed = 0.0
         if self.turn is not None:
             weight = feedforward.trust(g.l_hat, g.noise, g.valid)
-            feed = self.turn.update(g.m_d, g.valid, self.law.tick, weight)
+            feed = self.turn.update(g.m_d, g.valid, self.h, weight)
         return seeking.turn_rate(delta, self.dyn.k_gamma, self.dyn.max_rate, feed)
 
 
@@ -109,6 +112,8 @@ def simulate_sampled(field, positions: np.ndarray, headings: np.ndarray, dyn: Un
     """S swarms (positions (S, N, 2) metres, headings (S, N) rad) for `duration` seconds under
     the sampled law. Returns the SimResult (as fleet.sim.dynamics.simulate) and the fraction
     of the run each swarm spent searching (S,)."""
+    if dyn.heading != "wrapped":
+        raise ValueError("the sampled law flies the wrapped heading error, as the station does")
     if dyn.feed_forward == "exact":
         raise ValueError('the sampled law has no analytic omega_d: feed_forward "exact" is for '
                          "the continuous simulator")
@@ -120,7 +125,7 @@ def simulate_sampled(field, positions: np.ndarray, headings: np.ndarray, dyn: Un
     c = seeking.centroid(pos)
     tracker = Tracker(np.asarray(field.source, dtype=float), epsilons, c,
                       pos - c[:, None, :], tail_start=duration * (1 - tail))
-    control = _Law(field, dyn, law, pos)
+    control = _Law(field, dyn, law, pos, h)
     v0 = seeking.centroid(seeking.unicycle_velocity(alpha, dyn.speed))
     times, cents, robots = [0.0], [c], [pos[rec]]
     for n in range(steps):

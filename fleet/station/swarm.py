@@ -143,6 +143,9 @@ class Swarm:
     def _watch_lock(self, frame: ControlFrame) -> None:
         """Break a rigid-orbit lock (fleet.core.lock.break_lock): the vehicles it sends out
         leave the sums from the next tick and fly back in, entering again with its margin."""
+        if frame.searching:  # a search is no orbit: watch afresh once it ends
+            self.lock.reset()
+            return
         if not frame.m_d_valid or not self.lock.update(frame.ids, frame.positions, frame.m_d,
                                                         frame.values):
             return
