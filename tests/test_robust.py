@@ -175,8 +175,7 @@ def test_a_planar_field_filters_without_end():
     filter averages ever longer instead of failing."""
     from fleet.core.fields import GridField
 
-    xs = np.linspace(0.0, 100.0, 11)
-    plane = GridField(np.tile(0.01 * xs, (11, 1)), (0.0, 100.0, 0.0, 100.0))
+    plane = GridField(np.tile(np.arange(11.0), (11, 1)), (0.0, 100.0, 0.0, 100.0))
     assert plane.hessian_bound == 0.0
     filt = robust.LhatFilter(plane.hessian_bound, 1.0)
     for _ in range(3):
