@@ -24,6 +24,7 @@ bench: $(STAMP)
 	$(PY) bench/station_scale.py
 	$(PY) bench/replay_speed.py
 	$(PY) bench/sweep_scale.py
+	$(PY) bench/sampled_law.py
 
 bench-resilience: $(STAMP)
 	$(PY) bench/resilience.py --out bench-resilience.json
