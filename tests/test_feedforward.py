@@ -77,3 +77,35 @@ def test_the_controller_adds_the_estimate_to_every_turn_rate():
     assert a.feed_forward == 0.0
     assert b.feed_forward == pytest.approx(0.5, rel=1e-3)
     np.testing.assert_allclose(b.omega, a.omega + b.feed_forward)
+
+
+def test_with_the_exact_feed_forward_a_swarm_parks_where_its_own_l_hat_vanishes():
+    """Why no feed-forward shrinks the orbit much: with A = omega_d every heading tracks m_d,
+    the robots fly in parallel, the formation freezes, and the centroid settles where L_hat of
+    that formation is 0. For an uneven formation that point is off the source (the readings'
+    curvature across it), and the 'orbit' is that offset, not a lag the law could remove."""
+    from fleet.core import seeking
+    from fleet.sim import dynamics as sim
+    from fleet.sim import swarms
+
+    field = GaussianField.isotropic(1.0, (0.0, 0.0), 10.0)
+    pos, head = swarms.random_swarms(100, 5, centroid_std=20.0, radius=(0.5, 2.0), seed=0)
+    res = sim.simulate(field, pos, sim.UnicycleDynamics(feed_forward="exact"), 300.0, head,
+                       dt=0.05, epsilons=(1.0,))
+    x = res.final_positions - res.final_positions.mean(axis=1, keepdims=True)
+
+    def l_hat(c):
+        p = c[:, None, :] + x
+        return seeking.ascending_direction(p, field.value(p))
+
+    c = np.zeros((100, 2))  # Newton from the source to the zero of L_hat(., X)
+    for _ in range(30):
+        jac = np.stack([(l_hat(c + [1e-4, 0.0]) - l_hat(c)) / 1e-4,
+                        (l_hat(c + [0.0, 1e-4]) - l_hat(c)) / 1e-4], axis=-1)
+        c = c - np.linalg.solve(jac, l_hat(c)[..., None])[..., 0]
+    offset = np.linalg.norm(c, axis=1)
+    orbit = res.stats.orbit_radius
+    assert np.corrcoef(orbit, offset)[0, 1] > 0.95
+    assert abs(np.median(orbit - offset)) < 0.1  # metres
+    missed = np.isnan(res.stats.first_time[:, 0])
+    assert np.all(offset[missed] > 1.0)  # those that never came within 1 m park beyond it
