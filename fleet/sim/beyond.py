@@ -96,11 +96,7 @@ def _feedforward_figure(exp: Experiment, own, base) -> Path:
     right.set(xlabel="orbit radius (m)", ylabel="swarms", title="orbit around the source")
     for ax in (left, right):
         ax.legend(fontsize=8)
-    fig.tight_layout()
-    path = exp.out / "feedforward.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, exp.out / "feedforward.png")
 
 
 def _noise_figure(exp: Experiment, rows: list[dict]) -> Path:
@@ -122,8 +118,13 @@ def _noise_figure(exp: Experiment, rows: list[dict]) -> Path:
     right.set(xlabel="reading noise std (field units)", ylabel="median time ratio",
               title="time to the source over the straight-line bound")
     left.legend(fontsize=8)
+    return _save(fig, exp.out / "noise.png")
+
+
+def _save(fig, path: Path) -> Path:
+    import matplotlib.pyplot as plt
+
     fig.tight_layout()
-    path = exp.out / "noise.png"
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
