@@ -117,10 +117,24 @@ def test_a_halved_gain_halves_the_unsaturated_commands(live, replayed, tmp_path)
                   & (np.abs(what_if[sat]) <= limit + 1e-6))
 
 
+def record_start_after(data: bytes, at: int) -> int:
+    """The offset of the first tlog record (8-byte timestamp, then a MAVLink 1 or 2 packet)
+    starting at or after `at`, walking the framing from the file's start."""
+    pos = 0
+    while pos < at:
+        if data[pos + 8] == 0xFD:  # MAVLink 2: 10-byte header, payload, CRC, maybe a signature
+            pos += 8 + 12 + data[pos + 9] + (13 if data[pos + 10] & 1 else 0)
+        else:  # 0xFE, MAVLink 1: 6-byte header, payload, CRC
+            pos += 8 + 8 + data[pos + 9]
+    return pos
+
+
 def test_a_truncated_tlog_replays_what_is_there_and_warns(live, tmp_path):
     data = (live.folder / "session.tlog").read_bytes()
     cut = tmp_path / "cut.tlog"
-    cut.write_bytes(data[: len(data) // 2 + 5])  # a record boundary plus 5 is mid-packet
+    # 5 bytes into the first record past half the file: mid-record. (Half the file plus 5 was
+    # mid-record only mostly: once in a while it fell exactly on a record's end.)
+    cut.write_bytes(data[: record_start_after(data, len(data) // 2) + 5])
     proc = replay(cut, tmp_path / "cut.rrd")
     assert proc.returncode == 0, proc.stderr
     assert "warning: skipped" in proc.stderr and "truncated record at the end" in proc.stderr
