@@ -8,7 +8,7 @@ import re
 
 import numpy as np
 import pytest
-from e2e_util import MISSIONS, fleet_run
+from e2e_util import MISSIONS, fleet_run, mission_copy
 from fakes_util import free_base_port
 
 from fleet.record import blueprint as bp
@@ -42,3 +42,14 @@ def test_the_faint_plume_is_searched_then_sought(tmp_path):
     # Once found, it flew to the source: within epsilon at the end.
     t_d, distance = rec.scalars(bp.DISTANCE)
     assert distance[-1, 0] < 100.0 < distance[t_d < found[0], 0].min()
+
+
+def test_a_filter_and_search_without_a_noise_figure_are_named_at_the_start(tmp_path):
+    """Both read [sensor] noise_std; at 0 they change nothing, and the station says so."""
+    mission = mission_copy(MISSIONS / "faint-plume.toml", tmp_path / "quiet.toml",
+                           sensor={"noise_std": 0.0}, run={"duration": 20.0, "hold": 0.0})
+    run = fleet_run(mission, tmp_path / "runs", "--base-port", str(free_base_port(5)))
+    assert run.returncode in (0, 1), run.stdout + run.stderr
+    assert ("[control] filter = 'kalman' and search = 'square' need the readings' noise, but "
+            "[sensor] noise_std is 0") in run.stderr
+    assert "searching" not in run.stderr

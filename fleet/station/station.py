@@ -174,6 +174,7 @@ class Station:
         """Fly the whole mission; returns the summary. Raises LinkError when fewer than three
         vehicles answer before the deadline, CommandRejected when fewer than three accept
         GUIDED; the vehicles are sent the end mode however the run ends."""
+        self._warn_noiseless_guidance()
         self._wait_for_vehicles()
         try:
             self._settle()
@@ -194,6 +195,16 @@ class Station:
             raise
         self._unconfirmed = end_mission(self)
         return self._summary(reason)
+
+    def _warn_noiseless_guidance(self) -> None:
+        """The noise-robust L_hat and the search read the readings' noise: without it they
+        change nothing, which a mission asking for them should hear of."""
+        g = self.controller.config.guidance
+        if g is not None and g.noise_std == 0:
+            self.note(EventKind.SETUP, "warn",
+                      f"[control] filter = {g.filter!r} and search = {g.search!r} need the "
+                      "readings' noise, but [sensor] noise_std is 0: L_hat is flown as read "
+                      "and no search starts")
 
     def _wait_for_vehicles(self) -> None:
         """Poll until the expected vehicles are heard or `wait` wall seconds pass, each one's
