@@ -138,11 +138,12 @@ def _continuous_only(law, heading: str, feed: str, outages) -> None:
 
 def _sampled_law(mission: Mission, noise_std, heading_noise_deg, filter, search, sampled):
     """The sampled law (fleet.sim.sampled) of `mission` with the overrides, or None when the
-    unicycles fly the continuous law (no noise, filter, search nor `sampled`)."""
+    unicycles fly the continuous law (no noise, filter, search nor `sampled`). Its guidance is
+    the station's (fleet.mission.layers.guidance_settings); the sampled law flies it at the
+    experiment's own speed, gain and turn-rate limit."""
     from fleet.core import robust
     from fleet.core import search as searching
-    from fleet.core.fields import length_scale
-    from fleet.core.guidance import GuidanceConfig
+    from fleet.mission.layers import guidance_settings
     from fleet.sim.sampled import SampledLaw
 
     control, sim = mission.control, mission.sim
@@ -161,11 +162,8 @@ def _sampled_law(mission: Mission, noise_std, heading_noise_deg, filter, search,
     on = sim.sampled if sampled is None else sampled
     if not (on or noise > 0 or turn > 0 or kind != "none" or pattern != "none"):
         return None
-    field = mission.field_model
-    guidance = GuidanceConfig(
-        noise_std=float(noise), heading_noise=math.radians(turn), filter=kind, search=pattern,
-        search_after=control.search_after, search_spacing=control.search_spacing,
-        hessian=field.hessian_bound, scale=length_scale(field))
+    guidance = guidance_settings(mission, noise_std=float(noise),
+                                 heading_noise=math.radians(turn), filter=kind, search=pattern)
     return SampledLaw(tick=1.0 / control.rate_hz, guidance=guidance, seed=mission.sensor.seed)
 
 

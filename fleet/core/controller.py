@@ -88,7 +88,7 @@ class SwarmController:
         values = np.asarray(values, dtype=float).reshape(n)
         events = self._watch_count(t_vehicle, n)
         centroid, l_hat, m_d, valid, delta, omega, degen = self._law(positions, headings, values)
-        events += self._guide(t_vehicle, positions, values, headings, n)
+        events += self._guide(t_vehicle, positions, values, l_hat, m_d, n)
         if self._guidance is not None and n >= 3:
             l_hat, m_d, valid = self._guided
             delta = seeking.heading_error(headings, m_d)
@@ -128,10 +128,11 @@ class SwarmController:
             weight = feedforward.trust(l_hat, noise, True)
         return float(self._turn.update(np.asarray(m_d), valid, max(dt, 0.0), weight))
 
-    def _guide(self, t: float, positions, values, headings, n: int) -> list[Event]:
-        """Run the guidance (filter and search) on this tick's readings when the controller
-        has one and three vehicles or more fly; keeps (L_hat, m_d, valid) for the tick and
-        returns the events of a search starting or ending."""
+    def _guide(self, t: float, positions, values, l_hat, m_d, n: int) -> list[Event]:
+        """Run the guidance (filter and search) on this tick's readings and the law's raw
+        L_hat and m_d (the first direction, before there is a previous one) when the
+        controller has one and three vehicles or more fly; keeps (L_hat, m_d, valid) for the
+        tick and returns the events of a search starting or ending."""
         if self._guidance is None:
             return []
         if n < 3:  # too few to seek (an event says so): the direction is held, not a leg
@@ -139,9 +140,7 @@ class SwarmController:
             return []
         dt = 0.0 if self._guided_t is None else max(t - self._guided_t, 0.0)
         self._guided_t = t
-        l_hat = seeking.ascending_direction(positions, values)
-        fallback = self._m_d if self._m_d is not None else seeking.guiding_direction(
-            l_hat, scale=seeking.reading_scale(positions, values))[0]
+        fallback = self._m_d if self._m_d is not None else m_d
         g = self._guidance.step(positions, values, l_hat, dt, fallback)
         valid = bool(g.valid)
         if valid:

@@ -49,14 +49,13 @@ class GuidanceConfig:
 class GuidanceStep:
     """One tick's outcome (shapes (...) per swarm): l_hat (..., 2) the L_hat used (filtered
     or not), m_d (..., 2) the direction to fly, valid: m_d is this tick's guiding direction
-    (False: held, or a search leg), searching, started (a search began this tick), noise
-    (...) the std of l_hat's error, snr = |l_hat| / noise."""
+    (False: held, or a search leg), searching, noise (...) the std of l_hat's error,
+    snr = |l_hat| / noise (fleet.core.robust.snr)."""
 
     l_hat: np.ndarray
     m_d: np.ndarray
     valid: np.ndarray
     searching: np.ndarray
-    started: np.ndarray
     noise: np.ndarray
     snr: np.ndarray
 
@@ -93,23 +92,21 @@ class Guidance:
             slow = self.average.update(l_hat, r, dt)
             quick = ((self.filter.snr() >= FADE[0]) | (self.average.snr() < FADE[1]))[..., None]
             used = np.where(quick, fast, slow)
-            std = np.sqrt(np.where(quick[..., 0], self.filter.variance, self.average.variance))
+            variance = np.where(quick[..., 0], self.filter.variance, self.average.variance)
         else:
             used = l_hat
-            std = np.sqrt(robust.measurement_variance(noise, l_hat, cfg.heading_noise))
-        norm = np.linalg.norm(used, axis=-1)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            snr = np.where(std > 0, norm / np.where(std > 0, std, 1.0), np.inf)
+            variance = robust.measurement_variance(noise, l_hat, cfg.heading_noise)
+        snr = robust.snr(used, variance)
         m_d, valid = seeking.guiding_direction(used, fallback,
                                                scale=seeking.reading_scale(positions, values))
-        searching = started = np.zeros(np.shape(valid), dtype=bool)
+        searching = np.zeros(np.shape(valid), dtype=bool)
         if self.search is not None:
             centre = seeking.centroid(positions)
             spread = np.max(np.linalg.norm(positions - centre[..., None, :], axis=-1), axis=-1)
             heading = np.arctan2(fallback[..., 1], fallback[..., 0])
-            searching, leg, started = self.search.update(snr, valid, centre, spread, heading, dt,
-                                                         np.mean(values, axis=-1))
+            searching, leg, _ = self.search.update(snr, valid, centre, spread, heading, dt,
+                                                   np.mean(values, axis=-1))
             m_d = np.where(searching[..., None], leg, m_d)
             valid = valid & ~searching
-        return GuidanceStep(used, m_d, valid, searching, started, np.broadcast_to(std, norm.shape),
-                            snr)
+        return GuidanceStep(used, m_d, valid, searching,
+                            np.broadcast_to(np.sqrt(variance), snr.shape), snr)

@@ -56,28 +56,24 @@ class LhatFilter:
         self.value = np.zeros(shape + (2,))  # the filtered L_hat
         self.variance = np.full(shape, np.inf)  # its error's total variance
 
-    def update(self, l_hat: np.ndarray, r: np.ndarray | float, dt: float,
-               valid: np.ndarray | bool = True) -> np.ndarray:
+    def update(self, l_hat: np.ndarray, r: np.ndarray | float, dt: float) -> np.ndarray:
         """Take this tick's L_hat (..., 2), its measurement variance r (...) and the seconds
-        `dt` since the previous tick; return the filtered L_hat (..., 2). Where `valid` is
-        False (no reading this tick) only the prediction runs."""
+        `dt` since the previous tick; return the filtered L_hat (..., 2)."""
         prior = self.variance + (self.rate * max(dt, 0.0)) ** 2
         r = np.asarray(r, dtype=float)
         with np.errstate(invalid="ignore", divide="ignore"):
             gain = np.where(np.isinf(prior), 1.0, prior / (prior + r))
         gain = np.where(np.isnan(gain), 1.0, gain)  # prior = r = 0: no noise at all
-        gain = np.where(np.asarray(valid, dtype=bool), gain, 0.0)
         l_hat = np.asarray(l_hat, dtype=float)
         self.value = np.where((gain >= 1.0)[..., None], l_hat,
                               self.value + gain[..., None] * (l_hat - self.value))
         with np.errstate(invalid="ignore"):
-            posterior = np.where(gain >= 1.0, r, (1.0 - gain) * prior)
-        self.variance = np.where(np.asarray(valid, dtype=bool), posterior, prior)
+            self.variance = np.where(gain >= 1.0, r, (1.0 - gain) * prior)
         return self.value
 
     def snr(self) -> np.ndarray:
         """|filtered L_hat| over its error's std (...): inf without noise, 0 before any tick."""
-        return _snr(self.value, self.variance)
+        return snr(self.value, self.variance)
 
 
 class LhatAverage:
@@ -102,10 +98,12 @@ class LhatAverage:
 
     def snr(self) -> np.ndarray:
         """|average| over its error's std (...)."""
-        return _snr(self.value, self.variance)
+        return snr(self.value, self.variance)
 
 
-def _snr(value: np.ndarray, variance: np.ndarray) -> np.ndarray:
+def snr(value: np.ndarray, variance: np.ndarray) -> np.ndarray:
+    """|value| (..., 2) over the std sqrt(variance) (...) of its error: inf where there is no
+    error and a value, 0 where there is neither."""
     norm = np.linalg.norm(value, axis=-1)
     std = np.sqrt(variance)
     with np.errstate(divide="ignore", invalid="ignore"):

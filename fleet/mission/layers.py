@@ -81,14 +81,25 @@ def guidance_config(mission: Mission, k_gamma: float | None = None,
     search, search_after, search_spacing; [sensor] noise_std; the field model's scales), or
     None for the paper's law as it is. `k_gamma` overrides the mission's (1/s); `max_rate`
     is the turn-rate limit flown (rad/s, the search's spacing)."""
+    config = guidance_settings(mission, k_gamma, max_rate)
+    return None if config.plain else config
+
+
+def guidance_settings(mission: Mission, k_gamma: float | None = None,
+                      max_rate: float = math.inf, *, noise_std: float | None = None,
+                      heading_noise: float = 0.0, filter: str | None = None,
+                      search: str | None = None) -> GuidanceConfig:
+    """The guidance of `mission` as guidance_config builds it, even when it is plain, with
+    what-if overrides of the readings' noise std (field units), the filter and the search,
+    and a bearing error on L_hat of up to `heading_noise` rad (fleet sim's sampled law)."""
     c, field = mission.control, mission.field_model
-    if c.filter == "none" and c.search == "none":
-        return None
-    return GuidanceConfig(noise_std=mission.sensor.noise_std, filter=c.filter, search=c.search,
-                          search_after=c.search_after, search_spacing=c.search_spacing,
-                          hessian=field.hessian_bound, scale=length_scale(field),
-                          speed=c.speed, k_gamma=c.k_gamma if k_gamma is None else k_gamma,
-                          max_rate=max_rate)
+    return GuidanceConfig(
+        noise_std=mission.sensor.noise_std if noise_std is None else noise_std,
+        heading_noise=heading_noise, filter=c.filter if filter is None else filter,
+        search=c.search if search is None else search, search_after=c.search_after,
+        search_spacing=c.search_spacing, hessian=field.hessian_bound,
+        scale=length_scale(field), speed=c.speed,
+        k_gamma=c.k_gamma if k_gamma is None else k_gamma, max_rate=max_rate)
 
 
 def controller(mission: Mission, k_gamma: float | None = None,
