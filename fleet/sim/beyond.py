@@ -19,20 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-from fleet.sim import dynamics as sim
-from fleet.sim.experiment import Experiment
-from fleet.sim.sampled import SampledLaw, simulate_sampled
+from fleet.sim.experiment import Experiment, fly
 from fleet.sim.stats import summarize
 
 NOISE_STEPS = (0.0, 0.25, 0.5, 1.0, 2.0)  # times the experiment's reading noise
-
-
-def _fly(exp: Experiment, pos, headings, dyn: sim.UnicycleDynamics, law: SampledLaw | None):
-    if law is None:
-        return sim.simulate(exp.field, pos, dyn, exp.duration, headings, dt=exp.dt,
-                            epsilons=exp.epsilons, record=())
-    return simulate_sampled(exp.field, pos, headings, dyn, law, exp.duration,
-                            epsilons=exp.epsilons)[0]
 
 
 def _row(exp: Experiment, res) -> dict:
@@ -52,7 +42,7 @@ def compare(exp: Experiment, results: dict, pos: np.ndarray, headings: np.ndarra
         return rows, paths
     if exp.feed_forward != "none":
         dyn = dataclasses.replace(exp.unicycle(), feed_forward="none")
-        base = _fly(exp, pos, headings, dyn, exp.law)
+        base, _ = fly(exp, pos, headings, dyn, exp.law)
         rows["feed_forward"] = {exp.feed_forward: _row(exp, own), "none": _row(exp, base)}
         if draw:
             paths.append(_feedforward_figure(exp, own, base))
@@ -69,7 +59,8 @@ def _noise_rows(exp: Experiment, pos, headings) -> list[dict]:
         for name, filt, pattern in (("raw", "none", "none"), ("robust", "kalman", "square")):
             g = dataclasses.replace(law.guidance, noise_std=step * law.guidance.noise_std,
                                     filter=filt, search=pattern)
-            res = _fly(exp, pos, headings, exp.unicycle(), dataclasses.replace(law, guidance=g))
+            res, _ = fly(exp, pos, headings, exp.unicycle(),
+                         dataclasses.replace(law, guidance=g))
             out.append({"noise_std": g.noise_std, "law": name, **_row(exp, res)})
     return out
 

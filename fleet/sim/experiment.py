@@ -77,13 +77,8 @@ def run(exp: Experiment) -> tuple[dict, dict, np.ndarray, np.ndarray]:
     results, summaries = {}, {}
     for dyn in exp.dynamics:
         started = time.perf_counter()
-        searching = None
-        if dyn == "unicycle" and exp.law is not None:
-            res, searching = simulate_sampled(exp.field, pos, headings, models[dyn], exp.law,
-                                              exp.duration, epsilons=exp.epsilons, record=record)
-        else:
-            res = sim.simulate(exp.field, pos, models[dyn], exp.duration, headings, dt=exp.dt,
-                               epsilons=exp.epsilons, record=record)
+        res, searching = fly(exp, pos, headings, models[dyn],
+                             exp.law if dyn == "unicycle" else None, record)
         results[dyn] = res
         summaries[dyn] = summarize(res.stats, exp.speed if dyn == "unicycle" else None)
         summaries[dyn]["seconds"] = round(time.perf_counter() - started, 2)
@@ -101,6 +96,18 @@ def run(exp: Experiment) -> tuple[dict, dict, np.ndarray, np.ndarray]:
         summaries[OUTAGES]["outages"] = [vars(o) | {"robot": o.robot + 1} for o in exp.outages]
         summaries[OUTAGES]["rejoin"] = exp.rejoin
     return results, summaries, pos, headings
+
+
+def fly(exp: Experiment, pos: np.ndarray, headings: np.ndarray, dyn, law: SampledLaw | None,
+        record=()) -> tuple[sim.SimResult, np.ndarray | None]:
+    """The swarms (pos, headings) of `exp` under `dyn`: through the sampled law `law`, or
+    the continuous one when it is None. Returns the result and, for the sampled law, the
+    fraction of the run each swarm searched (else None)."""
+    if law is not None:
+        return simulate_sampled(exp.field, pos, headings, dyn, law, exp.duration,
+                                epsilons=exp.epsilons, record=record)
+    return sim.simulate(exp.field, pos, dyn, exp.duration, headings, dt=exp.dt,
+                        epsilons=exp.epsilons, record=record), None
 
 
 def _fmt(v, spec: str = ".2f") -> str:
