@@ -13,6 +13,7 @@ from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
+from fleet.core import feedforward, robust, search
 from fleet.errors import LinkError, MissionError
 from fleet.link.endpoint import parse_endpoint
 from fleet.link.signing import load_key
@@ -34,9 +35,9 @@ _NUMBER = (int, float)
 _CHOICES = {
     ("swarm", "layout"): ("random", "circle", "line", "explicit"),
     ("control", "profile"): ("ardupilot", "rate"),
-    ("control", "feed_forward"): ("none", "estimate", "exact"),
-    ("control", "filter"): ("none", "kalman"),
-    ("control", "search"): ("none", "square"),
+    ("control", "feed_forward"): feedforward.MODES,
+    ("control", "filter"): robust.FILTERS,
+    ("control", "search"): search.MODES,
     ("run", "end"): ("loiter", "rtl"),
     ("vehicles", "kind"): ("fake", "endpoints"),
     ("sensor", "source"): ("model", "vehicle"),
