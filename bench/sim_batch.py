@@ -5,6 +5,11 @@ once at the mission's step, solve_ivp (RK45) one swarm at a time at scipy's defa
 as the paper did. Accuracy is judged against a tight solve_ivp (rtol 1e-10) on a subset.
 Prints the medians of the times to epsilon, the speed ratio and the largest differences.
 
+Then the wrapped heading error (fleet sim's default), whose right-hand side jumps at +-pi: the
+vectorised adaptive Dormand-Prince (fleet.sim.adaptive, rtol 1e-9, `fleet sim`'s default)
+and RK4 at the mission's step, timed on all swarms, and the share of the reference swarms
+whose times to both epsilons agree with a tight solve_ivp within 0.01 s.
+
     python bench/sim_batch.py [--swarms 1000] [--subset 100] [--reference 30]
 
 solve_ivp over all 1000 swarms takes minutes; with --subset K it runs K swarms and scales its
@@ -22,6 +27,7 @@ import numpy as np
 from fleet.mission.check import load_mission
 from fleet.sim import dynamics as sim
 from fleet.sim import swarms
+from fleet.sim.adaptive import simulate_adaptive
 
 MISSION = Path(__file__).resolve().parent.parent / "missions" / "paper-sim.toml"
 
@@ -85,6 +91,33 @@ def main() -> None:
         mx, md, mm = err(times, ref)
         print(f"{name:<17} vs tight reference ({r} swarms): largest error {mx:.3g} s,"
               f" median {md:.3g} s, reached by one only: {mm}")
+    wrapped(field, pos, head, duration, eps, s.dt, r, m)
+
+
+def wrapped(field, pos, head, duration, eps, dt, r, m) -> None:
+    """The wrapped heading error: adaptive rk45 and RK4 timed, and against a tight solve_ivp."""
+    dyn = sim.UnicycleDynamics(m.control.speed, m.control.k_gamma)
+    t0 = time.perf_counter()
+    rk4 = sim.simulate(field, pos, dyn, duration, head, dt=dt, epsilons=eps).stats.first_time
+    t_rk4 = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    rk45 = simulate_adaptive(field, pos, dyn, duration, head, rtol=m.sim.rtol, atol=m.sim.rtol,
+                             epsilons=eps).stats.first_time
+    t_rk45 = time.perf_counter() - t0
+    ref = np.vstack([
+        sim.simulate_reference(field, pos[i], dyn, duration, head[i], epsilons=eps,
+                               rtol=1e-10, atol=1e-10).first_time
+        for i in range(r)
+    ])
+
+    def agree(a):
+        same = (np.abs(a - ref) <= 0.01) | (np.isnan(a) & np.isnan(ref))
+        return int(np.sum(np.all(same, axis=1)))
+
+    print(f"wrapped delta, {len(pos)} swarms: RK4 at {dt:g} s {t_rk4:.1f} s (baseline), "
+          f"rk45 at rtol {m.sim.rtol:g} {t_rk45:.1f} s ({t_rk45 / t_rk4:.2f} x)")
+    print(f"wrapped delta vs tight solve_ivp ({r} swarms, both epsilons within 0.01 s): "
+          f"rk45 {agree(rk45[:r])}/{r}, RK4 {agree(rk4[:r])}/{r}")
 
 
 if __name__ == "__main__":

@@ -11,6 +11,7 @@ import pytest
 from e2e_util import MISSIONS, fleet
 
 import fleet as api
+from fleet.errors import FleetError
 from fleet.sim import dynamics as sim
 from fleet.sim import swarms
 
@@ -78,6 +79,44 @@ def test_the_augmented_form_matches_a_tight_rk45_reference_swarm_by_swarm(paper)
         np.testing.assert_allclose(mine[i], ref, atol=0.01)
 
 
+def test_the_wrapped_form_matches_a_tight_rk45_reference_swarm_by_swarm(tmp_path, paper):
+    # today's main flew the wrapped form by RK4 at 0.05 s: a step across a jump of delta at
+    # +-pi loses an order, and where robots' delta cross +-pi one after another by the source
+    # the outcome hangs on it: swarm 3 here came to 1 m at 41.044 s against solve_ivp's 41.057.
+    pos, head = starts(30, seed=3)
+    np.savez(tmp_path / "start.npz", positions=pos, headings=head)
+    proc = fleet("sim", str(MISSIONS / "paper-sim.toml"), "--initial", str(tmp_path / "start.npz"),
+                 "--dynamics", "unicycle", "--duration", "60", "--no-plots", "--out",
+                 str(tmp_path / "sim"), cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads((tmp_path / "sim" / "summary.json").read_text())
+    assert summary["integrator"] == "rk45"
+    times = summary["per_swarm"]["unicycle"]["time"]
+    mine = np.array([[np.nan if times[e][i] is None else times[e][i] for e in ("1", "2")]
+                     for i in range(30)])
+    dyn = sim.UnicycleDynamics(1.0, 1.0)
+    ref = np.array([sim.simulate_reference(paper.field_model, pos[i], dyn, 60.0, head[i],
+                                           epsilons=(1.0, 2.0), rtol=1e-10,
+                                           atol=1e-10).first_time[0] for i in range(30)])
+    assert np.isfinite(ref).sum() > 50  # most come within both epsilons in the minute
+    np.testing.assert_allclose(mine, ref, atol=0.01)  # every swarm; NaN (never) matches NaN
+
+
+def test_rk4_stays_a_choice_and_rk45_refuses_the_sampled_estimate(paper):
+    fixed = api.simulate(paper, swarms=20, dynamics="unicycle", duration=60.0, integrator="rk4")
+    assert fixed.summary()["integrator"] == "rk4"
+    adaptive = api.simulate(paper, swarms=20, dynamics="unicycle", duration=60.0)
+    assert adaptive.summary()["integrator"] == "rk45"
+    np.testing.assert_allclose(np.nanmedian(fixed.results["unicycle"].stats.first_time),
+                               np.nanmedian(adaptive.results["unicycle"].stats.first_time),
+                               atol=0.01)
+    estimate = api.simulate(paper, swarms=5, dynamics="unicycle", duration=10.0,
+                            feed_forward="estimate")
+    assert estimate.summary()["integrator"] == "rk4"  # auto: rk4 under a feed-forward
+    with pytest.raises(FleetError, match='rk45.*feed-forward "estimate"'):
+        api.simulate(paper, swarms=5, feed_forward="estimate", integrator="rk45")
+
+
 @pytest.mark.parametrize("arrays, message", [
     ({"positions": np.zeros((3, 5, 2))}, r"start.npz: no array 'headings'"),
     ({"positions": np.zeros((3, 5)), "headings": np.zeros((3, 5))},
@@ -109,8 +148,9 @@ def test_an_initial_file_may_bring_its_own_field(tmp_path):
 
 
 def test_feeding_omega_d_forward_tightens_the_orbit_at_the_source(paper):
-    runs = {ff: api.simulate(paper, swarms=150, dynamics="unicycle", seed=5, feed_forward=ff)
-            .summaries["unicycle"] for ff in ("none", "estimate", "exact")}
+    runs = {ff: api.simulate(paper, swarms=150, dynamics="unicycle", seed=5, feed_forward=ff,
+                             integrator="rk4").summaries["unicycle"]
+            for ff in ("none", "estimate", "exact")}
     orbit = {ff: s["orbit_radius"]["median"] for ff, s in runs.items()}
     assert orbit["estimate"] <= 0.92 * orbit["none"] and orbit["exact"] <= 0.92 * orbit["none"]
     ratio = {ff: s["epsilon"]["1"]["ratio_median"] for ff, s in runs.items()}

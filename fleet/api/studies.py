@@ -59,13 +59,15 @@ def experiment_for(mission: Mission | None = None, *, swarms: int | None = None,
                    initial=None, noise_std: float | None = None,
                    heading_noise_deg: float | None = None, filter: str | None = None,
                    search: str | None = None, sampled: bool | None = None,
+                   integrator: str | None = None, rtol: float | None = None,
                    out: Path | None = None) -> ex.Experiment:
     """The experiment of `mission`'s [field], [control], [run] and [sim] (default: the paper's
     Gaussian of std 10), each keyword overriding its value (k_gamma 1/s, speed m/s, duration
     and dt s, epsilons m, heading "wrapped" or "augmented", feed_forward "none", "estimate"
     or "exact"; noise_std field units and heading_noise_deg degrees of the sampled law's
     sensor, filter "none" or "kalman", search "none" or "square", sampled: the sampled law
-    even without noise; fleet.sim.sampled). `initial`: the swarms to fly, an
+    even without noise; fleet.sim.sampled; integrator "auto", "rk45" or "rk4" and rk45's
+    rtol, for the continuous law). `initial`: the swarms to fly, an
     .npz file (fleet.sim.initial: its field, when it has one, replaces the mission's) or
     (positions (S, N, 2) m, headings (S, N) rad); their count and size replace swarms and
     [sim] robots. FleetError on a bad value."""
@@ -94,6 +96,7 @@ def experiment_for(mission: Mission | None = None, *, swarms: int | None = None,
     stamp = time.strftime("%Y%m%d-%H%M%S")
     law = _sampled_law(mission, noise_std, heading_noise_deg, filter, search, sampled)
     _continuous_only(law, heading, feed, outages)
+    method = _integrator(mission, integrator, feed)
     return ex.Experiment(
         name=mission.name, field=field, swarms=count,
         robots=sim.robots if start is None else start[0].shape[1],
@@ -106,7 +109,8 @@ def experiment_for(mission: Mission | None = None, *, swarms: int | None = None,
         centroid_std=sim.centroid_std, radius=sim.radius, k_gamma_compare=sim.k_gamma_compare,
         out=out if out is not None else Path(mission.run.out) / f"sim-{stamp}",
         outages=tuple(outages), rejoin=rejoin, heading=heading, feed_forward=feed, start=start,
-        start_file=start_file, law=law,
+        start_file=start_file, law=law, integrator=method,
+        rtol=_tolerance(_pick(rtol, sim.rtol)),
     )
 
 
@@ -123,6 +127,24 @@ def _heading_and_feed(mission: Mission, heading, feed_forward) -> tuple[str, str
     if feed not in ("none", "estimate", "exact"):
         raise FleetError(f"feed-forward {feed!r}: expected none, estimate or exact")
     return heading, feed
+
+
+def _tolerance(rtol: float) -> float:
+    if not (math.isfinite(rtol) and 0 < rtol <= 1e-3):
+        raise FleetError(f"--rtol must be within (0, 1e-3], got {rtol:g}")
+    return rtol
+
+
+def _integrator(mission: Mission, integrator, feed: str) -> str:
+    """The continuous law's integrator: the mission's, or the override; FleetError for an
+    unknown one, or rk45 asked for the feed-forward estimate (a filter ticking every dt)."""
+    method = mission.sim.integrator if integrator is None else integrator
+    if method not in ex.INTEGRATORS:
+        raise FleetError(f"integrator {method!r}: expected one of {', '.join(ex.INTEGRATORS)}")
+    if method == "rk45" and feed == "estimate":
+        raise FleetError('integrator "rk45" cannot fly the feed-forward "estimate": the '
+                         "estimate is a filter ticking once per fixed step (use rk4 or auto)")
+    return method
 
 
 def _continuous_only(law, heading: str, feed: str, outages) -> None:
@@ -189,8 +211,8 @@ def simulate(mission: Mission | ex.Experiment | None = None, **overrides) -> Sim
     """Run the experiment of `mission` (or a ready Experiment) with `overrides` (see
     `experiment_for`: swarms, dynamics, epsilons, k_gamma, speed, duration, dt, seed,
     outages, rejoin, heading, feed_forward, initial, noise_std, heading_noise_deg, filter,
-    search, sampled); writes nothing. The same seeds ([sim] seed for the swarms, [sensor]
-    seed for the noise) give the same result."""
+    search, sampled, integrator, rtol); writes nothing. The same seeds ([sim] seed for the
+    swarms, [sensor] seed for the noise) give the same result."""
     exp = mission if isinstance(mission, ex.Experiment) else experiment_for(mission, **overrides)
     results, summaries, positions, headings = ex.run(exp)
     return SimResult(exp, summaries, results, positions, headings)

@@ -25,7 +25,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--k-gamma", type=float, help="turn gain k_gamma, 1/s")
     parser.add_argument("--speed", type=float, help="unicycle speed u_r, m/s")
     parser.add_argument("--duration", type=float, help="simulated seconds")
-    parser.add_argument("--dt", type=float, help="RK4 step, seconds")
+    parser.add_argument("--dt", type=float, help="RK4 step, seconds (--integrator rk4, the "
+                        "feed-forward estimate's tick, and the outage rows)")
+    parser.add_argument("--integrator", choices=("auto", "rk45", "rk4"),
+                        help="the continuous law's integrator: adaptive Dormand-Prince 5(4) per "
+                        "swarm (rk45, to --rtol; agrees with a tight solve_ivp swarm by swarm), "
+                        "fixed-step RK4 (rk4, faster), or auto (rk45 without a feed-forward, "
+                        "rk4 with one)")
+    parser.add_argument("--rtol", type=float, help="rk45's tolerance (default 1e-9)")
     parser.add_argument("--epsilon", type=float, action="append",
                         help="source neighbourhood radius in metres (repeatable)")
     parser.add_argument("--seed", type=int, help="random seed of the swarms")
@@ -84,7 +91,7 @@ def experiment(args: argparse.Namespace):
         rejoin=args.rejoin, heading=args.heading,
         feed_forward=args.feed_forward, initial=args.initial, out=args.out,
         noise_std=args.noise_std, heading_noise_deg=args.heading_noise, filter=args.filter,
-        search=args.search, sampled=args.sampled)
+        search=args.search, sampled=args.sampled, integrator=args.integrator, rtol=args.rtol)
 
 
 def handler(args: argparse.Namespace) -> int:

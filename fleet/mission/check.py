@@ -43,6 +43,7 @@ _CHOICES = {
     ("sensor", "source"): ("model", "vehicle"),
     ("sim", "dynamics"): ("free", "unicycle", "both"),
     ("sim", "heading"): ("wrapped", "augmented"),
+    ("sim", "integrator"): ("auto", "rk45", "rk4"),
 }
 
 MAX_VEHICLES = 254  # MAVLink system ids 1..255, 255 being the ground station

@@ -48,6 +48,7 @@ RANGES: dict[tuple[str, str], tuple[float, float, str]] = {
     ("sim", "k_gamma_compare"): (1e-4, 100.0, "gains in 1/s"),
     ("sim", "seed"): SEED,
     ("sim", "heading_noise_deg"): (0.0, 90.0, "degrees"),
+    ("sim", "rtol"): (1e-13, 1e-3, "a relative tolerance"),
 }
 
 MAX_TOP_LAYER = 20000.0  # m above home: altitude + (count - 1) * altitude_step at the most

@@ -225,6 +225,12 @@ class SimSpec:
     ([sensor] noise_std), as the station does (fleet.sim.sampled); on whenever there is noise
     or a filter or a search. heading_noise_deg: the bound of a uniform angle error on L_hat
     at each tick, degrees (sampled only).
+    integrator: how the continuous law is integrated (fleet.sim.experiment.INTEGRATORS):
+    "rk45" (adaptive Dormand-Prince 5(4), a step size per swarm, to `rtol`; the steps shrink
+    at the jumps of the wrapped heading error, so it agrees swarm by swarm with a tight
+    solve_ivp), "rk4" (fixed steps of dt s: faster, but a step across a jump loses an order),
+    or "auto": rk45 without a feed-forward, rk4 with one (fleet.sim.experiment.Experiment).
+    rtol: rk45's relative and absolute tolerance, per state element as solve_ivp's.
     """
 
     swarms: int = 1000
@@ -239,6 +245,8 @@ class SimSpec:
     heading: str = "wrapped"
     sampled: bool = False
     heading_noise_deg: float = 0.0
+    integrator: str = "auto"
+    rtol: float = 1e-9
 
 
 @dataclass(frozen=True)

@@ -16,11 +16,13 @@ import numpy as np
 
 from fleet.sim import dynamics as sim
 from fleet.sim import swarms
+from fleet.sim.adaptive import simulate_adaptive
 from fleet.sim.outages import Outage, simulate_outages
 from fleet.sim.sampled import SampledLaw, simulate_sampled
 from fleet.sim.stats import summarize
 
 PLOTTED = 30  # swarms drawn in the centroid figures
+INTEGRATORS = ("auto", "rk45", "rk4")  # of the continuous law ([sim] integrator)
 OUTAGES = "outages"  # the row of the unicycles with drop-outs and late joins
 
 
@@ -52,6 +54,18 @@ class Experiment:
     start: tuple[np.ndarray, np.ndarray] | None = None  # given swarms, else random ones
     start_file: str | None = None  # where `start` came from (--initial)
     law: SampledLaw | None = None  # the unicycles under the sampled law with noise, else None
+    integrator: str = "auto"  # of the continuous law: one of INTEGRATORS
+    rtol: float = 1e-9  # rk45's tolerance, relative and absolute
+
+    @property
+    def method(self) -> str:
+        """The integrator the continuous law flies with, "rk45" or "rk4". "auto" is rk45
+        without a feed-forward; with one, rk4: the estimate is a filter ticking once per fixed
+        step of dt, and the exact omega_d grows without bound as the swarm closes on the point
+        where L_hat vanishes, where the adaptive steps would shrink with it."""
+        if self.integrator != "auto":
+            return self.integrator
+        return "rk45" if self.feed_forward == "none" else "rk4"
 
     def unicycle(self, k_gamma: float | None = None) -> sim.UnicycleDynamics:
         """The unicycle dynamics of this experiment (with another gain, for Figure 6)."""
@@ -106,6 +120,9 @@ def fly(exp: Experiment, pos: np.ndarray, headings: np.ndarray, dyn, law: Sample
     if law is not None:
         return simulate_sampled(exp.field, pos, headings, dyn, law, exp.duration,
                                 epsilons=exp.epsilons, record=record)
+    if exp.method == "rk45" and getattr(dyn, "feed_forward", "none") != "estimate":
+        return simulate_adaptive(exp.field, pos, dyn, exp.duration, headings, rtol=exp.rtol,
+                                 atol=exp.rtol, epsilons=exp.epsilons, record=record), None
     return sim.simulate(exp.field, pos, dyn, exp.duration, headings, dt=exp.dt,
                         epsilons=exp.epsilons, record=record), None
 
@@ -137,10 +154,18 @@ def table(summaries: dict, exp: Experiment) -> str:
         f" and 90th percentile; orbit: median over swarms of the mean centroid distance over the"
         f" last 20% of {exp.duration:g} s; deform: largest max|x_i(t) - x_i(0)|; unicycles"
         f" with the {exp.heading} heading error, feed-forward {exp.feed_forward}"
+        + ("" if exp.law is not None else f"; {integrator_text(exp)}")
         + ("" if exp.law is None else "; " + law_text(exp.law))
         + ("" if exp.start_file is None else f"; swarms from {exp.start_file}")
     )
     return "\n".join(lines)
+
+
+def integrator_text(exp: Experiment) -> str:
+    """One phrase naming how the continuous law was integrated."""
+    if exp.method == "rk45":
+        return f"adaptive Dormand-Prince 5(4) at rtol {exp.rtol:g}"
+    return f"RK4 at {exp.dt:g} s"
 
 
 def law_text(law: SampledLaw) -> str:
@@ -173,6 +198,8 @@ def summary(exp: Experiment, summaries: dict, figures: list[Path],
         "deformation_bound": exp.unicycle().deformation_bound,
         "heading": exp.heading,
         "feed_forward": exp.feed_forward,
+        "integrator": None if exp.law is not None else exp.method,
+        "rtol": exp.rtol if exp.law is None and exp.method == "rk45" else None,
         "initial": exp.start_file,
         "sampled": None if exp.law is None else {
             "rate_hz": 1 / exp.law.tick, "noise_std": exp.law.guidance.noise_std,

@@ -48,7 +48,7 @@ class SwarmStats:
             return self.first_time / self.straight_line_bound(speed)
 
 
-def _hermite(c0, c1, v0, v1, h, tau):
+def hermite(c0, c1, v0, v1, h, tau):
     """Cubic Hermite point at fraction tau (..., 1) of a step of h seconds."""
     t2, t3 = tau * tau, tau * tau * tau
     return (
@@ -62,7 +62,8 @@ def _hermite(c0, c1, v0, v1, h, tau):
 def crossing_fraction(c0, c1, v0, v1, h, source, eps, iterations: int = 26) -> np.ndarray:
     """Fraction of the step at which |c(tau) - source| = eps, c the Hermite curve.
 
-    c0, c1, v0, v1 (K, 2) centroids and velocities at both ends, eps (K,); the distance is
+    c0, c1, v0, v1 (K, 2) centroids and velocities at both ends, h seconds (a number or (K, 1)),
+    eps (K,); the distance is
     >= eps at the start and < eps at the end. Bisection, so it cannot leave the step; 26 halvings
     locate it to 1.5e-8 of the step.
     """
@@ -70,7 +71,7 @@ def crossing_fraction(c0, c1, v0, v1, h, source, eps, iterations: int = 26) -> n
     hi = np.ones((len(eps), 1))
     for _ in range(iterations):
         mid = 0.5 * (lo + hi)
-        d = np.linalg.norm(_hermite(c0, c1, v0, v1, h, mid) - source, axis=-1)
+        d = np.linalg.norm(hermite(c0, c1, v0, v1, h, mid) - source, axis=-1)
         outside = (d >= eps)[:, None]
         lo = np.where(outside, mid, lo)
         hi = np.where(outside, hi, mid)
@@ -93,37 +94,51 @@ class Tracker:
         self.settle = self.first.copy()
         self.left = np.zeros_like(inside)
         self.tail_sum = np.zeros(len(d0))
-        self.tail_time = 0.0
+        self.tail_time = np.zeros(len(d0))
         self.deform = np.zeros(len(d0))
-        self.last_d = d0
+        self.last_d = d0.copy()
 
     def update(self, t0: float, h: float, c0, c1, v0, v1, offsets1=None) -> None:
-        """One step of h seconds from t0: centroids c0 -> c1 (S, 2), velocities v0, v1 (S, 2),
-        offsets x_i at the end (S, N, 2) or None when the geometry is rigid."""
+        """One step of h seconds from t0 for every swarm: centroids c0 -> c1 (S, 2), velocities
+        v0, v1 (S, 2), offsets x_i at the end (S, N, 2) or None when the geometry is rigid."""
+        self.update_some(slice(None), t0, h, c0, c1, v0, v1, offsets1)
+
+    def update_some(self, sel, t0, h, c0, c1, v0, v1, offsets1=None) -> None:
+        """One step of the swarms `sel` (an index array or a slice): from t0 for h seconds
+        (numbers, or one per swarm for an adaptive integrator), the rest as in `update`."""
         d1 = np.linalg.norm(c1 - self.source, axis=-1)
         inside1 = d1[:, None] < self.eps[None, :]
-        entering = inside1 & ~self.inside
+        was = self.inside[sel]
+        entering = inside1 & ~was
         if entering.any():
             s, e = np.nonzero(entering)
-            tau = crossing_fraction(c0[s], c1[s], v0[s], v1[s], h, self.source, self.eps[e])
-            t_cross = t0 + tau * h
-            self.first[s, e] = np.where(np.isnan(self.first[s, e]), t_cross, self.first[s, e])
-            self.settle[s, e] = t_cross
-        exiting = self.inside & ~inside1
+            hk = np.broadcast_to(h, d1.shape)[s][:, None]
+            tau = crossing_fraction(c0[s], c1[s], v0[s], v1[s], hk, self.source, self.eps[e])
+            t_cross = np.broadcast_to(t0, d1.shape)[s] + tau * hk[:, 0]
+            first, settle = self.first[sel], self.settle[sel]
+            first[s, e] = np.where(np.isnan(first[s, e]), t_cross, first[s, e])
+            settle[s, e] = t_cross
+            self.first[sel], self.settle[sel] = first, settle
+        exiting = was & ~inside1
         if exiting.any():
-            self.left |= exiting
-            self.settle[exiting] = np.nan
-        self.inside = inside1
-        if t0 + h > self.tail_start:
-            self.tail_sum += d1 * h
-            self.tail_time += h
+            self.left[sel] |= exiting
+            settle = self.settle[sel]
+            settle[exiting] = np.nan
+            self.settle[sel] = settle
+        self.inside[sel] = inside1
+        in_tail = np.where(np.asarray(t0 + h) > self.tail_start, h, 0.0)
+        if np.any(in_tail):
+            self.tail_sum[sel] += d1 * in_tail
+            self.tail_time[sel] += in_tail
         if offsets1 is not None:
-            dev = np.linalg.norm(offsets1 - self.offsets0, axis=-1).max(axis=-1)
-            np.maximum(self.deform, dev, out=self.deform)
-        self.last_d = d1
+            dev = np.linalg.norm(offsets1 - self.offsets0[sel], axis=-1).max(axis=-1)
+            self.deform[sel] = np.maximum(self.deform[sel], dev)
+        self.last_d[sel] = d1
 
     def result(self) -> SwarmStats:
-        orbit = self.tail_sum / self.tail_time if self.tail_time > 0 else self.last_d.copy()
+        timed = self.tail_time > 0
+        orbit = np.where(timed, self.tail_sum / np.where(timed, self.tail_time, 1.0),
+                         self.last_d)
         return SwarmStats(
             epsilons=self.eps.copy(),
             d0=self.d0,
