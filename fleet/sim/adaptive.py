@@ -95,6 +95,7 @@ class _Run:
         self.state = tuple(np.array(y) for y in system.state0)
         count = len(system.offsets0)
         self.t = np.zeros(count)
+        self.batch = np.arange(count)  # the swarms of the batch being stepped
         self.k, self.v = self.derivative(self.state)
         self.h = self.first_step()
         self.rejected = np.zeros(count, dtype=bool)
@@ -116,7 +117,6 @@ class _Run:
 
     def first_step(self) -> np.ndarray:
         """A first step per swarm (Hairer, Norsett & Wanner's rule, as solve_ivp's)."""
-        self.batch = np.arange(len(self.t))
         scale = _scales(self.state, self.state, self.rtol, self.atol)
         d0 = _rms(self.state, scale)
         d1 = _rms(self.k, scale)
