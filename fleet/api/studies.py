@@ -60,17 +60,17 @@ def experiment_for(mission: Mission | None = None, *, swarms: int | None = None,
                    heading_noise_deg: float | None = None, filter: str | None = None,
                    search: str | None = None, sampled: bool | None = None,
                    integrator: str | None = None, rtol: float | None = None,
-                   out: Path | None = None) -> ex.Experiment:
+                   gradient: str | None = None, out: Path | None = None) -> ex.Experiment:
     """The experiment of `mission`'s [field], [control], [run] and [sim] (default: the paper's
     Gaussian of std 10), each keyword overriding its value (k_gamma 1/s, speed m/s, duration
     and dt s, epsilons m, heading "wrapped" or "augmented", feed_forward "none", "estimate"
     or "exact"; noise_std field units and heading_noise_deg degrees of the sampled law's
     sensor, filter "none" or "kalman", search "none" or "square", sampled: the sampled law
     even without noise; fleet.sim.sampled; integrator "auto", "rk45" or "rk4" and rk45's
-    rtol, for the continuous law). `initial`: the swarms to fly, an
-    .npz file (fleet.sim.initial: its field, when it has one, replaces the mission's) or
-    (positions (S, N, 2) m, headings (S, N) rad); their count and size replace swarms and
-    [sim] robots. FleetError on a bad value."""
+    rtol, for the continuous law; gradient "paper" or "curvature", how L_hat is formed).
+    `initial`: the swarms to fly, an .npz file (fleet.sim.initial: its field, when it has one,
+    replaces the mission's) or (positions (S, N, 2) m, headings (S, N) rad); their count and
+    size replace swarms and [sim] robots. FleetError on a bad value."""
     mission = PAPER if mission is None else mission
     start, start_file = None, None
     if initial is not None:
@@ -80,21 +80,15 @@ def experiment_for(mission: Mission | None = None, *, swarms: int | None = None,
         raise FleetError("the field has no known source; fleet sim needs one to measure distance")
     sim, control = mission.sim, mission.control
     heading, feed = _heading_and_feed(mission, heading, feed_forward)
+    gradient = _gradient(mission, gradient, heading, feed)
 
-    count = _pick(swarms, sim.swarms) if start is None else len(start[0])
-    if start is not None and swarms is not None and swarms != count:
-        raise FleetError(f"--swarms {swarms}: the initial swarms are {count}; leave it out")
-    if count < 1:
-        raise FleetError(f"--swarms must be at least 1, got {count}")
-    kind = _pick(dynamics, sim.dynamics)
-    if kind not in ("free", "unicycle", "both"):
-        raise FleetError(f"dynamics {kind!r}: expected free, unicycle or both")
+    count, kind = _count_and_kind(mission, swarms, dynamics, start)
     eps = tuple(epsilons) if epsilons else sim.epsilons
     for e in eps:
         _positive("--epsilon", e)
     rate = control.max_turn_rate
     stamp = time.strftime("%Y%m%d-%H%M%S")
-    law = _sampled_law(mission, noise_std, heading_noise_deg, filter, search, sampled)
+    law = _sampled_law(mission, noise_std, heading_noise_deg, filter, search, sampled, gradient)
     _continuous_only(law, heading, feed, outages)
     method = _integrator(mission, integrator, feed)
     return ex.Experiment(
@@ -109,9 +103,22 @@ def experiment_for(mission: Mission | None = None, *, swarms: int | None = None,
         centroid_std=sim.centroid_std, radius=sim.radius, k_gamma_compare=sim.k_gamma_compare,
         out=out if out is not None else Path(mission.run.out) / f"sim-{stamp}",
         outages=tuple(outages), rejoin=rejoin, heading=heading, feed_forward=feed, start=start,
-        start_file=start_file, law=law, integrator=method,
+        start_file=start_file, law=law, integrator=method, gradient=gradient,
         rtol=_tolerance(_pick(rtol, sim.rtol)),
     )
+
+
+def _count_and_kind(mission: Mission, swarms, dynamics, start) -> tuple[int, str]:
+    """How many swarms (the given ones' count) and which dynamics; FleetError if bad."""
+    count = _pick(swarms, mission.sim.swarms) if start is None else len(start[0])
+    if start is not None and swarms is not None and swarms != count:
+        raise FleetError(f"--swarms {swarms}: the initial swarms are {count}; leave it out")
+    if count < 1:
+        raise FleetError(f"--swarms must be at least 1, got {count}")
+    kind = _pick(dynamics, mission.sim.dynamics)
+    if kind not in ("free", "unicycle", "both"):
+        raise FleetError(f"dynamics {kind!r}: expected free, unicycle or both")
+    return count, kind
 
 
 def _pick(value, default):
@@ -127,6 +134,21 @@ def _heading_and_feed(mission: Mission, heading, feed_forward) -> tuple[str, str
     if feed not in ("none", "estimate", "exact"):
         raise FleetError(f"feed-forward {feed!r}: expected none, estimate or exact")
     return heading, feed
+
+
+def _gradient(mission: Mission, gradient, heading: str, feed: str) -> str:
+    """How L_hat is formed: the mission's, or the override; FleetError for an unknown one, or
+    "curvature" with what needs the analytic omega_d of the paper's L_hat."""
+    from fleet.core.seeking import GRADIENTS
+
+    gradient = mission.control.gradient if gradient is None else gradient
+    if gradient not in GRADIENTS:
+        raise FleetError(f"gradient {gradient!r}: expected one of {', '.join(GRADIENTS)}")
+    if gradient != "paper" and (feed == "exact" or heading == "augmented"):
+        what = 'feed-forward "exact"' if feed == "exact" else "heading \"augmented\""
+        raise FleetError(f'gradient {gradient!r} cannot fly {what}: the analytic omega_d is '
+                         'that of the paper\'s L_hat (use feed-forward "estimate")')
+    return gradient
 
 
 def _tolerance(rtol: float) -> float:
@@ -158,7 +180,8 @@ def _continuous_only(law, heading: str, feed: str, outages) -> None:
                      "station does)")
 
 
-def _sampled_law(mission: Mission, noise_std, heading_noise_deg, filter, search, sampled):
+def _sampled_law(mission: Mission, noise_std, heading_noise_deg, filter, search, sampled,
+                 gradient: str = "paper"):
     """The sampled law (fleet.sim.sampled) of `mission` with the overrides, or None when the
     unicycles fly the continuous law (no noise, filter, search nor `sampled`). Its guidance is
     the station's (fleet.mission.layers.guidance_settings); the sampled law flies it at the
@@ -185,7 +208,8 @@ def _sampled_law(mission: Mission, noise_std, heading_noise_deg, filter, search,
     if not (on or noise > 0 or turn > 0 or kind != "none" or pattern != "none"):
         return None
     guidance = guidance_settings(mission, noise_std=float(noise),
-                                 heading_noise=math.radians(turn), filter=kind, search=pattern)
+                                 heading_noise=math.radians(turn), filter=kind, search=pattern,
+                                 gradient=gradient)
     return SampledLaw(tick=1.0 / control.rate_hz, guidance=guidance, seed=mission.sensor.seed)
 
 
@@ -211,7 +235,7 @@ def simulate(mission: Mission | ex.Experiment | None = None, **overrides) -> Sim
     """Run the experiment of `mission` (or a ready Experiment) with `overrides` (see
     `experiment_for`: swarms, dynamics, epsilons, k_gamma, speed, duration, dt, seed,
     outages, rejoin, heading, feed_forward, initial, noise_std, heading_noise_deg, filter,
-    search, sampled, integrator, rtol); writes nothing. The same seeds ([sim] seed for the
+    search, sampled, integrator, rtol, gradient); writes nothing. The same seeds ([sim] seed for the
     swarms, [sensor] seed for the noise) give the same result."""
     exp = mission if isinstance(mission, ex.Experiment) else experiment_for(mission, **overrides)
     results, summaries, positions, headings = ex.run(exp)

@@ -25,14 +25,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--k-gamma", type=float, help="turn gain k_gamma, 1/s")
     parser.add_argument("--speed", type=float, help="unicycle speed u_r, m/s")
     parser.add_argument("--duration", type=float, help="simulated seconds")
-    parser.add_argument("--dt", type=float, help="RK4 step, seconds (--integrator rk4, the "
-                        "feed-forward estimate's tick, and the outage rows)")
-    parser.add_argument("--integrator", choices=("auto", "rk45", "rk4"),
-                        help="the continuous law's integrator: adaptive Dormand-Prince 5(4) per "
-                        "swarm (rk45, to --rtol; agrees with a tight solve_ivp swarm by swarm), "
-                        "fixed-step RK4 (rk4, faster), or auto (rk45 without a feed-forward, "
-                        "rk4 with one)")
-    parser.add_argument("--rtol", type=float, help="rk45's tolerance (default 1e-9)")
     parser.add_argument("--epsilon", type=float, action="append",
                         help="source neighbourhood radius in metres (repeatable)")
     parser.add_argument("--seed", type=int, help="random seed of the swarms")
@@ -42,15 +34,41 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="robot ROBOT (1-based, in every swarm) out of contact from START to "
                         "END s (END left out: lost for good; START 0: a late joiner); adds a "
                         "row of wrapped-heading unicycles with these outages (repeatable)")
+    parser.add_argument("--rejoin", choices=("gate", "immediate"), default="gate",
+                        help="a robot back in contact enters the sums once inside the formation "
+                        "(gate, as the station) or at once (immediate)")
+    parser.add_argument("--initial", type=Path, metavar="FILE.npz",
+                        help="fly exactly these swarms: arrays positions (S, N, 2) m, headings "
+                        "(S, N) rad, optional field (the [field] table as JSON)")
+    _law_flags(parser)
+    _sensor_flags(parser)
+    parser.set_defaults(func=handler)
+
+
+def _law_flags(parser: argparse.ArgumentParser) -> None:
+    """The flags of the law: its heading error, feed-forward and L_hat, and its integration."""
     parser.add_argument("--heading", choices=("wrapped", "augmented"),
                         help="the unicycles' heading error: wrapped into (-pi, pi] as the "
                         "station flies (default), or the paper's augmented eq. 9 from delta(0)")
     parser.add_argument("--feed-forward", choices=("none", "estimate", "exact"),
                         help="omega_i = -k_gamma delta_i + A: none (the paper's A = 0), "
                         "estimate (A from the turn of m_d, as the station) or exact (omega_d)")
-    parser.add_argument("--initial", type=Path, metavar="FILE.npz",
-                        help="fly exactly these swarms: arrays positions (S, N, 2) m, headings "
-                        "(S, N) rad, optional field (the [field] table as JSON)")
+    parser.add_argument("--gradient", choices=("paper", "curvature"),
+                        help="L_hat as eq. 4 (paper), or less its curvature term (curvature: "
+                        "the swarm closes on the source, not where its formation's L_hat "
+                        "vanishes)")
+    parser.add_argument("--integrator", choices=("auto", "rk45", "rk4"),
+                        help="the continuous law's integrator: adaptive Dormand-Prince 5(4) per "
+                        "swarm (rk45, to --rtol; agrees with a tight solve_ivp swarm by swarm), "
+                        "fixed-step RK4 (rk4, faster), or auto (rk45 without a feed-forward, "
+                        "rk4 with one)")
+    parser.add_argument("--rtol", type=float, help="rk45's tolerance (default 1e-9)")
+    parser.add_argument("--dt", type=float, help="RK4 step, seconds (--integrator rk4, the "
+                        "feed-forward estimate's tick, and the outage rows)")
+
+
+def _sensor_flags(parser: argparse.ArgumentParser) -> None:
+    """The flags of the sampled law's sensor, filter and search, and of --compare."""
     parser.add_argument("--noise-std", type=float, metavar="STD",
                         help="Gaussian noise on every reading, field units (default [sensor] "
                         "noise_std); the unicycles then fly the law sampled at [control] "
@@ -68,10 +86,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="also fly the baselines of what this run adds: the same swarms "
                         "without the feed-forward, and at 0-2 times the noise with the raw and "
                         "the robust L_hat (feedforward.png, noise.png, summary.json 'compare')")
-    parser.add_argument("--rejoin", choices=("gate", "immediate"), default="gate",
-                        help="a robot back in contact enters the sums once inside the formation "
-                        "(gate, as the station) or at once (immediate)")
-    parser.set_defaults(func=handler)
 
 
 def experiment(args: argparse.Namespace):
@@ -91,7 +105,8 @@ def experiment(args: argparse.Namespace):
         rejoin=args.rejoin, heading=args.heading,
         feed_forward=args.feed_forward, initial=args.initial, out=args.out,
         noise_std=args.noise_std, heading_noise_deg=args.heading_noise, filter=args.filter,
-        search=args.search, sampled=args.sampled, integrator=args.integrator, rtol=args.rtol)
+        search=args.search, sampled=args.sampled, integrator=args.integrator, rtol=args.rtol,
+        gradient=args.gradient)
 
 
 def handler(args: argparse.Namespace) -> int:

@@ -25,7 +25,8 @@ class ControllerConfig:
     None. epsilon: metres. hold: seconds within epsilon that count as arrived (0: first entry).
     feed_forward, feed_tau, noise_std: the feed-forward of omega_d (fleet.core.feedforward).
     guidance: the noise-robust L_hat and the faint-plume search (fleet.core.guidance), None
-    for the paper's law as it is."""
+    for the paper's law as it is. gradient: how L_hat is formed, "paper" (eq. 4) or
+    "curvature" (eq. 4 less its curvature term; fleet.core.seeking.reading_weights)."""
 
     k_gamma: float
     max_rate: float = math.inf
@@ -37,6 +38,7 @@ class ControllerConfig:
     feed_tau: float = 0.2  # s, the estimate's low-pass time constant
     noise_std: float = 0.0  # the readings' noise std, for the estimate's fade
     guidance: GuidanceConfig | None = None
+    gradient: str = "paper"
 
 
 class SwarmController:
@@ -123,7 +125,8 @@ class SwarmController:
         self._tick_t = t
         weight = 0.0
         if valid:
-            noise = (feedforward.noise_level(self.config.noise_std, positions)
+            noise = (feedforward.noise_level(self.config.noise_std, positions,
+                                             self.config.gradient)
                      if self._noise is None else self._noise)
             weight = feedforward.trust(l_hat, noise, True)
         return float(self._turn.update(np.asarray(m_d), valid, max(dt, 0.0), weight))
@@ -169,7 +172,7 @@ class SwarmController:
         centroid = seeking.centroid(positions)
         degen = float(seeking.degeneracy(positions))
         l_hat, m_d, valid, delta, omega = seeking.step_command(
-            positions, headings, values, cfg.k_gamma, cfg.max_rate, self._m_d
+            positions, headings, values, cfg.k_gamma, cfg.max_rate, self._m_d, cfg.gradient
         )
         valid = bool(valid) and n >= 3
         if n < 3 and self._m_d is not None:

@@ -31,6 +31,7 @@ import math
 import numpy as np
 
 from fleet.angles import wrap_pi
+from fleet.core import seeking
 
 MODES = ("none", "estimate", "exact")
 FADE = (2.0, 4.0)  # |L_hat| over its noise level: no trust below the first, full above the second
@@ -41,11 +42,18 @@ def default_limit(k_gamma: float) -> float:
     return float(k_gamma) * math.pi / 2
 
 
-def noise_level(noise_std: float, positions: np.ndarray) -> np.ndarray:
+def noise_level(noise_std: float, positions: np.ndarray, gradient: str = "paper"
+                ) -> np.ndarray:
     """The size |L_hat| takes from reading noise alone: sigma_noise sqrt(sum |x_i|^2) / (N D^2)
     for independent reading errors of std `noise_std` at positions (..., N, 2) metres -> (...).
+    With gradient "curvature" (fleet.core.seeking.reading_weights), sqrt(sum |a_i|^2) in place
+    of the paper's sqrt(sum |x_i|^2) / (N D^2): L_hat is linear in the readings either way.
     """
     positions = np.asarray(positions, dtype=float)
+    if gradient != "paper":
+        a = seeking.reading_weights(positions, gradient=gradient)
+        total = np.sqrt(np.einsum("...ni,...ni->...", a, a))
+        return np.where(total > 0, noise_std * total, np.inf)
     x = positions - positions.mean(axis=-2, keepdims=True)
     r2 = np.einsum("...ni,...ni->...n", x, x)
     d2 = np.max(r2, axis=-1)

@@ -25,7 +25,8 @@ class GuidanceConfig:
     search: "none" or "square" (fleet.core.search), with search_after seconds (0: default)
     and search_spacing metres (0: default). hessian: the field's Hessian bound (field units
     per m^2), scale its length scale (metres, fleet.core.fields.length_scale), speed u_r m/s,
-    k_gamma 1/s, max_rate the turn-rate limit rad/s (the search's spacing)."""
+    k_gamma 1/s, max_rate the turn-rate limit rad/s (the search's spacing). gradient: how
+    L_hat was formed (fleet.core.seeking.GRADIENTS), for its noise and reading scale."""
 
     noise_std: float = 0.0
     heading_noise: float = 0.0
@@ -38,6 +39,7 @@ class GuidanceConfig:
     speed: float = 1.0
     k_gamma: float = 1.0
     max_rate: float = math.inf
+    gradient: str = "paper"
 
     @property
     def plain(self) -> bool:
@@ -84,7 +86,8 @@ class Guidance:
         tick's L_hat (from those readings; the simulator may have turned it by its heading
         noise), dt seconds since the previous tick, fallback (..., 2) the previous m_d."""
         cfg = self.config
-        noise = noise_level(cfg.noise_std, positions) if cfg.noise_std > 0 else 0.0
+        noise = (noise_level(cfg.noise_std, positions, cfg.gradient) if cfg.noise_std > 0
+                 else 0.0)
         if self.filter is not None:
             seen = np.where(np.isfinite(self.filter.variance)[..., None], self.filter.value, l_hat)
             r = robust.measurement_variance(noise, seen, cfg.heading_noise)
@@ -97,8 +100,8 @@ class Guidance:
             used = l_hat
             variance = robust.measurement_variance(noise, l_hat, cfg.heading_noise)
         snr = robust.snr(used, variance)
-        m_d, valid = seeking.guiding_direction(used, fallback,
-                                               scale=seeking.reading_scale(positions, values))
+        m_d, valid = seeking.guiding_direction(
+            used, fallback, scale=seeking.reading_scale(positions, values, gradient=cfg.gradient))
         searching = np.zeros(np.shape(valid), dtype=bool)
         if self.search is not None:
             centre = seeking.centroid(positions)

@@ -18,6 +18,11 @@ import numpy as np
 
 from fleet.angles import wrap_pi
 
+# How L_hat is formed from the readings: eq. 4 as the paper has it, or less its curvature term
+# (`curvature_weights`, [control] gradient).
+GRADIENTS = ("paper", "curvature")
+CURVATURE_RIDGE = 1e-3  # of sum q_i^2: how far the curvature fit may lean on a near-circle
+
 
 def centroid(positions: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
     """r_c = 1/N sum r_i. positions (..., N, 2) metres -> (..., 2) metres. With `weights`
@@ -53,12 +58,14 @@ def _scale(n, d: np.ndarray) -> np.ndarray:
 
 
 def ascending_direction(positions: np.ndarray, values: np.ndarray,
-                        weights: np.ndarray | None = None) -> np.ndarray:
+                        weights: np.ndarray | None = None, gradient: str = "paper"
+                        ) -> np.ndarray:
     """L_hat(r_c, X) = 1/(N D^2) sum_i sigma(r_i) (r_i - r_c)   (paper eq. 4).
 
     positions: (..., N, 2) metres ENU; values: (..., N) the readings sigma(r_i).
     weights: (..., N) of 0 and 1, or None for all: the robots in the sums (the others are
-    absent: N, r_c and D are those of the robots weighted 1).
+    absent: N, r_c and D are those of the robots weighted 1). gradient: "paper" (eq. 4) or
+    "curvature" (eq. 4 less its curvature term, `reading_weights`).
     Returns (..., 2), field units per metre.
     """
     positions = np.asarray(positions, dtype=float)
@@ -73,6 +80,8 @@ def ascending_direction(positions: np.ndarray, values: np.ndarray,
         n = np.sum(weights, axis=-1)
         mean = np.einsum("...n,...n->...", weights, values) / np.where(n > 0, n, 1.0)
         centred = np.where(weights > 0, values - mean[..., None], 0.0)
+    if gradient != "paper":  # the a_i sum to 0 as well
+        return np.einsum("...n,...ni->...i", centred, _weights(x, d, n, weights, gradient))
     s = np.einsum("...n,...ni->...i", centred, x)
     return s * _scale(n, d)[..., None]
 
@@ -91,11 +100,14 @@ def exact_ascending_direction(positions: np.ndarray, grad_centroid: np.ndarray) 
 
 
 def reading_scale(positions: np.ndarray, values: np.ndarray,
-                  weights: np.ndarray | None = None) -> np.ndarray:
+                  weights: np.ndarray | None = None, gradient: str = "paper") -> np.ndarray:
     """1/(N D^2) sum_i |sigma(r_i)| |x_i|: the size L_hat would have if every reading pulled
     the same way; |L_hat| far below it means the readings cancel. (..., N, 2), (..., N) -> (...).
-    `weights` as for ascending_direction."""
+    `weights` and `gradient` as for ascending_direction (|a_i| in place of |x_i| / (N D^2))."""
     positions = np.asarray(positions, dtype=float)
+    if gradient != "paper":
+        a = np.linalg.norm(reading_weights(positions, weights, gradient), axis=-1)
+        return np.einsum("...n,...n->...", np.abs(np.asarray(values, dtype=float)), a)
     x, d = _offsets(positions, weights)
     s = np.einsum("...n,...n->...", np.abs(np.asarray(values, dtype=float)),
                   np.linalg.norm(x, axis=-1))
@@ -186,13 +198,76 @@ def step_command(
     k_gamma: float,
     max_rate: float | None = None,
     previous_m_d: np.ndarray | None = None,
+    gradient: str = "paper",
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """One tick of the unicycle controller (Theorem 3.5 with m_hat_d, eq. 11).
 
-    positions (..., N, 2) metres, headings (..., N) rad, values (..., N) readings.
+    positions (..., N, 2) metres, headings (..., N) rad, values (..., N) readings; gradient
+    as for ascending_direction.
     Returns (l_hat (..., 2), m_d (..., 2), valid (...), delta (..., N), omega (..., N) rad/s).
     """
-    l_hat = ascending_direction(positions, values)
-    m_d, valid = guiding_direction(l_hat, previous_m_d, scale=reading_scale(positions, values))
+    l_hat = ascending_direction(positions, values, gradient=gradient)
+    m_d, valid = guiding_direction(l_hat, previous_m_d,
+                                   scale=reading_scale(positions, values, gradient=gradient))
     delta = heading_error(headings, m_d)
     return l_hat, m_d, valid, delta, turn_rate(delta, k_gamma, max_rate)
+
+
+def reading_weights(positions: np.ndarray, weights: np.ndarray | None = None,
+                    gradient: str = "paper") -> np.ndarray:
+    """a_i (..., N, 2), the weight of each reading in L_hat = sum_i sigma(r_i) a_i.
+
+    "paper": a_i = x_i / (N D^2), eq. 4. "curvature": the same less the curvature term
+    (`curvature_weights`), so that L_hat is the paper's exact L (Prop. 2.3) wherever the field
+    is a quadratic with an isotropic Hessian around the swarm. Both sum to 0 over the robots,
+    so a common offset of the readings changes nothing. `weights` as for ascending_direction
+    (absent robots weigh 0).
+    """
+    positions = np.asarray(positions, dtype=float)
+    x, d = _offsets(positions, weights)
+    n = positions.shape[-2] if weights is None else np.sum(weights, axis=-1)
+    return _weights(x, d, n, weights, gradient)
+
+
+def _weights(x, d, n, weights, gradient: str) -> np.ndarray:
+    if gradient not in GRADIENTS:
+        raise ValueError(f"gradient must be one of {GRADIENTS}, got {gradient!r}")
+    a = x - curvature_weights(x, weights) if gradient == "curvature" else x
+    return a * _scale(n, d)[..., None, None]
+
+
+def curvature_weights(x: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
+    """The part of x_i (..., N, 2) that carries the field's curvature into L_hat.
+
+    Around the centroid sigma(r_i) = s + g . x_i + x_i^T H x_i / 2 + ...; eq. 4 reads
+    C g / (N D^2) (C = sum x_i x_i^T) plus sum_i x_i (x_i^T H x_i) / (2 N D^2), which does not
+    vanish at the source unless the formation is symmetric: the swarm parks where the two
+    cancel (the README measures it). With H = h I the second sum is h p / 2, p = sum q_i x_i,
+    q_i = |x_i|^2 - mean |x|^2: fitting sigma_i = s + g . x_i + c q_i by least squares
+    (four unknowns; N >= 4) and keeping C g takes it out. In closed form C g = sum_i sigma_i
+    (x_i - p w_i) with w_i = u_i / sum_j u_j^2, u_i = q_i - p^T C^-1 x_i: this returns
+    p w_i (..., N, 2). Where the q_i are a linear function of the x_i (robots on one circle,
+    fewer than four) the curvature cannot be told from the gradient; a ridge of
+    CURVATURE_RIDGE sum q_i^2 added to sum u_j^2 fades the correction out smoothly on the way
+    there (it is 0 on a circle, for a collinear swarm and under four robots: eq. 4 as it is).
+    """
+    w = np.ones(x.shape[:-1]) if weights is None else (np.asarray(weights) > 0) * 1.0
+    n = np.sum(w, axis=-1)
+    r2 = np.einsum("...ni,...ni->...n", x, x)
+    mean = np.einsum("...n,...n->...", w, r2) / np.where(n > 0, n, 1.0)
+    q = (r2 - mean[..., None]) * w
+    c_xx = np.einsum("...n,...n->...", x[..., 0], x[..., 0])
+    c_xy = np.einsum("...n,...n->...", x[..., 0], x[..., 1])
+    c_yy = np.einsum("...n,...n->...", x[..., 1], x[..., 1])
+    det = c_xx * c_yy - c_xy * c_xy
+    p = np.einsum("...n,...ni->...i", q, x)
+    ok = det > 1e-12 * np.square(c_xx + c_yy)
+    inv = 1.0 / np.where(ok, det, 1.0)
+    cp = np.stack([(c_yy * p[..., 0] - c_xy * p[..., 1]) * inv,
+                   (c_xx * p[..., 1] - c_xy * p[..., 0]) * inv], axis=-1)  # C^-1 p
+    u = q - np.einsum("...ni,...i->...n", x, cp) * w
+    s = np.einsum("...n,...n->...", u, u)
+    big_q = np.einsum("...n,...n->...", q, q)
+    ok = ok & (n >= 4) & (s > 0)
+    scale = np.where(ok, 1.0 / np.where(ok, s + CURVATURE_RIDGE * big_q, 1.0), 0.0)
+    return p[..., None, :] * (u * scale[..., None])[..., None]

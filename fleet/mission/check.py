@@ -13,7 +13,7 @@ from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
-from fleet.core import feedforward, robust, search
+from fleet.core import feedforward, robust, search, seeking
 from fleet.errors import LinkError, MissionError
 from fleet.link.endpoint import parse_endpoint
 from fleet.link.signing import load_key
@@ -38,6 +38,7 @@ _CHOICES = {
     ("control", "feed_forward"): feedforward.MODES,
     ("control", "filter"): robust.FILTERS,
     ("control", "search"): search.MODES,
+    ("control", "gradient"): seeking.GRADIENTS,
     ("run", "end"): ("loiter", "rtl"),
     ("vehicles", "kind"): ("fake", "endpoints"),
     ("sensor", "source"): ("model", "vehicle"),

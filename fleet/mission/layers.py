@@ -72,6 +72,7 @@ def controller_config(mission: Mission, k_gamma: float | None = None,
         epsilon=mission.run.epsilon, hold=mission.run.hold, feed_forward=c.feed_forward,
         feed_tau=c.feed_tau or 2.0 / c.rate_hz, noise_std=mission.sensor.noise_std,
         guidance=guidance_config(mission, k_gamma, max_turn_rate(mission, profile)),
+        gradient=c.gradient,
     )
 
 
@@ -88,10 +89,12 @@ def guidance_config(mission: Mission, k_gamma: float | None = None,
 def guidance_settings(mission: Mission, k_gamma: float | None = None,
                       max_rate: float = math.inf, *, noise_std: float | None = None,
                       heading_noise: float = 0.0, filter: str | None = None,
-                      search: str | None = None) -> GuidanceConfig:
+                      search: str | None = None, gradient: str | None = None
+                      ) -> GuidanceConfig:
     """The guidance of `mission` as guidance_config builds it, even when it is plain, with
     what-if overrides of the readings' noise std (field units), the filter and the search,
-    and a bearing error on L_hat of up to `heading_noise` rad (fleet sim's sampled law)."""
+    and a bearing error on L_hat of up to `heading_noise` rad (fleet sim's sampled law), and
+    of how L_hat is formed (`gradient`)."""
     c, field = mission.control, mission.field_model
     return GuidanceConfig(
         noise_std=mission.sensor.noise_std if noise_std is None else noise_std,
@@ -99,7 +102,8 @@ def guidance_settings(mission: Mission, k_gamma: float | None = None,
         search=c.search if search is None else search, search_after=c.search_after,
         search_spacing=c.search_spacing, hessian=field.hessian_bound,
         scale=length_scale(field), speed=c.speed,
-        k_gamma=c.k_gamma if k_gamma is None else k_gamma, max_rate=max_rate)
+        k_gamma=c.k_gamma if k_gamma is None else k_gamma, max_rate=max_rate,
+        gradient=c.gradient if gradient is None else gradient)
 
 
 def controller(mission: Mission, k_gamma: float | None = None,

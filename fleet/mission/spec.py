@@ -56,6 +56,9 @@ class ControlSpec:
     square where no gradient stands out of the noise, fleet.core.search); search_after:
     seconds untrusted before a search starts, search_spacing: the square's leg unit, metres
     (0: derived, see fleet.core.search).
+    gradient: how L_hat is formed from the readings: "paper" (eq. 4) or "curvature" (eq. 4
+    less its curvature term, so the swarm closes on the source itself rather than where its
+    formation's L_hat vanishes; four vehicles or more; fleet.core.seeking.reading_weights).
     """
 
     k_gamma: float = 1.0
@@ -70,6 +73,7 @@ class ControlSpec:
     search: str = "none"
     search_after: float = 0.0
     search_spacing: float = 0.0
+    gradient: str = "paper"
 
 
 @dataclass(frozen=True)

@@ -47,9 +47,11 @@ HEADINGS = ("wrapped", "augmented")
 
 @dataclass(frozen=True)
 class FreeDynamics:
-    """r_i' = L_hat (exact=False, measurable) or r_i' = L (exact=True, Prop. 2.3) for all i."""
+    """r_i' = L_hat (exact=False, measurable) or r_i' = L (exact=True, Prop. 2.3) for all i;
+    L_hat formed as `gradient` says (fleet.core.seeking.GRADIENTS)."""
 
     exact: bool = False
+    gradient: str = "paper"
 
 
 @dataclass(frozen=True)
@@ -62,6 +64,7 @@ class UnicycleDynamics:
     heading: str = "wrapped"
     feed_forward: str = "none"  # "none", "estimate" or "exact" (fleet.core.feedforward)
     feed_tau: float = 0.0  # s, the estimate's low-pass time constant (0: two steps)
+    gradient: str = "paper"  # how L_hat is formed (fleet.core.seeking.GRADIENTS)
 
     def __post_init__(self) -> None:
         if self.heading not in HEADINGS:
@@ -69,6 +72,14 @@ class UnicycleDynamics:
         if self.feed_forward not in feedforward.MODES:
             raise ValueError(f"feed_forward must be one of {feedforward.MODES}, got "
                              f"{self.feed_forward!r}")
+        if self.gradient not in seeking.GRADIENTS:
+            raise ValueError(f"gradient must be one of {seeking.GRADIENTS}, got "
+                             f"{self.gradient!r}")
+        if self.gradient != "paper" and (self.feed_forward == "exact"
+                                         or self.heading == "augmented"):
+            raise ValueError("the analytic omega_d (the feed-forward \"exact\", the augmented "
+                             "heading) is that of the paper's L_hat: fly them with gradient "
+                             "\"paper\"")
 
     @property
     def deformation_bound(self) -> float:
@@ -107,10 +118,10 @@ def _unicycle_rhs(field, dyn: UnicycleDynamics, pos, alpha, theta, bias=None, se
     ("estimate"), or none. `seen`, a dict, receives L_hat, m_d and valid.
     """
     values = field.value(pos)
-    l_hat = seeking.ascending_direction(pos, values)
+    l_hat = seeking.ascending_direction(pos, values, gradient=dyn.gradient)
     last = np.stack([np.cos(theta), np.sin(theta)], axis=-1)
-    m_d, valid = seeking.guiding_direction(l_hat, fallback=last,
-                                           scale=seeking.reading_scale(pos, values))
+    m_d, valid = seeking.guiding_direction(
+        l_hat, fallback=last, scale=seeking.reading_scale(pos, values, gradient=dyn.gradient))
     if dyn.heading == "augmented":
         # theta_d = branch of angle(m_d) nearest theta; delta_* = a - theta_d.
         delta = (alpha - theta[..., None]) + seeking.heading_error(theta[..., None], m_d)
@@ -145,7 +156,7 @@ def _free_velocity(field, dyn: FreeDynamics, centre, offsets):
     pos = centre[..., None, :] + offsets
     if dyn.exact:
         return seeking.exact_ascending_direction(pos, field.gradient(centre))
-    return seeking.ascending_direction(pos, field.value(pos))
+    return seeking.ascending_direction(pos, field.value(pos), gradient=dyn.gradient)
 
 
 def swarm_major(a) -> np.ndarray:
@@ -166,10 +177,11 @@ def step_count(duration: float, dt: float) -> int:
     return max(1, int(np.ceil(duration / dt - 1e-9)))
 
 
-def _initial_theta(field, pos) -> np.ndarray:
+def _initial_theta(field, pos, gradient: str = "paper") -> np.ndarray:
     values = field.value(pos)
-    m_d, _ = seeking.guiding_direction(seeking.ascending_direction(pos, values),
-                                       scale=seeking.reading_scale(pos, values))
+    m_d, _ = seeking.guiding_direction(
+        seeking.ascending_direction(pos, values, gradient=gradient),
+        scale=seeking.reading_scale(pos, values, gradient=gradient))
     return np.arctan2(m_d[..., 1], m_d[..., 0])
 
 
@@ -242,7 +254,7 @@ class _System:
         if self.unicycle:
             if headings is None:
                 raise ValueError("unicycle dynamics need headings (S, N)")
-            theta = _initial_theta(field, pos)
+            theta = _initial_theta(field, pos, dynamics.gradient)
             alpha = swarm_major(headings)
             if dynamics.heading == "augmented":  # delta_*(0) = delta(0) in (-pi, pi], eq. 9
                 alpha = swarm_major(theta[:, None] + wrap_pi(alpha - theta[:, None]))

@@ -55,6 +55,7 @@ class Experiment:
     start_file: str | None = None  # where `start` came from (--initial)
     law: SampledLaw | None = None  # the unicycles under the sampled law with noise, else None
     integrator: str = "auto"  # of the continuous law: one of INTEGRATORS
+    gradient: str = "paper"  # how L_hat is formed (fleet.core.seeking.GRADIENTS)
     rtol: float = 1e-9  # rk45's tolerance, relative and absolute
 
     @property
@@ -71,7 +72,7 @@ class Experiment:
         """The unicycle dynamics of this experiment (with another gain, for Figure 6)."""
         return sim.UnicycleDynamics(self.speed, self.k_gamma if k_gamma is None else k_gamma,
                                     self.max_rate, heading=self.heading,
-                                    feed_forward=self.feed_forward)
+                                    feed_forward=self.feed_forward, gradient=self.gradient)
 
     def initial(self) -> tuple[np.ndarray, np.ndarray]:
         """The swarms: positions (S, N, 2) metres and headings (S, N) radians, the given ones
@@ -87,7 +88,7 @@ def run(exp: Experiment) -> tuple[dict, dict, np.ndarray, np.ndarray]:
     initial positions and headings."""
     pos, headings = exp.initial()
     record = np.arange(min(PLOTTED, exp.swarms))
-    models = {"free": sim.FreeDynamics(), "unicycle": exp.unicycle()}
+    models = {"free": sim.FreeDynamics(gradient=exp.gradient), "unicycle": exp.unicycle()}
     results, summaries = {}, {}
     for dyn in exp.dynamics:
         started = time.perf_counter()
@@ -154,6 +155,7 @@ def table(summaries: dict, exp: Experiment) -> str:
         f" and 90th percentile; orbit: median over swarms of the mean centroid distance over the"
         f" last 20% of {exp.duration:g} s; deform: largest max|x_i(t) - x_i(0)|; unicycles"
         f" with the {exp.heading} heading error, feed-forward {exp.feed_forward}"
+        + ("" if exp.gradient == "paper" else f", L_hat less its {exp.gradient} term")
         + ("" if exp.law is not None else f"; {integrator_text(exp)}")
         + ("" if exp.law is None else "; " + law_text(exp.law))
         + ("" if exp.start_file is None else f"; swarms from {exp.start_file}")
@@ -198,6 +200,7 @@ def summary(exp: Experiment, summaries: dict, figures: list[Path],
         "deformation_bound": exp.unicycle().deformation_bound,
         "heading": exp.heading,
         "feed_forward": exp.feed_forward,
+        "gradient": exp.gradient,
         "integrator": None if exp.law is not None else exp.method,
         "rtol": exp.rtol if exp.law is None and exp.method == "rk45" else None,
         "initial": exp.start_file,

@@ -89,10 +89,11 @@ class _Law:
         values = self.field.value(pos)
         if cfg.noise_std > 0:
             values = values + self.rng.normal(0.0, cfg.noise_std, values.shape)
-        l_hat = _turned(seeking.ascending_direction(pos, values), cfg.heading_noise, self.rng)
+        l_hat = _turned(seeking.ascending_direction(pos, values, gradient=cfg.gradient),
+                        cfg.heading_noise, self.rng)
         if self.first:  # the first direction: no previous one to hold
             self.m_d, _ = seeking.guiding_direction(
-                l_hat, scale=seeking.reading_scale(pos, values))
+                l_hat, scale=seeking.reading_scale(pos, values, gradient=cfg.gradient))
         g = self.guidance.step(pos, values, l_hat, 0.0 if self.first else self.h, self.m_d)
         self.first = False
         self.m_d = np.where((g.valid | g.searching)[:, None], g.m_d, self.m_d)
