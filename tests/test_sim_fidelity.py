@@ -90,7 +90,6 @@ def test_the_wrapped_form_matches_a_tight_rk45_reference_swarm_by_swarm(tmp_path
                  str(tmp_path / "sim"), cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     summary = json.loads((tmp_path / "sim" / "summary.json").read_text())
-    assert summary["integrator"] == "rk45"
     times = summary["per_swarm"]["unicycle"]["time"]
     mine = np.array([[np.nan if times[e][i] is None else times[e][i] for e in ("1", "2")]
                      for i in range(30)])
@@ -100,6 +99,7 @@ def test_the_wrapped_form_matches_a_tight_rk45_reference_swarm_by_swarm(tmp_path
                                            atol=1e-10).first_time[0] for i in range(30)])
     assert np.isfinite(ref).sum() > 50  # most come within both epsilons in the minute
     np.testing.assert_allclose(mine, ref, atol=0.01)  # every swarm; NaN (never) matches NaN
+    assert summary["integrator"] == "rk45" and summary["rtol"] == 1e-9
 
 
 def test_rk4_stays_a_choice_and_rk45_refuses_the_sampled_estimate(paper):
