@@ -113,7 +113,7 @@ def test_rk4_stays_a_choice_and_rk45_refuses_the_sampled_estimate(paper):
     estimate = api.simulate(paper, swarms=5, dynamics="unicycle", duration=10.0,
                             feed_forward="estimate")
     assert estimate.summary()["integrator"] == "rk4"  # auto: rk4 under a feed-forward
-    with pytest.raises(FleetError, match='rk45.*feed-forward "estimate"'):
+    with pytest.raises(FleetError, match='rk45" cannot fly the feed-forward "estimate"'):
         api.simulate(paper, swarms=5, feed_forward="estimate", integrator="rk45")
 
 

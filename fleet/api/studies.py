@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from fleet.errors import FleetError
+from fleet.mission.ranges import RANGES
 from fleet.mission.spec import Mission
 from fleet.sim import experiment as ex
 from fleet.sim.outages import Outage
@@ -152,20 +153,25 @@ def _gradient(mission: Mission, gradient, heading: str, feed: str) -> str:
 
 
 def _tolerance(rtol: float) -> float:
-    if not (math.isfinite(rtol) and 0 < rtol <= 1e-3):
-        raise FleetError(f"--rtol must be within (0, 1e-3], got {rtol:g}")
+    low, high, _ = RANGES["sim", "rtol"]
+    if not (math.isfinite(rtol) and low <= rtol <= high):
+        raise FleetError(f"--rtol must be within [{low:g}, {high:g}], got {rtol:g}")
     return rtol
 
 
 def _integrator(mission: Mission, integrator, feed: str) -> str:
     """The continuous law's integrator: the mission's, or the override; FleetError for an
-    unknown one, or rk45 asked for the feed-forward estimate (a filter ticking every dt)."""
+    unknown one, or rk45 asked for a feed-forward (the estimate is a filter ticking every dt;
+    the exact omega_d is unbounded where L_hat vanishes, and the steps would shrink to
+    nothing there)."""
     method = mission.sim.integrator if integrator is None else integrator
     if method not in ex.INTEGRATORS:
         raise FleetError(f"integrator {method!r}: expected one of {', '.join(ex.INTEGRATORS)}")
-    if method == "rk45" and feed == "estimate":
-        raise FleetError('integrator "rk45" cannot fly the feed-forward "estimate": the '
-                         "estimate is a filter ticking once per fixed step (use rk4 or auto)")
+    if method == "rk45" and feed != "none":
+        why = ("a filter ticking once per fixed step" if feed == "estimate" else
+               "unbounded where L_hat vanishes")
+        raise FleetError(f'integrator "rk45" cannot fly the feed-forward "{feed}" ({why}): '
+                         "use rk4 or auto")
     return method
 
 

@@ -62,7 +62,8 @@ def _law_flags(parser: argparse.ArgumentParser) -> None:
                         "swarm (rk45, to --rtol; agrees with a tight solve_ivp swarm by swarm), "
                         "fixed-step RK4 (rk4, faster), or auto (rk45 without a feed-forward, "
                         "rk4 with one)")
-    parser.add_argument("--rtol", type=float, help="rk45's tolerance (default 1e-9)")
+    parser.add_argument("--rtol", type=float, help="rk45's tolerance (default [sim] rtol, "
+                        "1e-9)")
     parser.add_argument("--dt", type=float, help="RK4 step, seconds (--integrator rk4, the "
                         "feed-forward estimate's tick, and the outage rows)")
 

@@ -218,10 +218,10 @@ def reading_weights(positions: np.ndarray, weights: np.ndarray | None = None,
     """a_i (..., N, 2), the weight of each reading in L_hat = sum_i sigma(r_i) a_i.
 
     "paper": a_i = x_i / (N D^2), eq. 4. "curvature": the same less the curvature term
-    (`curvature_weights`), so that L_hat is the paper's exact L (Prop. 2.3) wherever the field
-    is a quadratic with an isotropic Hessian around the swarm. Both sum to 0 over the robots,
-    so a common offset of the readings changes nothing. `weights` as for ascending_direction
-    (absent robots weigh 0).
+    (`curvature_weights`), so that L_hat is the paper's exact L (Prop. 2.3), up to the ridge,
+    wherever the field is a quadratic with an isotropic Hessian around the swarm. Both sum to
+    0 over the robots, so a common offset of the readings changes nothing. `weights` as for
+    ascending_direction (absent robots weigh 0).
     """
     positions = np.asarray(positions, dtype=float)
     x, d = _offsets(positions, weights)
@@ -249,7 +249,9 @@ def curvature_weights(x: np.ndarray, weights: np.ndarray | None = None) -> np.nd
     p w_i (..., N, 2). Where the q_i are a linear function of the x_i (robots on one circle,
     fewer than four) the curvature cannot be told from the gradient; a ridge of
     CURVATURE_RIDGE sum q_i^2 added to sum u_j^2 fades the correction out smoothly on the way
-    there (it is 0 on a circle, for a collinear swarm and under four robots: eq. 4 as it is).
+    there, and shrinks it by sum u^2 / (sum u^2 + ridge) elsewhere. It is 0 on a circle and
+    under four robots (eq. 4 as it is), and where C is singular (a collinear swarm, for which
+    eq. 4 itself sees the field only along the line).
     """
     w = np.ones(x.shape[:-1]) if weights is None else (np.asarray(weights) > 0) * 1.0
     n = np.sum(w, axis=-1)

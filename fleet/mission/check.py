@@ -220,6 +220,10 @@ def parse_mission(text: str, path: Path | None = None, read_key: bool = True) ->
 
 def _cross_check(m: Mission, check: _Checker) -> None:
     s = m.swarm
+    if m.control.gradient == "curvature" and min(s.count, m.sim.robots) < 4:
+        which = "[swarm] count" if s.count < 4 else "[sim] robots"
+        raise check.fail("[control] gradient", f"'curvature' fits four unknowns and needs four "
+                         f"vehicles or more, but {which} is {min(s.count, m.sim.robots)}")
     if s.layout == "explicit":
         if not s.positions:
             raise check.fail("[swarm] positions", "layout 'explicit' needs positions")

@@ -13,7 +13,9 @@ The swarms still running are gathered each iteration, stepped together and scatt
 the cost follows the number of steps each swarm needs, not the slowest one's times all.
 Crossings of the epsilon discs are timed on the cubic Hermite curve of the centroid over each
 accepted step (fleet.sim.stats.Tracker); the recorded samples are that curve's points at the
-record times, every robot likewise. Steps are at most `record_every` s, so no step passes two.
+record times, every robot likewise. Steps are at most `record_every` s. A step that would
+shrink to nothing (under MIN_STEP of the time reached: the right-hand side has a singularity
+the error control cannot pass) stops the run with a FleetError rather than spin.
 """
 
 from __future__ import annotations
@@ -22,12 +24,13 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from fleet.errors import FleetError
 from fleet.sim.dynamics import SimResult, _free_velocity, _System, swarm_major
 from fleet.sim.stats import Tracker, hermite
 
-# Dormand & Prince (1980), the RK5(4)7M pair: nodes, stage weights, 5th-order weights (also the
-# last stage, evaluated at the new point: first same as last) and the error weights b5 - b4.
-_C = (0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0)
+# Dormand & Prince (1980), the RK5(4)7M pair: stage weights, 5th-order weights (also the last
+# stage, evaluated at the new point: first same as last) and the error weights b5 - b4. The
+# right-hand side does not depend on time (the field is still), so the nodes are not needed.
 _A = (
     (),
     (1 / 5,),
@@ -39,6 +42,7 @@ _A = (
 _B = (35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84)
 _E = (71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40)
 SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0
+MIN_STEP = 1e-12  # of max(1, t): solve_ivp's "required step size is less than spacing"
 
 
 def simulate_adaptive(
@@ -163,6 +167,12 @@ class _Run:
         grow = np.where(self.rejected[idx], 1.0, MAX_FACTOR)
         self.h[idx] = h * np.where(ok, np.minimum(grow, factor), np.maximum(MIN_FACTOR, factor))
         self.rejected[idx] = ~ok
+        stuck = ~ok & (self.h[idx] < MIN_STEP * np.maximum(1.0, t0))
+        if stuck.any():
+            s = int(idx[np.argmax(stuck)])
+            raise FleetError(f"rk45: swarm {s}'s step shrank below {MIN_STEP:g} s at "
+                             f"t = {self.t[s]:.6g} s (a singular right-hand side); "
+                             "integrate it with rk4")
         if not ok.any():
             return
         sel, moved = idx[ok], np.nonzero(ok)[0]
@@ -183,25 +193,29 @@ class _Run:
 
     def sample(self, sel, ts, hs, centroid, y0, y1, k0, k1) -> None:
         """The record times inside each accepted step: centroids and the recorded robots, on
-        the cubic Hermite curves of the step."""
-        j = np.searchsorted(self.times, ts, side="right")  # the first record time after t0
-        inside = j < len(self.times)
-        inside[inside] = self.times[j[inside]] <= ts[inside] + hs[inside] * (1 + 1e-12)
-        if not inside.any():
-            return
-        w = np.nonzero(inside)[0]
-        tau = np.clip((self.times[j[w]] - ts[w]) / hs[w], 0.0, 1.0)[:, None]
-        c0, c1, v0, v1 = (a[w] for a in centroid)
-        self.cents[sel[w], j[w]] = hermite(c0, c1, v0, v1, hs[w][:, None], tau)
-        for m, tm in zip(w, tau[:, 0], strict=True):
+        the cubic Hermite curves of the step (at most two times: the last gap, up to the
+        end, may be shorter than a step)."""
+        first = np.searchsorted(self.times, ts, side="right")  # the first record time after t0
+        last = np.searchsorted(self.times, ts + hs * (1 + 1e-12), side="right")
+        for extra in range(int(np.max(last - first, initial=0))):
+            w = np.nonzero(first + extra < last)[0]
+            j = first[w] + extra
+            tau = np.clip((self.times[j] - ts[w]) / hs[w], 0.0, 1.0)[:, None]
+            c0, c1, v0, v1 = (a[w] for a in centroid)
+            self.cents[sel[w], j] = hermite(c0, c1, v0, v1, hs[w][:, None], tau)
+            self._sample_robots(sel, w, j, tau[:, 0], hs, y0, y1, k0, k1)
+
+    def _sample_robots(self, sel, w, j, tau, hs, y0, y1, k0, k1) -> None:
+        """The recorded swarms among those sampled (`w`, at record slots `j`)."""
+        for m, jm, tm in zip(w, j, tau, strict=True):
             slot = self.slot.get(int(sel[m]))
             if slot is None:
                 continue
             if self.system.unicycle:  # positions, whose derivatives are the velocities
-                self.robots[slot, j[m]] = hermite(y0[0][m], y1[0][m], k0[0][m], k1[0][m],
-                                                  hs[m], tm)
+                self.robots[slot, jm] = hermite(y0[0][m], y1[0][m], k0[0][m], k1[0][m],
+                                                hs[m], tm)
             else:
-                self.robots[slot, j[m]] = self.cents[sel[m], j[m]] + self.system.offsets0[sel[m]]
+                self.robots[slot, jm] = self.cents[sel[m], jm] + self.system.offsets0[sel[m]]
 
 
 def _col(h: np.ndarray, like: np.ndarray) -> np.ndarray:
@@ -220,5 +234,3 @@ def _rms(parts: tuple, scales: tuple) -> np.ndarray:
                 for p, s in zip(parts, scales, strict=True))
     count = sum(int(np.prod(p.shape[1:])) for p in parts)
     return np.sqrt(total / count)
-
-

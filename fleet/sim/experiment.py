@@ -102,7 +102,8 @@ def run(exp: Experiment) -> tuple[dict, dict, np.ndarray, np.ndarray]:
                                            "median": float(np.median(searching))}
     if exp.outages:
         started = time.perf_counter()
-        wrapped = sim.UnicycleDynamics(exp.speed, exp.k_gamma, exp.max_rate, heading="wrapped")
+        wrapped = sim.UnicycleDynamics(exp.speed, exp.k_gamma, exp.max_rate, heading="wrapped",
+                                       gradient=exp.gradient)
         res = simulate_outages(exp.field, pos, headings, wrapped, exp.duration, exp.outages,
                                exp.rejoin, dt=exp.dt, epsilons=exp.epsilons)
         results[OUTAGES] = res
@@ -165,8 +166,9 @@ def table(summaries: dict, exp: Experiment) -> str:
 
 def integrator_text(exp: Experiment) -> str:
     """One phrase naming how the continuous law was integrated."""
+    outages = f", the {OUTAGES} row RK4 at {exp.dt:g} s" if exp.outages else ""
     if exp.method == "rk45":
-        return f"adaptive Dormand-Prince 5(4) at rtol {exp.rtol:g}"
+        return f"adaptive Dormand-Prince 5(4) at rtol {exp.rtol:g}{outages}"
     return f"RK4 at {exp.dt:g} s"
 
 

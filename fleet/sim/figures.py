@@ -25,12 +25,13 @@ def figures(exp: Experiment, results: dict, pos: np.ndarray, headings: np.ndarra
     # 1/hessian_bound instead of the run's duration; RK4 at a tenth of that constant is ample.
     tau = 1.0 / exp.field.hessian_bound if exp.field.hessian_bound > 0 else exp.duration / 60
     free_horizon, free_dt = max(exp.duration, 60 * tau), max(exp.dt, 0.1 * tau)
+    free = sim.FreeDynamics(gradient=exp.gradient)
     for dyn, res in results.items():
         if dyn not in names:  # the drop-out row: in the table, not the centroid figures
             continue
         file, title = names[dyn]
         if dyn == "free" and free_horizon > exp.duration:
-            res = sim.simulate(exp.field, pos[res.record], sim.FreeDynamics(), free_horizon,
+            res = sim.simulate(exp.field, pos[res.record], free, free_horizon,
                                dt=free_dt, epsilons=exp.epsilons, record_every=free_horizon / 500,
                                record=res.record)
             title += f", over {free_horizon:g} s"
@@ -41,7 +42,7 @@ def figures(exp: Experiment, results: dict, pos: np.ndarray, headings: np.ndarra
         p, _ = swarms.degenerate_swarms(1, exp.robots, centroid_std=exp.centroid_std,
                                         length=2 * exp.radius[1], direction=direction,
                                         seed=exp.seed + 1)
-        res = sim.simulate(exp.field, p, sim.FreeDynamics(), free_horizon, dt=free_dt,
+        res = sim.simulate(exp.field, p, free, free_horizon, dt=free_dt,
                            epsilons=exp.epsilons, record=[0], record_every=free_horizon / 500)
         panels.append((f"nearly degenerate ({label}), free dynamics, {free_horizon:g} s",
                        res.positions[0]))

@@ -68,9 +68,10 @@ def _rhs(field, dyn: UnicycleDynamics, members: np.ndarray, joining: np.ndarray)
     def rhs(state):
         pos, alpha, last = state
         values = field.value(pos)
-        l_hat = seeking.ascending_direction(pos, values, weights)
+        l_hat = seeking.ascending_direction(pos, values, weights, dyn.gradient)
         m_d, valid = seeking.guiding_direction(
-            l_hat, fallback=last, scale=seeking.reading_scale(pos, values, weights))
+            l_hat, fallback=last, scale=seeking.reading_scale(pos, values, weights,
+                                                              dyn.gradient))
         m_d = np.where(valid[..., None], m_d, last)
         omega = seeking.turn_rate(seeking.heading_error(alpha, m_d), dyn.k_gamma, dyn.max_rate)
         centre = seeking.centroid(pos, weights)
@@ -121,7 +122,8 @@ def simulate_outages(field, positions: np.ndarray, headings: np.ndarray,
     margin = 2.0 * dynamics.speed / dynamics.k_gamma
     c = seeking.centroid(pos, members.astype(float))
     values = field.value(pos)
-    last, _ = seeking.guiding_direction(seeking.ascending_direction(pos, values, members * 1.0))
+    last, _ = seeking.guiding_direction(seeking.ascending_direction(pos, values, members * 1.0,
+                                                                    dynamics.gradient))
     tracker = Tracker(np.asarray(field.source, dtype=float), epsilons, c, None,
                       tail_start=duration * (1 - tail))
     state, every = (pos, alpha, last), max(1, round(0.1 / dt))
