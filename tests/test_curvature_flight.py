@@ -49,6 +49,15 @@ def test_the_curvature_term_is_refused_with_the_analytic_omega_d(paper, tmp_path
     assert 'heading "augmented"' in proc.stderr
 
 
+def test_a_mission_of_three_with_the_curvature_term_is_one_line(tmp_path):
+    mission = mission_copy(MISSIONS / "gaussian-5.toml", tmp_path / "three.toml",
+                           swarm={"count": 3}, control={"gradient": "curvature"})
+    proc = fleet("run", str(mission), "--out", str(tmp_path / "runs"), cwd=tmp_path)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+    assert ("three.toml: [control] gradient: 'curvature' fits four unknowns and needs four "
+            "vehicles or more, but [swarm] count is 3") in proc.stderr
+
+
 def test_fleet_sim_names_the_curvature_term(paper, tmp_path):
     proc = fleet("sim", str(MISSIONS / "paper-sim.toml"), "--gradient", "curvature",
                  "--swarms", "5", "--dynamics", "unicycle", "--duration", "20", "--no-plots",

@@ -14,6 +14,7 @@ import fleet as api
 from fleet.errors import FleetError
 from fleet.sim import dynamics as sim
 from fleet.sim import swarms
+from fleet.sim.adaptive import simulate_adaptive
 
 
 @pytest.fixture(scope="module")
@@ -115,6 +116,23 @@ def test_rk4_stays_a_choice_and_rk45_refuses_the_sampled_estimate(paper):
     assert estimate.summary()["integrator"] == "rk4"  # auto: rk4 under a feed-forward
     with pytest.raises(FleetError, match='rk45" cannot fly the feed-forward "estimate"'):
         api.simulate(paper, swarms=5, feed_forward="estimate", integrator="rk45")
+    with pytest.raises(FleetError, match='rk45" cannot fly the feed-forward "exact"'):
+        api.simulate(paper, swarms=5, feed_forward="exact", integrator="rk45")
+
+
+def test_rk45_records_every_sample_up_to_an_uneven_end(paper):
+    # the last gap (0.05 s here) is shorter than a step may be: one step can pass two record
+    # times, and the second was left at the start
+    pos, head = starts(6)
+    dyn = sim.UnicycleDynamics()
+    mine = simulate_adaptive(paper.field_model, pos, dyn, 10.05, head, record=range(2))
+    assert mine.times[-1] == pytest.approx(10.05) and mine.times[-2] == pytest.approx(10.0)
+    np.testing.assert_allclose(mine.centroids[:, -1], mine.final_positions.mean(axis=1),
+                               atol=1e-9)
+    np.testing.assert_allclose(mine.positions[:, -1], mine.final_positions[:2], atol=1e-9)
+    fixed = sim.simulate(paper.field_model, pos, dyn, 10.05, head, dt=0.01, record=range(2))
+    np.testing.assert_allclose(mine.centroids, fixed.centroids, atol=1e-4)
+    np.testing.assert_allclose(mine.positions, fixed.positions, atol=1e-4)
 
 
 @pytest.mark.parametrize("arrays, message", [
