@@ -30,11 +30,11 @@ def test_a_mission_variant_is_validated_like_a_file_and_keeps_its_text():
 
 def test_simulate_is_what_fleet_sim_computes_and_repeats_with_its_seed(tmp_path):
     paper = api.load_mission(MISSIONS / "paper-sim.toml")
-    one = api.simulate(paper, swarms=24, seed=3)
-    two = api.simulate(paper, swarms=24, seed=3)
+    one = api.simulate(paper, swarms=24, seed=3, duration=100.0)
+    two = api.simulate(paper, swarms=24, seed=3, duration=100.0)
     out = tmp_path / "sim"
     cli = fleet("sim", str(MISSIONS / "paper-sim.toml"), "--swarms", "24", "--seed", "3",
-                "--no-plots", "--out", str(out), cwd=tmp_path)
+                "--duration", "100", "--no-plots", "--out", str(out), cwd=tmp_path)
     assert cli.returncode == 0, cli.stderr
     written = json.loads((out / "summary.json").read_text())
 

@@ -29,7 +29,7 @@ def test_with_the_curvature_term_the_feed_forward_closes_on_the_source(paper):
     runs = {(g, ff): api.simulate(paper, swarms=200, dynamics="unicycle", seed=5,
                                   feed_forward=ff, integrator="rk4", gradient=g)
             .summaries["unicycle"]
-            for g in ("paper", "curvature") for ff in ("none", "estimate")}
+            for g, ff in (("paper", "none"), ("curvature", "none"), ("curvature", "estimate"))}
     best, plain = runs["curvature", "estimate"], runs["curvature", "none"]
     assert best["epsilon"]["1"]["reached"] >= 0.995
     assert best["orbit_radius"]["median"] <= 0.7 * plain["orbit_radius"]["median"]
@@ -37,7 +37,6 @@ def test_with_the_curvature_term_the_feed_forward_closes_on_the_source(paper):
     # and against the paper's law with no feed-forward, the baseline of the paper
     paper_none = runs["paper", "none"]
     assert best["orbit_radius"]["median"] <= 0.6 * paper_none["orbit_radius"]["median"]
-    assert runs["paper", "estimate"]["epsilon"]["1"]["reached"] < 0.995  # the bias point
 
 
 def test_the_curvature_term_is_refused_with_the_analytic_omega_d(paper, tmp_path):

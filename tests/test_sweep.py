@@ -33,6 +33,7 @@ format = "{fmt}"
 [fixed]
 "sim.dynamics" = "unicycle"
 "run.duration" = {duration}
+"sim.integrator" = "rk4"
 
 [axes]
 "control.k_gamma" = [0.5, 1.0]
@@ -117,7 +118,8 @@ def test_a_sim_sweep_on_a_local_cluster_is_what_simulate_gives_cell_by_cell(tmp_
 
         outages = (Outage(1, 15.0),) if cell.outages else ()
         direct = api.simulate(base.replace({"control.k_gamma": cell.values["control.k_gamma"],
-                                            "sim.dynamics": "unicycle", "run.duration": 60.0}),
+                                            "sim.dynamics": "unicycle", "run.duration": 60.0,
+                                            "sim.integrator": "rk4"}),
                               swarms=12, seed=cell.values["seed"], outages=outages)
         dyn = "outages" if outages else "unicycle"
         stats = direct.results[dyn].stats

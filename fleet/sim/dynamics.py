@@ -129,6 +129,22 @@ def _unicycle_rhs(field, dyn: UnicycleDynamics, pos, alpha, theta, bias=None, se
         delta = seeking.heading_error(alpha, m_d)
     vel = swarm_major(seeking.unicycle_velocity(alpha, dyn.speed))
     v_c = seeking.centroid(vel)
+    needed = dyn.feed_forward == "exact" or dyn.heading == "augmented"
+    omega_d = (_omega_d(field, pos, values, vel, v_c, valid) if needed
+               else np.zeros(np.shape(valid)))
+    feed = {"exact": omega_d, "estimate": bias}.get(dyn.feed_forward)
+    omega = seeking.turn_rate(delta, dyn.k_gamma, dyn.max_rate, 0.0 if feed is None else feed)
+    if seen is not None:
+        seen.update(l_hat=l_hat, m_d=m_d, valid=valid)
+    # theta_d matters to the augmented form only; the wrapped one keeps it still, so that the
+    # rare instants where |L| passes through 0 (omega_d unbounded) do not stiffen the system
+    theta_rate = omega_d if dyn.heading == "augmented" else np.zeros_like(omega_d)
+    return vel, omega, theta_rate, v_c
+
+
+def _omega_d(field, pos, values, vel, v_c, valid) -> np.ndarray:
+    """omega_d (...) rad/s, the turn rate of eq. 4's m_hat_d (Lemma 3.3), computed exactly from
+    the field's gradient; 0 where m_hat_d is not valid."""
     # omega_d = (L x L') / |L|^2 with L = sum sigma_i x_i; the 1/(N D^2) factor only scales L
     # along itself and drops out of the cross product.
     x = pos - seeking.centroid(pos)[..., None, :]
@@ -140,15 +156,7 @@ def _unicycle_rhs(field, dyn: UnicycleDynamics, pos, alpha, theta, bias=None, se
     )
     norm2 = np.einsum("...i,...i->...", big_l, big_l)
     cross = big_l[..., 0] * big_l_dot[..., 1] - big_l[..., 1] * big_l_dot[..., 0]
-    omega_d = np.where(valid & (norm2 > 0), cross / np.where(norm2 > 0, norm2, 1.0), 0.0)
-    feed = {"exact": omega_d, "estimate": bias}.get(dyn.feed_forward)
-    omega = seeking.turn_rate(delta, dyn.k_gamma, dyn.max_rate, 0.0 if feed is None else feed)
-    if seen is not None:
-        seen.update(l_hat=l_hat, m_d=m_d, valid=valid)
-    # theta_d matters to the augmented form only; the wrapped one keeps it still, so that the
-    # rare instants where |L| passes through 0 (omega_d unbounded) do not stiffen the system
-    theta_rate = omega_d if dyn.heading == "augmented" else np.zeros_like(omega_d)
-    return vel, omega, theta_rate, v_c
+    return np.where(valid & (norm2 > 0), cross / np.where(norm2 > 0, norm2, 1.0), 0.0)
 
 
 def _free_velocity(field, dyn: FreeDynamics, centre, offsets):
