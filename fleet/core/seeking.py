@@ -68,22 +68,51 @@ def ascending_direction(positions: np.ndarray, values: np.ndarray,
     "curvature" (eq. 4 less its curvature term, `reading_weights`).
     Returns (..., 2), field units per metre.
     """
+    vectors, factor = _basis(positions, weights, gradient)
+    return _along(vectors, factor, values, weights)
+
+
+def ascending_and_scale(positions: np.ndarray, values: np.ndarray,
+                        weights: np.ndarray | None = None, gradient: str = "paper"
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """(ascending_direction, reading_scale) of the same readings, the geometry (and the
+    curvature fit) worked out once for both: what every tick of the law needs."""
+    vectors, factor = _basis(positions, weights, gradient)
+    return (_along(vectors, factor, values, weights),
+            _spread(vectors, factor, values))
+
+
+def _basis(positions, weights, gradient: str) -> tuple[np.ndarray, np.ndarray]:
+    """(vectors (..., N, 2), factor (...)) with L_hat = factor sum_i sigma(r_i) vectors_i:
+    the offsets x_i and 1/(N D^2) for eq. 4; the weights a_i (`reading_weights`) and 1 for
+    the curvature term taken out."""
     positions = np.asarray(positions, dtype=float)
-    values = np.asarray(values, dtype=float)
     x, d = _offsets(positions, weights)
-    # Since sum x_i = 0, subtracting the mean reading changes nothing mathematically, but it
-    # removes the cancellation of sigma(r_c) sum x_i that would otherwise dominate for small D.
+    n = positions.shape[-2] if weights is None else np.sum(weights, axis=-1)
+    if gradient == "paper":
+        return x, _scale(n, d)
+    return _weights(x, d, n, weights, gradient), np.ones(np.shape(d))
+
+
+def _along(vectors, factor, values, weights) -> np.ndarray:
+    """factor sum_i sigma(r_i) vectors_i (..., 2), the readings taken about their mean: the
+    vectors sum to 0, so this changes nothing mathematically, but it removes the cancellation
+    of sigma(r_c) sum x_i that would otherwise dominate for small D."""
+    values = np.asarray(values, dtype=float)
     if weights is None:
-        n = positions.shape[-2]
         centred = values - np.mean(values, axis=-1, keepdims=True)
     else:
         n = np.sum(weights, axis=-1)
         mean = np.einsum("...n,...n->...", weights, values) / np.where(n > 0, n, 1.0)
         centred = np.where(weights > 0, values - mean[..., None], 0.0)
-    if gradient != "paper":  # the a_i sum to 0 as well
-        return np.einsum("...n,...ni->...i", centred, _weights(x, d, n, weights, gradient))
-    s = np.einsum("...n,...ni->...i", centred, x)
-    return s * _scale(n, d)[..., None]
+    return np.einsum("...n,...ni->...i", centred, vectors) * factor[..., None]
+
+
+def _spread(vectors, factor, values) -> np.ndarray:
+    """factor sum_i |sigma(r_i)| |vectors_i| (...): reading_scale."""
+    s = np.einsum("...n,...n->...", np.abs(np.asarray(values, dtype=float)),
+                  np.linalg.norm(vectors, axis=-1))
+    return s * factor
 
 
 def exact_ascending_direction(positions: np.ndarray, grad_centroid: np.ndarray) -> np.ndarray:
@@ -104,15 +133,8 @@ def reading_scale(positions: np.ndarray, values: np.ndarray,
     """1/(N D^2) sum_i |sigma(r_i)| |x_i|: the size L_hat would have if every reading pulled
     the same way; |L_hat| far below it means the readings cancel. (..., N, 2), (..., N) -> (...).
     `weights` and `gradient` as for ascending_direction (|a_i| in place of |x_i| / (N D^2))."""
-    positions = np.asarray(positions, dtype=float)
-    if gradient != "paper":
-        a = np.linalg.norm(reading_weights(positions, weights, gradient), axis=-1)
-        return np.einsum("...n,...n->...", np.abs(np.asarray(values, dtype=float)), a)
-    x, d = _offsets(positions, weights)
-    s = np.einsum("...n,...n->...", np.abs(np.asarray(values, dtype=float)),
-                  np.linalg.norm(x, axis=-1))
-    n = positions.shape[-2] if weights is None else np.sum(weights, axis=-1)
-    return s * _scale(n, d)
+    vectors, factor = _basis(positions, weights, gradient)
+    return _spread(vectors, factor, values)
 
 
 def guiding_direction(
@@ -206,9 +228,8 @@ def step_command(
     as for ascending_direction.
     Returns (l_hat (..., 2), m_d (..., 2), valid (...), delta (..., N), omega (..., N) rad/s).
     """
-    l_hat = ascending_direction(positions, values, gradient=gradient)
-    m_d, valid = guiding_direction(l_hat, previous_m_d,
-                                   scale=reading_scale(positions, values, gradient=gradient))
+    l_hat, scale = ascending_and_scale(positions, values, gradient=gradient)
+    m_d, valid = guiding_direction(l_hat, previous_m_d, scale=scale)
     delta = heading_error(headings, m_d)
     return l_hat, m_d, valid, delta, turn_rate(delta, k_gamma, max_rate)
 

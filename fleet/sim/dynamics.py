@@ -118,10 +118,9 @@ def _unicycle_rhs(field, dyn: UnicycleDynamics, pos, alpha, theta, bias=None, se
     ("estimate"), or none. `seen`, a dict, receives L_hat, m_d and valid.
     """
     values = field.value(pos)
-    l_hat = seeking.ascending_direction(pos, values, gradient=dyn.gradient)
+    l_hat, scale = seeking.ascending_and_scale(pos, values, gradient=dyn.gradient)
     last = np.stack([np.cos(theta), np.sin(theta)], axis=-1)
-    m_d, valid = seeking.guiding_direction(
-        l_hat, fallback=last, scale=seeking.reading_scale(pos, values, gradient=dyn.gradient))
+    m_d, valid = seeking.guiding_direction(l_hat, fallback=last, scale=scale)
     if dyn.heading == "augmented":
         # theta_d = branch of angle(m_d) nearest theta; delta_* = a - theta_d.
         delta = (alpha - theta[..., None]) + seeking.heading_error(theta[..., None], m_d)
@@ -187,9 +186,8 @@ def step_count(duration: float, dt: float) -> int:
 
 def _initial_theta(field, pos, gradient: str = "paper") -> np.ndarray:
     values = field.value(pos)
-    m_d, _ = seeking.guiding_direction(
-        seeking.ascending_direction(pos, values, gradient=gradient),
-        scale=seeking.reading_scale(pos, values, gradient=gradient))
+    l_hat, scale = seeking.ascending_and_scale(pos, values, gradient=gradient)
+    m_d, _ = seeking.guiding_direction(l_hat, scale=scale)
     return np.arctan2(m_d[..., 1], m_d[..., 0])
 
 

@@ -122,7 +122,7 @@ def fly(exp: Experiment, pos: np.ndarray, headings: np.ndarray, dyn, law: Sample
     if law is not None:
         return simulate_sampled(exp.field, pos, headings, dyn, law, exp.duration,
                                 epsilons=exp.epsilons, record=record)
-    if exp.method == "rk45" and getattr(dyn, "feed_forward", "none") != "estimate":
+    if exp.method == "rk45":
         return simulate_adaptive(exp.field, pos, dyn, exp.duration, headings, rtol=exp.rtol,
                                  atol=exp.rtol, epsilons=exp.epsilons, record=record), None
     return sim.simulate(exp.field, pos, dyn, exp.duration, headings, dt=exp.dt,

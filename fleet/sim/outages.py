@@ -68,10 +68,8 @@ def _rhs(field, dyn: UnicycleDynamics, members: np.ndarray, joining: np.ndarray)
     def rhs(state):
         pos, alpha, last = state
         values = field.value(pos)
-        l_hat = seeking.ascending_direction(pos, values, weights, dyn.gradient)
-        m_d, valid = seeking.guiding_direction(
-            l_hat, fallback=last, scale=seeking.reading_scale(pos, values, weights,
-                                                              dyn.gradient))
+        l_hat, scale = seeking.ascending_and_scale(pos, values, weights, dyn.gradient)
+        m_d, valid = seeking.guiding_direction(l_hat, fallback=last, scale=scale)
         m_d = np.where(valid[..., None], m_d, last)
         omega = seeking.turn_rate(seeking.heading_error(alpha, m_d), dyn.k_gamma, dyn.max_rate)
         centre = seeking.centroid(pos, weights)
