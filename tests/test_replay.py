@@ -161,7 +161,9 @@ def test_corrupted_bytes_in_the_middle_are_skipped_and_reported(live, tmp_path):
     assert f"at offset {gap.offset}" in line
     # Only the packets the junk overwrote are lost (about 50 bytes each).
     assert live.manifest["packets"]["tlog"] - 20 < n < live.manifest["packets"]["tlog"]
-    assert RrdRecording(tmp_path / "bad.rrd").points()[0].size > 700
+    # ... and the ticks they held: the rest of the flight replays.
+    ticks = live.manifest["summary"]["ticks"]
+    assert RrdRecording(tmp_path / "bad.rrd").points()[0].size > 0.9 * ticks
 
 
 @pytest.mark.parametrize("kind", ["text", "png"])
@@ -230,7 +232,8 @@ def test_replay_without_a_mission_still_finds_the_vehicles(live, tmp_path):
     assert "5 vehicles" in proc.stdout and "recomputed" not in proc.stdout
     rec = RrdRecording(tmp_path / "plain.rrd")
     assert f"{bp.COMMANDED}/recomputed" not in rec.entities
-    assert len(ticks(rec, f"{bp.COMMANDED}/recorded").times) > 700
+    assert len(ticks(rec, f"{bp.COMMANDED}/recorded").times) > 0.9 * live.manifest["summary"][
+        "ticks"]
     wrong = replay(lonely, tmp_path / "k.rrd", "--k-gamma", "2")
     assert wrong.returncode == 2 and "--mission" in wrong.stderr
 

@@ -62,8 +62,9 @@ def test_recording_shows_the_same_convergence(default_run):
     times, distance = rec.scalars(bp.DISTANCE)
     ticks = default_run.manifest["summary"]["ticks"]
     assert len(times) == ticks
-    rate = load_mission(MISSIONS / "gaussian-5.toml").control.rate_hz
-    # One frame per control tick at the mission rate in vehicle time.
+    rate = default_run.manifest["summary"]["link"]["tick_hz"]
+    assert rate <= load_mission(MISSIONS / "gaussian-5.toml").control.rate_hz
+    # One frame per control tick at the rate the link budget carries, in vehicle time.
     assert abs(ticks / times[-1] - rate) < 0.15 * rate
     assert distance[0, 0] > 900 and distance[-1, 0] < 100
     t_pos, positions = rec.points(bp.VEHICLES)

@@ -9,14 +9,8 @@ if it is sane (`fleet.link.sanity`). Time is the vehicles' time (`fleet.link.clo
 packet received or sent is written to an optional TlogWriter.
 
 Commands are small capabilities over a link: `fleet.link.actions.Action` (modes, arming,
-altitude, streams) and `fleet.link.turns.Turns` (each control tick's turn rates)::
-
-    with Link(["udpout:127.0.0.1:14550", ...], origin=(lat0, lon0), tlog=writer) as link:
-        action, turns = Action(link), Turns(link, TurnConfig())
-        ids = link.wait_for_vehicles(5, timeout=10.0)
-        while flying:
-            events = link.poll(0.01)
-            turns.send(link.telemetry(ids).ids, omega)
+altitude, streams) and `fleet.link.turns.Turns` (each control tick's turn rates), e.g.
+``Turns(link, TurnConfig()).send(link.telemetry().ids, omega)`` between ``link.poll(0.01)``s.
 """
 
 from __future__ import annotations
@@ -46,6 +40,7 @@ from fleet.link.rejections import BadData
 from fleet.link.signing import LinkSigning
 from fleet.link.state import StateUpdater, Telemetry, VehicleState, telemetry
 from fleet.link.tlog import TlogWriter
+from fleet.link.traffic import Traffic
 from fleet.records import Event, EventKind
 
 # Housekeeping (heartbeats, losses, command time-outs) runs every protocol.HOUSEKEEPING of
@@ -79,6 +74,7 @@ class Link:
         clock: the mission clock.  states: system id -> VehicleState of every vehicle heard.
         endpoints: the open endpoints.  tlog: the writer, or None.  commands: the tracker.
         foreign: system id -> its packets dropped for coming from another address.
+        traffic: bytes read from and sent to each system id (fleet.link.traffic).
 
     Raises:
         LinkError: an endpoint cannot be opened (every one opened so far is closed again).
@@ -102,6 +98,7 @@ class Link:
         self.foreign: dict[int, int] = self._pins.foreign
         self._updater, self._bad = StateUpdater(self.frame), BadData()
         self._events: list[Event] = []
+        self.traffic = Traffic()
         self._readiness = Readiness()
         self._command_timeout = command_timeout
         self._min_wall = min_wall_timeout
@@ -182,15 +179,18 @@ class Link:
             self._event(EventKind.ENDPOINT, "error", f"endpoint {ep.spec} closed by the vehicle")
         if not msgs:
             return False
-        tlog = self.tlog
+        tlog, count = self.tlog, self.traffic.received
         for msg, addr in msgs:
             if type(msg) is Packet:
+                count(msg.sysid, len(msg.raw), seen)
                 if tlog is not None:
                     tlog.write(msg.raw, stamp)
                 self._fast(ep, addr, msg, seen, wall)
                 continue
+            raw = bytes(msg.get_msgbuf())
+            count(msg.get_srcSystem(), len(raw), seen)
             if tlog is not None:
-                tlog.write(bytes(msg.get_msgbuf()), stamp)
+                tlog.write(raw, stamp)
             self._handle(ep, addr, msg, seen, wall)
         return True
 
@@ -328,21 +328,27 @@ class Link:
         """Pack and send the pymavlink message `msg` to one vehicle, or to every endpoint's
         peers when sysid is None; False when it reached nobody."""
         if sysid is None:
+            owners = {route: i for i, route in self._routes.items()}
             targets = [Route(ep, a) for ep in self.endpoints for a in ep.known_sources()]
         elif sysid in self._routes:
-            targets = [self._routes[sysid]]
+            owners, targets = {}, [self._routes[sysid]]
         else:
             return False
         sent = False
         for route in targets:
-            sent |= self.transmit(route, msg.pack(route.endpoint.packer))
+            sent |= self.transmit(route, msg.pack(route.endpoint.packer),
+                                  sysid=sysid if sysid is not None else owners.get(route))
         return sent
 
-    def transmit(self, route: Route, data: bytes, stamp: float | None = None) -> bool:
+    def transmit(self, route: Route, data: bytes, stamp: float | None = None,
+                 sysid: int | None = None) -> bool:
         """Send one packed packet along `route` and log it to the tlog (at `stamp`, seconds
-        since the epoch, default now); False if it could not be sent."""
+        since the epoch, default now), counted as bytes to `sysid` if given; False if it could
+        not be sent."""
         if not route.endpoint.send(data, route.address):
             return False
+        if sysid is not None:
+            self.traffic.sent(sysid, len(data))
         if self.tlog is not None:
             self.tlog.write(data, stamp)
         return True

@@ -118,4 +118,4 @@ class Turns:
             else:
                 data = ep.encode(_SAT, pack(t_ms, w, x, 0.0, 0.0, 0.0, 0.0, yr, mark, sysid,
                                             comp, mask))
-            link.transmit(route, data, stamp)
+            link.transmit(route, data, stamp, sysid)

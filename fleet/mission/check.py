@@ -15,6 +15,7 @@ from typing import Any
 
 from fleet.core import feedforward, robust, search, seeking
 from fleet.errors import LinkError, MissionError
+from fleet.link.budget import minimum_budget
 from fleet.link.endpoint import parse_endpoint
 from fleet.link.signing import load_key
 from fleet.mission.fault_tables import TABLES, read_tables
@@ -277,6 +278,16 @@ def _cross_check(m: Mission, check: _Checker) -> None:
     check_base_port(m.vehicles.base_port, s.count, check.fail)
     if m.link.require_signed and m.signing_key_path is None:
         raise check.fail("[link] require_signed", "needs [link] signing_key_file")
+    _check_budget(m, check)
+
+
+def _check_budget(m: Mission, check: _Checker) -> None:
+    """The link budget carries at least one control tick a second (fleet.link.budget)."""
+    least = minimum_budget(m.sensor.source == "vehicle", m.signing_key_path is not None)
+    if m.link.budget and m.link.budget < least:
+        raise check.fail("[link] budget", f"{m.link.budget:g} B/s per aircraft cannot carry one "
+                                          "position report and one turn command a second; at "
+                                          f"least {least:.0f} B/s can (0: no budget)")
 
 
 def check_base_port(port: int, count: int, fail) -> None:

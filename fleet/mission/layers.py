@@ -18,8 +18,9 @@ from fleet.core.fields import describe, length_scale
 from fleet.core.guidance import GuidanceConfig
 from fleet.core.sensor import Sensor
 from fleet.errors import MissionError
-from fleet.link import geo
+from fleet.link import budget, geo
 from fleet.link.admit import AdmitPolicy
+from fleet.link.budget import LinkPlan
 from fleet.link.turns import TurnConfig
 from fleet.mission.layout import layout
 from fleet.mission.spec import Mission
@@ -70,7 +71,7 @@ def controller_config(mission: Mission, k_gamma: float | None = None,
         max_rate=max_turn_rate(mission, profile), degenerate_below=c.degenerate_below,
         source=None if source is None else (float(source[0]), float(source[1])),
         epsilon=mission.run.epsilon, hold=mission.run.hold, feed_forward=c.feed_forward,
-        feed_tau=c.feed_tau or 2.0 / c.rate_hz, noise_std=mission.sensor.noise_std,
+        feed_tau=c.feed_tau or 2.0 / link_plan(mission).tick_hz, noise_std=mission.sensor.noise_std,
         guidance=guidance_config(mission, k_gamma, max_turn_rate(mission, profile)),
         gradient=c.gradient,
     )
@@ -135,6 +136,21 @@ def admit_policy(mission: Mission, endpoints: list[str]) -> AdmitPolicy:
     room = mission.swarm.count if not v.sysids else max(len(v.sysids), 1)
     capacity = {e: (room if e.startswith("udpin:") else 1) for e in endpoints}
     return AdmitPolicy(frozenset(sysids), capacity, late=v.late)
+
+
+def link_plan(mission: Mission) -> LinkPlan:
+    """The streams and control ticks that fit `mission`'s [link] budget (fleet.link.budget).
+
+    Raises:
+        MissionError: the budget is too small for any control at all.
+    """
+    try:
+        return budget.plan(mission.link.budget, mission.control.rate_hz,
+                           vehicle_sensor=mission.sensor.source == "vehicle",
+                           signed=mission.signing_key_path is not None)
+    except ValueError as exc:
+        where = f"{mission.path}: " if mission.path is not None else ""
+        raise MissionError(f"{where}[link] budget: {exc}") from None
 
 
 def link_config(mission: Mission) -> LinkConfig:

@@ -48,6 +48,7 @@ RANGES: dict[tuple[str, str], tuple[float, float, str]] = {
     ("sim", "k_gamma_compare"): (1e-4, 100.0, "gains in 1/s"),
     ("sim", "seed"): SEED,
     ("sim", "heading_noise_deg"): (0.0, 90.0, "degrees"),
+    ("link", "budget"): (0.0, 1e7, "bytes per second per aircraft (0: no budget)"),
     ("sim", "rtol"): (1e-13, 1e-3, "a relative tolerance"),
 }
 

@@ -197,11 +197,15 @@ class LinkSpec:
     fakes it starts use the same key. require_signed: drop unsigned packets too (a bad signature
     is always dropped). enforce_gcs: at admission, set SYSID_MYGCS to the station's system id
     and SYSID_ENFORCE = 1, so that the aircraft carry out commands from the station only.
+    budget: bytes per second per aircraft, both ways together, that the station plans its
+    streams and control ticks to fit (fleet.link.budget; 1000 fits one telemetry radio with room
+    to spare; 0: no budget).
     """
 
     signing_key_file: str = ""
     require_signed: bool = False
     enforce_gcs: bool = False
+    budget: float = 1000.0
 
 
 @dataclass(frozen=True)

@@ -20,6 +20,7 @@ from collections.abc import Callable
 from fleet.core.controller import SwarmController
 from fleet.core.sensor import Sensor
 from fleet.errors import CommandRejected, LinkError
+from fleet.link import traffic
 from fleet.link.actions import Action
 from fleet.link.link import Link
 from fleet.link.protocol import PlaneMode
@@ -176,6 +177,7 @@ class Station:
         GUIDED; the vehicles are sent the end mode however the run ends."""
         self._warn_noiseless_guidance()
         self._wait_for_vehicles()
+        self.note(EventKind.SETUP, "info", self.config.plan.describe())
         try:
             self._settle()
             guided = [i for i in self.link.ids()
@@ -331,4 +333,16 @@ class Station:
             bad_packets=sum(ep.bad_packets for ep in self.link.endpoints),
             bad_signatures=sum(ep.bad_signatures for ep in self.link.endpoints),
             unsigned_dropped=sum(ep.unsigned_dropped for ep in self.link.endpoints),
+            link=self._link_use(),
         )
+
+    def _link_use(self) -> dict:
+        """The link plan and the bytes each way per aircraft, for the summary."""
+        plan = self.config.plan
+        rates = self.link.traffic.rates(self.link.clock.now(), sorted(self.vehicles))
+        median = traffic.medians(rates)
+        return {
+            "budget": plan.budget, "planned": plan.planned, "tick_hz": plan.tick_hz,
+            "per_vehicle": {i: {"up": r.up, "down": r.down} for i, r in rates.items()},
+            "median": {"up": median.up, "down": median.down} if rates else {},
+        }

@@ -39,6 +39,9 @@ class Summary:
     (fleet.link.admit). bad_packets: datagrams that were no MAVLink (junk, bad CRC, cut short).
     bad_signatures: signed packets dropped for a wrong signature, a replayed or stale timestamp;
     unsigned_dropped: unsigned packets dropped because signing is required (fleet.link.signing).
+    link: the radio's share per aircraft: "budget" and "planned" bytes/s both ways, "tick_hz"
+    the control rate flown, "per_vehicle" system id -> {"up", "down"} bytes/s of vehicle time
+    measured, "median" the same over the aircraft (fleet.link.budget, fleet.link.traffic).
     """
 
     mission: str
@@ -62,6 +65,7 @@ class Summary:
     bad_packets: int = 0
     bad_signatures: int = 0
     unsigned_dropped: int = 0
+    link: dict = field(default_factory=dict)
 
     def lines(self) -> list[str]:
         """The summary as the few lines `fleet run` prints."""
@@ -99,6 +103,12 @@ class Summary:
             out.append(f"badly signed or replayed packets dropped: {self.bad_signatures}")
         if self.unsigned_dropped:
             out.append(f"unsigned packets dropped (signing required): {self.unsigned_dropped}")
+        if self.link.get("median"):
+            m, budget = self.link["median"], self.link["budget"]
+            cap = (f"budget {budget:g} B/s, {self.link['planned']:.0f} planned" if budget
+                   else "no budget")
+            out.append(f"link: {m['up']:.0f} B/s up, {m['down']:.0f} B/s down per aircraft "
+                       f"(median; {cap}; control at {self.link['tick_hz']:.3g} Hz)")
         if self.unconfirmed:
             out.append(f"not confirmed in {self.end_mode}: "
                        + ", ".join(f"v{i} ({why})" for i, why in self.unconfirmed.items()))

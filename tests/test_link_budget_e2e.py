@@ -1,0 +1,78 @@
+"""The default mission fits a telemetry radio: bytes each way per aircraft, counted from its own
+tlog by pymavlink (independent of the station's counters), and the station's own figures."""
+
+from __future__ import annotations
+
+import re
+from collections import defaultdict
+
+import pytest
+from e2e_util import MISSIONS, fleet_run
+from fakes_util import free_base_port
+from pymavlink import mavutil
+
+pytestmark = pytest.mark.e2e
+
+GCS = 255
+
+
+def traffic_per_vehicle_second(tlog) -> dict[int, tuple[float, float]]:
+    """sysid -> (bytes/s from the aircraft, bytes/s to it), per second of the aircraft's own
+    time (its GLOBAL_POSITION_INT time_boot_ms span). The station's heartbeat, which names no
+    target, is shared out evenly; a broadcast command (target 0) counts for every aircraft."""
+    conn = mavutil.mavlink_connection(str(tlog), dialect="ardupilotmega")
+    up, down = defaultdict(int), defaultdict(int)
+    shared = 0
+    boot = defaultdict(list)
+    while (msg := conn.recv_match()) is not None:
+        if msg.get_type() == "BAD_DATA":
+            continue
+        size = len(msg.get_msgbuf())
+        src = msg.get_srcSystem()
+        if src == GCS:
+            target = getattr(msg, "target_system", 0)
+            if target:
+                down[target] += size
+            else:
+                shared += size
+        else:
+            up[src] += size
+            if msg.get_type() == "GLOBAL_POSITION_INT":
+                boot[src].append(msg.time_boot_ms)
+    out = {}
+    for sysid, times in boot.items():
+        span = (max(times) - min(times)) * 1e-3
+        out[sysid] = (up[sysid] / span, (down[sysid] + shared / len(boot)) / span)
+    return out
+
+
+@pytest.fixture(scope="module")
+def default_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("budget") / "runs"
+    run = fleet_run(MISSIONS / "gaussian-5.toml", out, "--base-port", str(free_base_port(5)))
+    assert run.returncode == 0, run.stdout + run.stderr
+    return run
+
+
+def test_the_default_mission_fits_1000_bytes_a_second_per_aircraft(default_run):
+    traffic = traffic_per_vehicle_second(default_run.folder / "session.tlog")
+    assert sorted(traffic) == [1, 2, 3, 4, 5]
+    for sysid, (up, down) in traffic.items():
+        # Today's default plan (positions at 20 Hz, ATTITUDE at 10 Hz, a command every tick)
+        # costs about 1600 B/s; a 57600-baud radio moves about 5 kB/s shared by everything.
+        assert up + down <= 1000.0, (sysid, up, down)
+        assert up > 200.0 and down > 100.0, (sysid, up, down)  # positions and commands flowed
+
+
+def test_the_summary_reports_the_bytes_each_way_as_the_tlog_counts_them(default_run):
+    traffic = traffic_per_vehicle_second(default_run.folder / "session.tlog")
+    link = default_run.manifest["summary"]["link"]
+    assert link["budget"] == 1000.0
+    for sysid, (up, down) in traffic.items():
+        mine = link["per_vehicle"][str(sysid)]
+        # The station counts every datagram it reads or sends, the tlog holds the same packets;
+        # the spans differ slightly (first packet to last against first to last position).
+        assert mine["up"] == pytest.approx(up, rel=0.05)
+        assert mine["down"] == pytest.approx(down, rel=0.05)
+    assert re.search(r"^link: \d+ B/s up, \d+ B/s down per aircraft \(median; budget 1000 B/s",
+                     default_run.stdout, re.MULTILINE), default_run.stdout
