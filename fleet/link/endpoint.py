@@ -72,6 +72,9 @@ class Endpoint:
         signing: the link's signing state on this endpoint, None if it does not sign.
         bad_signatures: signed packets dropped: a wrong signature, a replay or a stale stream.
         unsigned_dropped: unsigned packets dropped because signing is required.
+        id_offset: its network's id offset: a vehicle on it with system id s is fleet id
+            id_offset + s (DESIGN.md, Scale and link budget).
+        tlog: the writer of its network's telemetry log, or None.
     """
 
     # Reads per receive() call: up to max_reads, so one flooding socket cannot starve the
@@ -95,6 +98,8 @@ class Endpoint:
         self.signs = False  # outgoing packets are signed: pack them with pymavlink, not encode
         self.bad_signatures = 0
         self.unsigned_dropped = 0
+        self.id_offset = 0
+        self.tlog = None
         self._fast = True  # the codec's fast path takes unsigned packets (not when refused)
         self._parsers: dict[Address, mavlink.MAVLink] = {}
         self._out = bytearray()

@@ -18,23 +18,19 @@ from __future__ import annotations
 import time
 from collections.abc import Iterable, Sequence
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
-
 from fleet.errors import LinkError
-from fleet.link import geo
+from fleet.link import geo, network
 from fleet.link.admit import AdmitPolicy
 from fleet.link.clock import Clock, VehicleClock
-from fleet.link.codec import Packet
 from fleet.link.commands import CommandHandle, CommandTracker, outcome, padded
-from fleet.link.endpoint import Address, Endpoint, Readiness, Route, open_endpoint
+from fleet.link.endpoint import Endpoint, Readiness, Route, open_endpoint
+from fleet.link.inbound import Inbound
 from fleet.link.pinning import Pins
 from fleet.link.protocol import (
-    GCS_SYSID,
     HEARTBEAT_PERIOD,
     HOUSEKEEPING,
     Roster,
     gcs_heartbeat,
-    is_vehicle,
 )
 from fleet.link.rejections import BadData
 from fleet.link.signing import LinkSigning
@@ -51,7 +47,6 @@ DRAIN_ROUNDS = 2  # selects per poll step after the first ready one (see _step)
 # (a simulator step, a radio frame), and one pass over a whole burst costs far less than a
 # wake-up per datagram. Arrival times are then stamped up to this late.
 COALESCE_WALL = 0.002
-_HEARTBEAT = mavlink.MAVLINK_MSG_ID_HEARTBEAT
 
 
 class Link:
@@ -62,16 +57,22 @@ class Link:
             shared ``udpin:`` carrying many.
         origin: (lat, lon) degrees of the mission origin, the ENU frame's centre.
         clock: mission clock; default a VehicleClock fitted to the vehicles' time.
-        tlog: writer that receives every packet in and out.
+        tlog: writer that receives every packet in and out (of the endpoints `tlogs` leaves
+            out).
         command_timeout: seconds of vehicle time to wait for a COMMAND_ACK
             (see fleet.link.commands).
         command_tries: sends in all before a command fails.
         min_wall_timeout: floor of the ACK wait in wall seconds.
         policy: which aircraft may join (fleet.link.admit); default any.
         signing: sign every endpoint with this key (fleet.link.signing); default unsigned.
+        id_offsets: each endpoint's network id offset (default 0 for all): a vehicle with
+            system id s on it is fleet id offset + s, the id it has everywhere past the wire.
+            Endpoints of one network share an offset; networks' offsets keep their fleet ids
+            apart (fleet.link.network).
+        tlogs: id offset -> the writer of that network's telemetry log.
 
     Attributes:
-        clock: the mission clock.  states: system id -> VehicleState of every vehicle heard.
+        clock: the mission clock.  states: fleet id -> VehicleState of every vehicle heard.
         endpoints: the open endpoints.  tlog: the writer, or None.  commands: the tracker.
         foreign: system id -> its packets dropped for coming from another address.
         traffic: bytes read from and sent to each system id (fleet.link.traffic).
@@ -84,9 +85,12 @@ class Link:
                  clock: Clock | None = None, tlog: TlogWriter | None = None,
                  command_timeout: float = 0.5, command_tries: int = 3,
                  min_wall_timeout: float = 0.1, policy: AdmitPolicy | None = None,
-                 signing: LinkSigning | None = None) -> None:
+                 signing: LinkSigning | None = None, id_offsets: Sequence[int] | None = None,
+                 tlogs: dict[int, TlogWriter] | None = None) -> None:
         if not endpoints:
             raise LinkError("no vehicle endpoints given")
+        offsets = list(id_offsets) if id_offsets is not None else [0] * len(endpoints)
+        tlogs = tlogs or {}
         self.clock: Clock = clock if clock is not None else VehicleClock()
         self.frame = geo.LocalFrame(*origin)
         self.tlog, self.signing = tlog, signing
@@ -103,9 +107,11 @@ class Link:
         self._command_timeout = command_timeout
         self._min_wall = min_wall_timeout
         self.commands = CommandTracker(self._send_command, self._wall_timeout, command_tries)
+        self._inbound = Inbound(self, self._report)
         try:
-            for spec in endpoints:
+            for spec, offset in zip(endpoints, offsets, strict=True):
                 ep = open_endpoint(spec)
+                ep.id_offset, ep.tlog = offset, tlogs.get(offset, tlog)
                 if signing is not None:
                     ep.sign(signing.signing_for(len(self.endpoints)))
                 self.endpoints.append(ep)
@@ -139,7 +145,8 @@ class Link:
         wait that traffic ended it reads the burst COALESCE_WALL later, in one pass.
         """
         self._step(timeout)
-        events, self._events = self._events, []
+        events = self._events[:]  # the list itself is shared with the inbound path
+        self._events.clear()
         return events
 
     def _step(self, timeout: float) -> None:
@@ -179,94 +186,8 @@ class Link:
             self._event(EventKind.ENDPOINT, "error", f"endpoint {ep.spec} closed by the vehicle")
         if not msgs:
             return False
-        tlog, count = self.tlog, self.traffic.received
-        for msg, addr in msgs:
-            if type(msg) is Packet:
-                count(msg.sysid, len(msg.raw), seen)
-                if tlog is not None:
-                    tlog.write(msg.raw, stamp)
-                self._fast(ep, addr, msg, seen, wall)
-                continue
-            raw = bytes(msg.get_msgbuf())
-            count(msg.get_srcSystem(), len(raw), seen)
-            if tlog is not None:
-                tlog.write(raw, stamp)
-            self._handle(ep, addr, msg, seen, wall)
+        self._inbound.apply(ep, msgs, wall, seen, stamp)
         return True
-
-    def _fast(self, ep: Endpoint, addr: Address, p: Packet, seen: float, wall: float) -> None:
-        """A fast-path packet (values None: only counted); the same as _handle does."""
-        msgid, sysid = p.msgid, p.sysid
-        if msgid == _HEARTBEAT:
-            self._heartbeat(ep, addr, sysid, p.compid, p.values, seen)
-            return
-        s = self.states.get(sysid)  # the roster's speaker, inline: 40 Hz x N
-        if s is None or s.component != p.compid:
-            if s is None:
-                self.roster.stray(sysid)
-            return
-        route = self._routes.get(sysid)  # pinned here: the usual case, inline
-        if (route is None or route[0] is not ep or route[1] != addr) and not self._pins.accepts(
-                s, sysid, ep, addr, seen, self._events):
-            return
-        s.packets += 1
-        s.seen = seen  # liveness from all traffic
-        if not s.alive:
-            self._events.append(self.roster.back(seen, s))
-        if p.values is not None:
-            up = self._updater
-            reported = up.apply_fields(s, msgid, p.values, seen, wall)
-            if reported is None or up.rejections or s.rebooted:
-                self._applied(s, reported, seen, wall)
-            else:  # the usual case, inline: the clock's sample
-                self.clock.observe(sysid, reported, wall)
-
-    def _applied(self, s: VehicleState, reported: float | None, seen: float, wall: float
-                 ) -> None:
-        """After a reading of `s`: report what was dropped, feed the clock the vehicle time
-        `reported` (s), if any, say so if the vehicle rebooted."""
-        if self._updater.rejections:
-            self._events.extend(self._bad.report(self._updater.rejections, seen))
-        if reported is not None:
-            self.clock.observe(s.sysid, reported, wall)
-            if s.rebooted:
-                self._events.append(self.roster.rebooted(seen, s))
-
-    def _handle(self, ep: Endpoint, addr: Address, msg, seen: float, wall: float) -> None:
-        """A pymavlink message: what the fast path does not take (see fleet.link.codec)."""
-        sysid = msg.get_srcSystem()
-        if not self._pins.accepts(self.states.get(sysid), sysid, ep, addr, seen, self._events,
-                                  msg.get_signed()):
-            return
-        s, events = self.roster.receive(seen, msg, ep.spec)
-        self._events.extend(events)
-        if s is None:
-            return
-        kind = msg.get_type()
-        if kind == "HEARTBEAT":
-            self._pins.pin(s.sysid, ep, addr)
-        elif kind == "COMMAND_ACK":
-            if msg.target_system in (0, GCS_SYSID):
-                self._report(self.commands.on_ack(s.sysid, msg.command, msg.result))
-        elif kind == "PARAM_VALUE":
-            self._report(self.commands.on_param(s.sysid, msg.param_id, msg.param_value,
-                                                msg.param_type))
-        else:
-            self._applied(s, self._updater.apply(s, msg, seen, wall), seen, wall)
-
-    def _heartbeat(self, ep: Endpoint, addr: Address, sysid: int, compid: int, values: tuple,
-                   seen: float) -> None:
-        custom_mode, kind, autopilot, base_mode, status = values[:5]  # HEARTBEAT in wire order
-        if not is_vehicle(kind, autopilot):
-            self._events.extend(self.roster.not_vehicle(seen, sysid, kind, ep.spec))
-            return
-        if not self._pins.accepts(self.states.get(sysid), sysid, ep, addr, seen, self._events):
-            return
-        s, events = self.roster.heartbeat(seen, sysid, compid, base_mode, custom_mode, ep.spec,
-                                          status, kind)
-        self._events.extend(events)
-        if s is not None:
-            self._pins.pin(sysid, ep, addr)
 
     def _housekeeping(self, wall: float) -> None:
         self._next_housekeeping = wall + min(
@@ -284,8 +205,9 @@ class Link:
         for ep in self.endpoints:
             if ep.stream:
                 ep.flush()
-        if self.tlog is not None:
-            self.tlog.maybe_flush()
+        for ep in self.endpoints:
+            if ep.tlog is not None:
+                ep.tlog.maybe_flush()  # once a half second: cheap for the others
         if self.signing is not None:
             self.signing.maybe_save()
 
@@ -325,8 +247,9 @@ class Link:
         return self.ids()
 
     def send(self, sysid: int | None, msg) -> bool:
-        """Pack and send the pymavlink message `msg` to one vehicle, or to every endpoint's
-        peers when sysid is None; False when it reached nobody."""
+        """Pack and send the pymavlink message `msg` to one vehicle (a fleet id), or to every
+        endpoint's peers when sysid is None; False when it reached nobody. A target_system in
+        `msg` names the fleet id: it is sent as the system id on the vehicle's network."""
         if sysid is None:
             owners = {route: i for i, route in self._routes.items()}
             targets = [Route(ep, a) for ep in self.endpoints for a in ep.known_sources()]
@@ -336,7 +259,7 @@ class Link:
             return False
         sent = False
         for route in targets:
-            sent |= self.transmit(route, msg.pack(route.endpoint.packer),
+            sent |= self.transmit(route, network.pack(msg, route.endpoint),
                                   sysid=sysid if sysid is not None else owners.get(route))
         return sent
 
@@ -349,8 +272,8 @@ class Link:
             return False
         if sysid is not None:
             self.traffic.sent(sysid, len(data))
-        if self.tlog is not None:
-            self.tlog.write(data, stamp)
+        if route.endpoint.tlog is not None:
+            route.endpoint.tlog.write(data, stamp)
         return True
 
     def _wall_timeout(self) -> float:

@@ -191,13 +191,14 @@ class Roster:
         return Event(t, EventKind.REBOOTED, "warn", f"vehicle {s.sysid} rebooted (its "
                      "time_boot_ms restarted)", s.sysid)
 
-    def receive(self, t: float, msg, where: str | None = None,
+    def receive(self, t: float, msg, where: str | None = None, id_offset: int = 0,
                 ) -> tuple[VehicleState | None, list[Event]]:
         """Apply the rules to a pymavlink message seen at mission time `t` (s): a vehicle's
         HEARTBEAT (see `heartbeat`), a STATUSTEXT (its event). Returns the state of the vehicle
         it speaks for (None for a ground station, a component without an autopilot, another
-        component, or a vehicle not heard yet) and the events."""
-        sysid, compid = msg.get_srcSystem(), msg.get_srcComponent()
+        component, or a vehicle not heard yet) and the events. The vehicle is named by its
+        fleet id, its network's `id_offset` plus its system id."""
+        sysid, compid = msg.get_srcSystem() + id_offset, msg.get_srcComponent()
         if msg.get_type() == "HEARTBEAT":
             if not is_vehicle(msg.type, msg.autopilot):
                 return None, self.not_vehicle(t, sysid, msg.type, where)

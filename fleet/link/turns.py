@@ -112,10 +112,11 @@ class Turns:
             ep = route.endpoint
             s = states.get(sysid)
             comp = s.component if s is not None else 1
+            target = sysid - ep.id_offset  # its system id on its network (fleet.link.network)
             if ep.signs:  # a signed packet is pymavlink's to pack
-                data = _SAT(t_ms, sysid, comp, mask, [w, x, 0.0, 0.0], 0.0, 0.0, yr, mark
+                data = _SAT(t_ms, target, comp, mask, [w, x, 0.0, 0.0], 0.0, 0.0, yr, mark
                             ).pack(ep.packer)
             else:
-                data = ep.encode(_SAT, pack(t_ms, w, x, 0.0, 0.0, 0.0, 0.0, yr, mark, sysid,
+                data = ep.encode(_SAT, pack(t_ms, w, x, 0.0, 0.0, 0.0, 0.0, yr, mark, target,
                                             comp, mask))
             link.transmit(route, data, stamp, sysid)
