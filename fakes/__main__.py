@@ -3,6 +3,8 @@
 Vehicle i (0-based) listens on UDP base_port + 10 i as system i + 1, component 1, and answers
 whoever last spoke to it; with --gcs HOST:PORT every vehicle sends there instead. Prints
 `fakes: ready <N> vehicles` once every socket is bound; SIGINT/SIGTERM exit cleanly with 0.
+More vehicles than --network-size fly as several MAVLink networks, one process each
+(fakes.networks): vehicle i is then system id i + 1 - K size of network K.
 """
 
 from __future__ import annotations
@@ -17,13 +19,15 @@ from pathlib import Path
 
 import numpy as np
 
+from fakes import networks
 from fakes import options as opt
 from fakes import params as P
 from fakes.server import Config, Server
 from fakes.signing import read_key
 
 CMAC = "-35.363261,149.165230,584"
-MAX_VEHICLES = 254
+MAX_VEHICLES = 254  # a network's: MAVLink system ids are 1..255 and 255 is the station's
+MAX_FLEET = 5000  # over every network
 
 
 def _floats(text: str, n: int, what: str) -> tuple[float, ...]:
@@ -64,6 +68,10 @@ def _field(text: str) -> dict:
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="python -m fakes", description=__doc__.splitlines()[0])
     ap.add_argument("--vehicles", type=int, default=1, help="number of aircraft N")
+    ap.add_argument("--network-size", type=int, default=networks.NETWORK_SIZE,
+                    help="aircraft a MAVLink network at most (1..254, default 250); more "
+                    "aircraft fly as several networks, one process each")
+    ap.add_argument("--network", type=int, help=argparse.SUPPRESS)  # a child: network K only
     ap.add_argument("--base-port", type=int, default=14550, help="UDP port of vehicle 0")
     ap.add_argument("--gcs", type=_gcs, help="HOST:PORT every vehicle sends to")
     ap.add_argument("--bind", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
@@ -123,9 +131,14 @@ def layout(n: int, kind: str, seed: int, spacing: float) -> np.ndarray:
 
 def config(args: argparse.Namespace) -> Config:
     ap = parser()
-    if not 1 <= args.vehicles <= MAX_VEHICLES:
-        ap.error(f"--vehicles must be 1..{MAX_VEHICLES}: MAVLink system ids are 1..255 and "
+    if not 1 <= args.vehicles <= MAX_FLEET:
+        ap.error(f"--vehicles must be 1..{MAX_FLEET}")
+    if not 1 <= args.network_size <= MAX_VEHICLES:
+        ap.error(f"--network-size must be 1..{MAX_VEHICLES}: MAVLink system ids are 1..255 and "
                  "255 is the ground station's")
+    if args.vehicles > args.network_size and args.network is None:
+        ap.error(f"{args.vehicles} vehicles fly as several networks of at most "
+                 f"{args.network_size}: run them with main()")
     if args.speedup <= 0:
         ap.error("--speedup must be positive")
     if args.start:
@@ -136,30 +149,49 @@ def config(args: argparse.Namespace) -> Config:
         starts = layout(args.vehicles, args.layout, args.seed, args.spacing)
     if args.base_port + 10 * (args.vehicles - 1) > 65535:
         ap.error("--base-port + 10 (N - 1) exceeds 65535")
+    offset, count = 0, args.vehicles
+    if args.network is not None:
+        parts = networks.split(args.vehicles, args.network_size)
+        if not 0 <= args.network < len(parts):
+            ap.error(f"--network must be 0..{len(parts) - 1}")
+        offset, count = parts[args.network]
+        starts = starts[offset:offset + count]
     key = None
     if args.signing_key_file:
         try:
             key = read_key(args.signing_key_file)
         except ValueError as exc:
             ap.error(f"--signing-key-file {exc}")
-    return Config(starts=starts, base_port=args.base_port, bind=args.bind, gcs=args.gcs,
-                  home=tuple(args.home), speedup=args.speedup, seed=args.seed,
+    gcs = args.gcs
+    if gcs is not None and args.network:  # each network its own ground-station port
+        gcs = (gcs[0], gcs[1] + args.network)
+
+    def mine(specs) -> tuple:
+        return networks.keep(specs, offset, count)
+
+    return Config(starts=starts, base_port=args.base_port + 10 * offset, bind=args.bind, gcs=gcs,
+                  home=tuple(args.home), speedup=args.speedup,
+                  seed=args.seed + (args.network or 0),
                   airspeed=args.airspeed, roll_limit_deg=args.roll_limit, roll_tau=args.roll_tau,
                   wind=tuple(args.wind), field_spec=args.field, field_noise=args.field_noise,
-                  faults=tuple(args.fault), rejects=tuple(args.reject),
-                  switches=tuple(args.mode_at), texts=tuple(args.text),
-                  reboots=tuple(args.reboot), power_ons=tuple(args.power_on),
-                  wilds=tuple(args.wild), disarms=tuple(args.disarm),
-                  statuses=tuple(args.status), landings=tuple(args.landed),
-                  links=tuple(args.link), profile=args.profile,
+                  faults=mine(args.fault), rejects=mine(args.reject),
+                  switches=mine(args.mode_at), texts=mine(args.text),
+                  reboots=mine(args.reboot), power_ons=mine(args.power_on),
+                  wilds=mine(args.wild), disarms=mine(args.disarm),
+                  statuses=mine(args.status), landings=mine(args.landed),
+                  links=mine(args.link), profile=args.profile,
                   on_ground=args.on_ground, guided_slew=not args.no_guided_slew,
                   signing_key=key, sysid_enforce=args.sysid_enforce,
                   param_names=args.param_names)
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = parser().parse_args(argv)
     logging.basicConfig(level=args.log_level.upper(), format="fakes: %(message)s")
+    if args.network is None and args.vehicles > args.network_size:
+        config(parser().parse_args([*argv, "--network", "0"]))  # a bad argument fails here, once
+        return networks.run_networks(argv, args.vehicles, args.network_size)
     server = Server(config(args))
     try:
         server.open()

@@ -62,8 +62,9 @@ def test_valid_mission_loads(tmp_path):
          r"\[field\]"),
         (("[run]", "[runn]"), r"runn: unknown key"),
         (("duration = 200", "duration = [1]"), r"duration: expected a number"),
-        (("count = 5", "count = 300"),
-         r"\[swarm\] count: expected vehicles \(MAVLink system ids 1..254\) in \[1, 254\]"),
+        (("count = 5", "count = 1001"),
+         r"\[swarm\] count: expected vehicles \(fakes over several MAVLink networks\) in "
+         r"\[1, 1000\]"),
         (("speedup = 20", "speedup = 20\nroll_limit_deg = 120"),
          r"roll_limit_deg: expected a bank limit in degrees in \[1, 89\]"),
         (("speedup = 20", "speedup = 20\nhome = [200.0, 500.0, 0.0]"),

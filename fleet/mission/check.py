@@ -250,9 +250,10 @@ def _cross_check(m: Mission, check: _Checker) -> None:
                              f"the swarm needs at least 3 vehicles, got {s.count}")
     elif s.count < 3:
         raise check.fail("[swarm] count", f"the swarm needs at least 3 vehicles, got {s.count}")
-    if s.count > MAX_VEHICLES:
-        raise check.fail("[swarm] count", f"at most {MAX_VEHICLES} vehicles (MAVLink system ids "
-                                          f"1..255, 255 is the station's), got {s.count}")
+    if s.count > MAX_VEHICLES and m.vehicles.kind != "fake":
+        raise check.fail("[swarm] count", f"at most {MAX_VEHICLES} vehicles on one MAVLink "
+                                          f"network (system ids 1..255, 255 is the station's), "
+                                          f"got {s.count}")
     for key in TABLES:
         for item in getattr(m.vehicles, key):
             if item.vehicle > s.count:

@@ -18,9 +18,10 @@ from fleet.core.fields import describe, length_scale
 from fleet.core.guidance import GuidanceConfig
 from fleet.core.sensor import Sensor
 from fleet.errors import MissionError
-from fleet.link import budget, geo
+from fleet.link import budget, geo, network
 from fleet.link.admit import AdmitPolicy
 from fleet.link.budget import LinkPlan
+from fleet.link.network import Network
 from fleet.link.turns import TurnConfig
 from fleet.mission.layout import layout
 from fleet.mission.spec import Mission
@@ -206,9 +207,21 @@ def recorder_config(mission: Mission, trail_seconds: float | None = None) -> Rec
     )
 
 
+def networks(mission: Mission, endpoints: list[str]) -> list[Network]:
+    """The MAVLink networks `mission` flies on `endpoints` (fleet.link.network): its fakes split
+    into networks of [vehicles] network_size (vehicle i, fleet id i + 1, on network
+    i // network_size, endpoint i), or one network of the endpoints it names."""
+    if mission.vehicles.kind != "fake":
+        return [network.Network("net1", 0, tuple(endpoints))]
+    return [network.Network(f"net{k + 1}", offset, tuple(endpoints[offset:offset + n]))
+            for k, (offset, n) in enumerate(network.split(len(endpoints),
+                                                          mission.vehicles.network_size))]
+
+
 def fakes_config(mission: Mission, base_port: int | None = None) -> FakesConfig:
-    """The fakes' arguments for `mission` (vehicle i: system id i + 1 on base_port + 10 i, at
-    altitude layer altitude + i * altitude_step)."""
+    """The fakes' arguments for `mission` (vehicle i: fleet id i + 1 on base_port + 10 i, at
+    altitude layer altitude + i * altitude_step; past [vehicles] network_size, several
+    networks, see `networks`)."""
     v, c = mission.vehicles, mission.control
     port = v.base_port if base_port is None else base_port
     positions, headings = start_positions(mission)
@@ -221,6 +234,8 @@ def fakes_config(mission: Mission, base_port: int | None = None) -> FakesConfig:
         "--roll-tau", f"{v.roll_tau:g}", f"--wind={v.wind[0]:g},{v.wind[1]:g}",
         "--profile", c.profile,
     ]
+    if len(positions) > v.network_size:
+        args += ["--network-size", str(v.network_size)]
     compass = np.degrees(geo.alpha_to_yaw(headings)) % 360.0
     for i, ((east, north), hdg) in enumerate(zip(positions, compass, strict=True)):
         args.append(f"--start={east:.3f},{north:.3f},{v.altitude + i * v.altitude_step:.1f},"

@@ -12,7 +12,7 @@ SEED = (0, 2**32 - 1, "a seed")
 METRES = (-1e5, 1e5, "metres from home")
 
 RANGES: dict[tuple[str, str], tuple[float, float, str]] = {
-    ("swarm", "count"): (1, 254, "vehicles (MAVLink system ids 1..254)"),
+    ("swarm", "count"): (1, 1000, "vehicles (fakes over several MAVLink networks)"),
     ("swarm", "radius"): (1e-3, 1e5, "metres"),
     ("swarm", "centre"): METRES,
     ("swarm", "positions"): METRES,
@@ -36,6 +36,7 @@ RANGES: dict[tuple[str, str], tuple[float, float, str]] = {
     ("vehicles", "wind"): (-50.0, 50.0, "m/s"),
     ("vehicles", "altitude"): (10.0, 10000.0, "metres above home for the first layer"),
     ("vehicles", "altitude_step"): (0.0, 1000.0, "metres between layers"),
+    ("vehicles", "network_size"): (1, 254, "aircraft a MAVLink network (system ids 1..254)"),
     ("vehicles", "wait"): (0.1, 3600.0, "wall seconds"),
     ("sensor", "noise_std"): (0.0, 1e6, "field units"),
     ("sensor", "seed"): SEED,

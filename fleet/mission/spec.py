@@ -165,6 +165,9 @@ class VehiclesSpec:
     (fault injection, see fleet.mission.fault_tables).
     sysids: the system ids that may join (empty: any aircraft; fakes are 1..count anyway).
     late: whether a vehicle first heard after seeking began may join.
+    network_size: fakes a MAVLink network at most (fleet.link.network): a larger swarm flies
+    as several networks, one fakes process each, vehicle i (fleet id i + 1) on network
+    i // network_size.
     """
 
     kind: str = "fake"
@@ -186,6 +189,7 @@ class VehiclesSpec:
     power_on: tuple[PowerOnSpec, ...] = ()
     sysids: tuple[int, ...] = ()
     late: bool = True
+    network_size: int = 250
 
 
 @dataclass(frozen=True)

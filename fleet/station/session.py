@@ -18,6 +18,7 @@ from pathlib import Path
 
 from fleet.link.clock import VehicleClock
 from fleet.link.link import Link
+from fleet.link.network import Network
 from fleet.link.signing import LinkSigning, load_key
 from fleet.link.tlog import TlogWriter
 from fleet.mission import layers
@@ -105,10 +106,19 @@ class Flight:
         else:
             endpoints = v.endpoints
         self.manifest["endpoints"] = list(endpoints)
+        nets = layers.networks(mission, list(endpoints))
+        tlog_names = {n.name: tlog_name(n, len(nets)) for n in nets}
+        self.manifest["networks"] = [{"name": n.name, "id_offset": n.id_offset,
+                                      "endpoints": list(n.endpoints), "tlog": tlog_names[n.name]}
+                                     for n in nets]
+        self.manifest["files"]["tlog"] = tlog_names[nets[0].name]
         write_manifest(self._manifest_path, self.manifest)
         if launch is not None:
             self.fakes = stack.enter_context(FakeFleet(launch))
-        self.tlog = stack.enter_context(TlogWriter(self.folder / "session.tlog"))
+        self.tlogs = {n.id_offset: stack.enter_context(TlogWriter(self.folder
+                                                                  / tlog_names[n.name]))
+                      for n in nets}
+        self.tlog = self.tlogs[nets[0].id_offset]
         if opts["record"]:
             self.recorder = stack.enter_context(Recorder(
                 self.folder / "session.rrd", layers.recorder_config(mission),
@@ -118,7 +128,8 @@ class Flight:
                 print(self.recorder.viewer_note)
         lc = layers.link_config(mission)
         self.link = stack.enter_context(Link(
-            endpoints, origin=lc.origin, tlog=self.tlog,
+            endpoints, origin=lc.origin, tlogs=self.tlogs,
+            id_offsets=[n.id_offset for n in nets for _ in n.endpoints],
             clock=VehicleClock(initial_rate=lc.clock_rate),
             policy=layers.admit_policy(mission, list(endpoints)), signing=_signing(mission)))
         expected = layers.expected_vehicles(mission, list(endpoints))
@@ -136,7 +147,7 @@ class Flight:
             summary = self.station.run()
         finally:
             self.manifest["wall_seconds"] = round(time.monotonic() - self._t0, 3)
-            self.manifest["packets"] = {"tlog": self.tlog.packets}
+            self.manifest["packets"] = {"tlog": sum(w.packets for w in self.tlogs.values())}
         self.manifest["status"] = "finished"
         self.manifest["summary"] = summary.as_dict()
         return summary
@@ -154,6 +165,12 @@ class Flight:
                 self.manifest["error"] = str(exc)
             self.manifest["ended"] = now_iso()
             write_manifest(self._manifest_path, self.manifest)
+
+
+def tlog_name(net: Network, networks: int) -> str:
+    """The telemetry log of network `net` of `networks`: session.tlog for a single network,
+    else session-<name>.tlog, each readable on its own by MAVProxy."""
+    return "session.tlog" if networks == 1 else f"session-{net.name}.tlog"
 
 
 def _signing(mission: Mission) -> LinkSigning | None:

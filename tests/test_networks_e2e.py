@@ -1,0 +1,73 @@
+"""A swarm over several MAVLink networks, flown end to end: fakes split into networks that reuse
+the same system ids, one fleet id each in every output."""
+
+from __future__ import annotations
+
+import json
+from collections import Counter
+
+import pytest
+from e2e_util import MISSIONS, fleet_run, mission_copy
+from fakes_util import free_base_port
+from pymavlink import mavutil
+
+from fleet.errors import MissionError
+from fleet.mission.check import load_mission, parse_mission
+from fleet.record import blueprint as bp
+from fleet.record.rrd import RrdRecording
+
+pytestmark = pytest.mark.e2e
+
+
+def test_a_thousand_fakes_are_a_mission_not_a_refusal():
+    text = (MISSIONS / "gaussian-5.toml").read_text().replace("count = 5", "count = 1000")
+    mission = parse_mission(text)  # was: "expected vehicles (MAVLink system ids 1..254)"
+    assert mission.swarm.count == 1000
+
+
+def test_more_aircraft_than_one_network_of_endpoints_holds_is_refused_naming_the_key():
+    text = (MISSIONS / "gaussian-5.toml").read_text().replace("count = 5", "count = 300")
+    text = text.replace('kind = "fake"', 'kind = "endpoints"\nendpoints = ["udpin:0.0.0.0:14550"]')
+    with pytest.raises(MissionError, match=r"\[swarm\] count: at most 254 vehicles on one "
+                                           r"MAVLink network"):
+        parse_mission(text)
+
+
+@pytest.fixture(scope="module")
+def split_run(tmp_path_factory):
+    """gaussian-5 with six aircraft on two networks of three: system ids 1..3 on each."""
+    tmp = tmp_path_factory.mktemp("networks")
+    mission = mission_copy(MISSIONS / "gaussian-5.toml", tmp / "split.toml",
+                           swarm={"count": 6}, vehicles={"network_size": 3})
+    assert load_mission(mission).vehicles.network_size == 3
+    run = fleet_run(mission, tmp / "runs", "--base-port", str(free_base_port(6)))
+    assert run.returncode == 0, run.stdout + run.stderr
+    return run
+
+
+def test_two_networks_holding_the_same_system_ids_are_six_aircraft(split_run):
+    summary = split_run.manifest["summary"]
+    assert summary["vehicles"] == [1, 2, 3, 4, 5, 6]
+    assert sorted(summary["final"]) == ["1", "2", "3", "4", "5", "6"]
+    nets = split_run.manifest["networks"]
+    assert [(n["name"], n["id_offset"], n["tlog"]) for n in nets] == [
+        ("net1", 0, "session-net1.tlog"), ("net2", 3, "session-net2.tlog")]
+    for n in nets:
+        conn = mavutil.mavlink_connection(str(split_run.folder / n["tlog"]))
+        sources = Counter()
+        while (msg := conn.recv_match()) is not None:
+            sources[msg.get_srcSystem()] += 1
+        # Each network's own log, as MAVProxy would read it: system ids 1..3 and the station.
+        assert set(sources) == {1, 2, 3, 255}, (n["name"], sources)
+    assert "6 vehicles [1, 2, 3, 4, 5, 6]" in split_run.stdout
+
+
+def test_the_recording_names_six_aircraft(split_run):
+    rec = RrdRecording(split_run.folder / "session.rrd")
+    _, ids = rec.class_ids()
+    assert sorted(set().union(*map(set, ids))) == [1, 2, 3, 4, 5, 6]
+    _, texts, _ = rec.text_log()
+    for fid in range(1, 7):
+        assert any(f"vehicle {fid} joined" in t for t in texts)
+    assert bp.VEHICLES in rec.entities
+    json.dumps(split_run.manifest)  # run.json stays plain JSON
