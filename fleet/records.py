@@ -135,3 +135,22 @@ class Event:
     def at(self, t_vehicle: float) -> Event:
         """The same event stamped `t_vehicle` seconds."""
         return dataclasses.replace(self, t_vehicle=t_vehicle)
+
+
+LIST_ALL_BELOW = 13  # vehicles named one by one up to this many; more are named as ranges
+
+
+def vehicle_list(ids) -> str:
+    """Fleet ids as people read them: "v1, v2, v5" for a few, runs of consecutive ids as ranges
+    for many ("v1-v250, v252-v1000"), so a line about a thousand aircraft stays one line."""
+    ids = sorted(int(i) for i in ids)
+    if len(ids) < LIST_ALL_BELOW:
+        return ", ".join(f"v{i}" for i in ids)
+    runs, start = [], None
+    for k, i in enumerate(ids):
+        if start is None:
+            start = i
+        if k + 1 == len(ids) or ids[k + 1] != i + 1:
+            runs.append(f"v{start}" if start == i else f"v{start}-v{i}")
+            start = None
+    return ", ".join(runs)

@@ -25,7 +25,7 @@ def test_a_mission_variant_is_validated_like_a_file_and_keeps_its_text():
     with pytest.raises(MissionError, match=r"\[control\] k_gama: unknown key"):
         base.replace({"control.k_gama": 1.0})
     with pytest.raises(MissionError, match=r"\[swarm\] count"):
-        base.replace(swarm={"count": 1000})
+        base.replace(swarm={"count": 1001})
 
 
 def test_simulate_is_what_fleet_sim_computes_and_repeats_with_its_seed(tmp_path):

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 from collections import Counter
 
+import numpy as np
 import pytest
 from e2e_util import MISSIONS, fleet_run, mission_copy
 from fakes_util import free_base_port
@@ -71,3 +72,20 @@ def test_the_recording_names_six_aircraft(split_run):
         assert any(f"vehicle {fid} joined" in t for t in texts)
     assert bp.VEHICLES in rec.entities
     json.dumps(split_run.manifest)  # run.json stays plain JSON
+
+
+def test_the_run_folder_replays_as_one_swarm_of_six(split_run, tmp_path):
+    from replay_util import replay, ticks
+
+    out = tmp_path / "replay.rrd"
+    proc = replay(split_run.folder, out)
+    assert proc.returncode == 0, proc.stderr
+    assert "6 vehicles (v1, v2, v3, v4, v5, v6)" in proc.stdout
+    assert "recomputed with mission gaussian-5" in proc.stdout
+    rec = RrdRecording(out)
+    recorded = ticks(rec, f"{bp.COMMANDED}/recorded")
+    assert sorted(recorded.slots) == [1, 2, 3, 4, 5, 6]
+    # One burst per tick across both networks: the same ticks as the live run flew.
+    assert len(recorded.times) > 0.9 * split_run.manifest["summary"]["ticks"]
+    recomputed = ticks(rec, f"{bp.COMMANDED}/recomputed").omega
+    np.testing.assert_allclose(recomputed, recorded.omega, atol=1e-6)

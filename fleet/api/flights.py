@@ -51,10 +51,12 @@ def replay(tlog: str | Path, out: str | Path | None = None, mission: Mission | N
            viewer: bool = False) -> replays.ReplayResult:
     """Rebuild the recording of `tlog` (into `out`, default <tlog>.replay.rrd) as `fleet replay`
     does, recomputing the controller with `mission` (default: the one in run.json beside the
-    tlog, when there is one) and the what-if `k_gamma` (1/s) or turn `profile`."""
+    tlog, when there is one) and the what-if `k_gamma` (1/s) or turn `profile`. `tlog` may be
+    a run folder: every network's tlog is replayed as one swarm (session.replay.rrd)."""
     tlog = Path(tlog)
     mission = mission if mission is not None else replays.recorded_mission(tlog, None)
     if mission is None and (k_gamma is not None or profile is not None):
         raise FleetError(f"k_gamma/profile need the mission: no run.json beside {tlog}")
-    target = Path(out) if out is not None else tlog.with_suffix(".replay.rrd")
+    default = tlog / "session.replay.rrd" if tlog.is_dir() else tlog.with_suffix(".replay.rrd")
+    target = Path(out) if out is not None else default
     return replays.replay(tlog, target, mission, k_gamma, profile, speed, viewer)

@@ -17,7 +17,9 @@ from pathlib import Path
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("replay", help="replay a telemetry log (.tlog) into a Rerun recording",
                        description=__doc__.splitlines()[0])
-    p.add_argument("tlog", type=Path, help="a session.tlog (or any MAVProxy/QGC .tlog)")
+    p.add_argument("tlog", type=Path, nargs="+",
+                   help="a session.tlog (or any MAVProxy/QGC .tlog), a run folder (every "
+                   "network's tlog), or several networks' tlogs, replayed as one swarm")
     p.add_argument("--speed", type=float, default=None,
                    help="tlog seconds per wall second (0 = as fast as possible; default 0, "
                         "or 1 with --to)")
@@ -36,6 +38,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def main(args: argparse.Namespace) -> int:
     from fleet.errors import FleetError
+    from fleet.records import vehicle_list
     from fleet.replay.session import recorded_mission, replay
     from fleet.replay.stream import parse_address
 
@@ -47,17 +50,21 @@ def main(args: argparse.Namespace) -> int:
         raise FleetError(f"--k-gamma {args.k_gamma:g}: expected a positive gain (1/s)")
     to = parse_address(args.to) if args.to else None
     speed = args.speed if args.speed is not None else (1.0 if to else 0.0)
-    mission = recorded_mission(args.tlog, args.mission)
+    first = args.tlog[0]
+    mission = recorded_mission(first, args.mission)
     if mission is None and (args.k_gamma is not None or args.profile is not None):
         raise FleetError("--k-gamma/--profile need the mission: no run.json beside "
-                         f"{args.tlog}; pass --mission FILE")
-    out = args.out if args.out is not None else args.tlog.with_suffix(".replay.rrd")
+                         f"{first}; pass --mission FILE")
+    out = args.out if args.out is not None else (
+        first / "session.replay.rrd" if first.is_dir() else first.with_suffix(".replay.rrd"))
     if not out.parent.is_dir():
         raise FleetError(f"--out {out}: folder {out.parent} does not exist")
-    result = replay(args.tlog, out, mission, args.k_gamma, args.profile, speed, args.viewer, to)
+    result = replay(list(args.tlog), out, mission, args.k_gamma, args.profile, speed,
+                    args.viewer, to)
     summary, reader = result.summary, result.reader
-    vehicles = ", ".join(f"v{i}" for i in summary.vehicles) or "none"
-    text = (f"{args.tlog}: {reader.packets} packets, {len(summary.vehicles)} vehicles "
+    vehicles = vehicle_list(summary.vehicles) or "none"
+    names = " ".join(str(p) for p in args.tlog)
+    text = (f"{names}: {reader.packets} packets, {len(summary.vehicles)} vehicles "
             f"({vehicles}), {summary.duration:.1f} s of vehicle time ({summary.wall_span:.1f} s "
             f"recorded), {summary.ticks} command ticks, {reader.skipped_bytes} bytes skipped")
     if mission is not None:

@@ -10,6 +10,7 @@ skipped and where.
 
 from __future__ import annotations
 
+import heapq
 import mmap
 import struct
 from collections.abc import Iterator
@@ -174,3 +175,64 @@ class TlogReader:
         if length > 0:
             self.skipped_bytes += length
             self.gaps.append(Gap(offset, length, reason))
+
+
+class MergedReader:
+    """Several networks' tlogs read as one log: (timestamp s, message, id offset) in timestamp
+    order, each message with its network's id offset (fleet.link.network).
+
+    Args:
+        sources: (tlog path, id offset) of each network.
+
+    Attributes (final once iteration ends): readers: the TlogReader of each tlog; packets,
+    unknown, bad_packets, skipped_bytes: their sums; gaps: every reader's, each with its file.
+    """
+
+    def __init__(self, sources: list[tuple[Path, int]]) -> None:
+        self.readers = [TlogReader(path) for path, _ in sources]
+        self.offsets = [offset for _, offset in sources]
+
+    def check(self) -> None:
+        """Raise TlogError unless every file starts like a tlog."""
+        for reader in self.readers:
+            reader.check()
+
+    def __iter__(self) -> Iterator[tuple[float, mavlink.MAVLink_message, int]]:
+        streams = [_tagged(reader, k, offset)
+                   for k, (reader, offset) in enumerate(zip(self.readers, self.offsets,
+                                                            strict=True))]
+        # Ties keep file order within a log; the key never compares two messages.
+        for ts, _, msg, offset in heapq.merge(*streams, key=lambda r: (r[0], r[1])):
+            yield ts, msg, offset
+
+    def _sum(self, name: str) -> int:
+        return sum(getattr(r, name) for r in self.readers)
+
+    @property
+    def packets(self) -> int:
+        return self._sum("packets")
+
+    @property
+    def unknown(self) -> int:
+        return self._sum("unknown")
+
+    @property
+    def bad_packets(self) -> int:
+        return self._sum("bad_packets")
+
+    @property
+    def skipped_bytes(self) -> int:
+        return self._sum("skipped_bytes")
+
+    @property
+    def gaps(self) -> list[Gap]:
+        if len(self.readers) == 1:
+            return self.readers[0].gaps
+        return [Gap(g.offset, g.length, f"{r.path.name}: {g.reason}")
+                for r in self.readers for g in r.gaps]
+
+
+def _tagged(reader: TlogReader, k: int, offset: int):
+    """(timestamp, k, message, offset) of each record of `reader`, the k-th log."""
+    for ts, msg in reader:
+        yield ts, k, msg, offset

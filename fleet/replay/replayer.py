@@ -126,8 +126,9 @@ class Replayer:
 
     # ---- per packet ------------------------------------------------------------------------
 
-    def feed(self, ts: float, msg) -> None:
-        """Apply one packet with its tlog timestamp `ts` (seconds since the epoch)."""
+    def feed(self, ts: float, msg, id_offset: int = 0) -> None:
+        """Apply one packet with its tlog timestamp `ts` (seconds since the epoch), read from
+        the log of the network with `id_offset` (its vehicles are fleet ids offset + sysid)."""
         if self._ts0 is None:
             self._ts0 = ts
         self.summary.packets += 1
@@ -136,7 +137,7 @@ class Replayer:
         kind = msg.get_type()
         if src in self._gcs:
             if kind == "SET_ATTITUDE_TARGET":
-                self._command(msg)
+                self._command(msg, msg.target_system + id_offset)
                 return
         elif kind == "HEARTBEAT" and msg.type == mavlink.MAV_TYPE_GCS:
             self._gcs.add(src)
@@ -144,16 +145,17 @@ class Replayer:
             self._close_burst()
         now = self._now = self.clock.now()  # when the link saw it, as its `seen`
         if src not in self._gcs:
-            self._vehicle_packet(src, kind, msg, now)
+            self._vehicle_packet(src + id_offset, kind, msg, now, id_offset)
         # The station's tick began right after the last packet it read before the burst.
         self._burst_now, self._burst_wall = now, self._wall
         if now >= self._next_housekeeping:
             self._housekeeping(now)
 
-    def _vehicle_packet(self, src: int, kind: str, msg, now: float) -> None:
-        """A vehicle's packet, by the live link's rules (fleet.link.protocol)."""
+    def _vehicle_packet(self, src: int, kind: str, msg, now: float, id_offset: int) -> None:
+        """A vehicle's packet (from fleet id `src`), by the live link's rules
+        (fleet.link.protocol)."""
         was_alive = src in self.states and self.states[src].alive
-        s, events = self.roster.receive(now, msg)
+        s, events = self.roster.receive(now, msg, id_offset=id_offset)
         self._events(events)
         if s is None:
             return
@@ -174,11 +176,12 @@ class Replayer:
             if s.rebooted:
                 self._events([self.roster.rebooted(now, s)])
 
-    def _command(self, msg) -> None:
-        if self._burst and (msg.time_boot_ms != self._burst[0].time_boot_ms
-                            or any(m.target_system == msg.target_system for m in self._burst)):
+    def _command(self, msg, target: int) -> None:
+        """A turn command the station sent to fleet id `target`: one of this tick's burst."""
+        if self._burst and (msg.time_boot_ms != self._burst[0][0].time_boot_ms
+                            or any(t == target for _, t in self._burst)):
             self._close_burst()
-        self._burst.append(msg)
+        self._burst.append((msg, target))
 
     def _housekeeping(self, now: float) -> None:
         self._next_housekeeping = now + HOUSEKEEPING
@@ -262,10 +265,10 @@ class Replayer:
         now, wall = self._burst_now, self._burst_wall
         if self._t0 is None:
             self._start(now, wall, bursts=True)
-        self._follow_station(now, burst[0].time_boot_ms * 1e-3)
+        self._follow_station(now, burst[0][0].time_boot_ms * 1e-3)
         t = self._since(now)
         # The swarm's sums only: a vehicle flying back into the formation is marked apart.
-        sent = [(m, self.states.get(m.target_system)) for m in burst
+        sent = [(m, self.states.get(target)) for m, target in burst
                 if m.thrust != REJOINING_MARK]
         sent = [(m, s) for m, s in sent if s is not None and np.isfinite(s.position[0])]
         if not sent:
