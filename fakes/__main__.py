@@ -164,7 +164,7 @@ def config(args: argparse.Namespace) -> Config:
             ap.error(f"--signing-key-file {exc}")
     gcs = args.gcs
     if gcs is not None and args.network:  # each network its own ground-station port
-        gcs = (gcs[0], gcs[1] + args.network)
+        gcs = (gcs[0], gcs[1] + 10 * offset)
 
     def mine(specs) -> tuple:
         return networks.keep(specs, offset, count)

@@ -10,7 +10,8 @@ A child keeps the aircraft of its network: fleet ids offset + 1 .. offset + n, w
 K * size, as its system ids 1..n, on ports base_port + 10 (offset + i), so every aircraft has the
 port it would have in one process. Per-aircraft options name fleet ids; a child keeps those of
 its own aircraft, renumbered, and those that name every aircraft (0). With --gcs HOST:PORT,
-network K sends to HOST:PORT + K (one shared port would mix networks' system ids).
+network K sends to HOST:PORT + 10 offset, a port in its own block (one shared port would mix
+networks' system ids).
 """
 
 from __future__ import annotations

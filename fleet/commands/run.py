@@ -8,6 +8,7 @@ seeds, endpoints, start and end times, the summary).
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 from pathlib import Path
@@ -51,5 +52,8 @@ def main(args: argparse.Namespace) -> int:
         print(line)
     print(f"recording: {run_dir / 'session.rrd'}  (open it with: fleet view "
           f"{run_dir / 'session.rrd'})")
-    print(f"telemetry log: {run_dir / 'session.tlog'}")
+    networks = json.loads((run_dir / "run.json").read_text()).get("networks", [])
+    logs = [n["tlog"] for n in networks] or ["session.tlog"]
+    print(("telemetry log: " if len(logs) == 1 else "telemetry logs (one per network): ")
+          + ", ".join(str(run_dir / name) for name in logs))
     return 0 if summary.converged else 1

@@ -210,12 +210,21 @@ def recorder_config(mission: Mission, trail_seconds: float | None = None) -> Rec
 def networks(mission: Mission, endpoints: list[str]) -> list[Network]:
     """The MAVLink networks `mission` flies on `endpoints` (fleet.link.network): its fakes split
     into networks of [vehicles] network_size (vehicle i, fleet id i + 1, on network
-    i // network_size, endpoint i), or one network of the endpoints it names."""
-    if mission.vehicles.kind != "fake":
+    i // network_size, whose aircraft all send to the station's `udpin:` endpoint k), or one
+    network of the endpoints it names."""
+    v = mission.vehicles
+    if v.kind != "fake":
         return [network.Network("net1", 0, tuple(endpoints))]
-    return [network.Network(f"net{k + 1}", offset, tuple(endpoints[offset:offset + n]))
-            for k, (offset, n) in enumerate(network.split(len(endpoints),
-                                                          mission.vehicles.network_size))]
+    parts = network.split(mission.swarm.count, v.network_size)
+    if len(parts) == 1:
+        return [network.Network("net1", 0, tuple(endpoints))]
+    return [network.Network(f"net{k + 1}", offset, (endpoints[k],))
+            for k, (offset, _) in enumerate(parts)]
+
+
+# A network of fakes sends to the station's port base_port + 10 offset + GCS_PORT_SLOT: inside
+# the block of its first aircraft's port, which the fakes leave free (they bind base + 10 i).
+GCS_PORT_SLOT = 5
 
 
 def fakes_config(mission: Mission, base_port: int | None = None) -> FakesConfig:
@@ -263,5 +272,11 @@ def fakes_config(mission: Mission, base_port: int | None = None) -> FakesConfig:
         args.append("--on-ground")
     if mission.signing_key_path is not None:
         args += ["--signing-key-file", str(mission.signing_key_path.resolve())]
-    endpoints = tuple(f"udpout:127.0.0.1:{port + 10 * i}" for i in range(len(positions)))
+    parts = network.split(len(positions), v.network_size)
+    if len(parts) == 1:
+        endpoints = tuple(f"udpout:127.0.0.1:{port + 10 * i}" for i in range(len(positions)))
+    else:  # a network's aircraft all send to one station port, in the network's own block
+        args += ["--gcs", f"127.0.0.1:{port + GCS_PORT_SLOT}"]
+        endpoints = tuple(f"udpin:127.0.0.1:{port + 10 * offset + GCS_PORT_SLOT}"
+                          for offset, _ in parts)
     return FakesConfig(tuple(args), endpoints, field)

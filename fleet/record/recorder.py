@@ -57,7 +57,7 @@ log = logging.getLogger(__name__)
 FLUSH_INTERVAL = 1.0  # wall seconds between flushes: a crash loses at most this much
 BATCH_FRAMES = 256  # frames held per send in batched mode (about 26 s of a 10 Hz run)
 
-MAX_SYSID = 256  # MAVLink system ids are one byte
+MAX_FLEET_ID = 1 << 16  # fleet ids (fleet.link.network) are drawn as uint16 class ids
 
 _LEVELS = {"info": rr.TextLogLevel.INFO, "warn": rr.TextLogLevel.WARN,
            "error": rr.TextLogLevel.ERROR}  # fmt: skip
@@ -118,7 +118,7 @@ class Recorder:
         self._blueprint = bp.default_blueprint(self.extent, trail_seconds=config.trail_seconds)
         self._open_sinks(viewer)
         self._stream.send_recording_name(recording_name)
-        self._slot = np.full(MAX_SYSID, -1, dtype=np.int64)  # sysid -> series index
+        self._slot = np.full(MAX_FLEET_ID, -1, dtype=np.int64)  # fleet id -> series index
         self._slot_ids: list[int] = []
         self._commanded_labels: set[str] = set()
         self._clock0 = time.monotonic()

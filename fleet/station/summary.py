@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import math
+from collections import Counter
 from dataclasses import asdict, dataclass, field
+
+from fleet.records import LIST_ALL_BELOW, vehicle_list
 
 
 @dataclass(frozen=True)
@@ -71,7 +74,7 @@ class Summary:
         """The summary as the few lines `fleet run` prints."""
         state = "converged" if self.converged else "did not converge"
         out = [f"{self.mission}: {state} ({self.reason}) after {self.duration:.1f} s of "
-               f"vehicle time, {len(self.vehicles)} vehicles {self.vehicles}"]
+               f"vehicle time, {len(self.vehicles)} vehicles {self._ids()}"]
         if self.time_to_source is not None:
             bound = ""
             if self.straight_line_bound:
@@ -80,7 +83,9 @@ class Summary:
             out.append(f"time to source: {self.time_to_source:.1f} s{bound}")
         if math.isfinite(self.final_distance):
             out.append(f"final distance of the centroid to the source: {self.final_distance:.1f} m")
-        if self.final:
+        if len(self.final) >= LIST_ALL_BELOW:
+            out.append(self._vehicle_counts())
+        elif self.final:
             out.append("vehicles: " + "; ".join(
                 f"v{i}: {self.seeking.get(i, 0.0):.1f} s seeking, {state}"
                 for i, state in self.final.items()))
@@ -113,6 +118,21 @@ class Summary:
             out.append(f"not confirmed in {self.end_mode}: "
                        + ", ".join(f"v{i} ({why})" for i, why in self.unconfirmed.items()))
         return out
+
+    def _ids(self) -> str:
+        """The vehicles as a list of ids, or for many as ranges of them ([v1-v1000])."""
+        if len(self.vehicles) < LIST_ALL_BELOW:
+            return str(self.vehicles)
+        return f"[{vehicle_list(self.vehicles)}]"
+
+    def _vehicle_counts(self) -> str:
+        """The vehicles line of a large swarm: how many ended in each state, the median time in
+        the sums; the exceptions (not in the end mode) are named on their own line."""
+        counts = Counter(self.final.values())
+        seeking = sorted(self.seeking.get(i, 0.0) for i in self.final)
+        states = ", ".join(f"{n} {state}" for state, n in counts.most_common())
+        return (f"vehicles: {len(self.final)}: {states}; median {seeking[len(seeking) // 2]:.1f} "
+                "s seeking")
 
     def as_dict(self) -> dict:
         """The summary as plain data (JSON-ready but for non-finite floats)."""
