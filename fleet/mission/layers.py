@@ -195,15 +195,26 @@ def map_extent(mission: Mission) -> tuple[float, float, float, float]:
     return (lo[0] - pad, hi[0] + pad, lo[1] - pad, hi[1] + pad)
 
 
+TRAIL_VEHICLES = 12  # up to this many vehicles, trails span the whole flight
+
+
 def recorder_config(mission: Mission, trail_seconds: float | None = None) -> RecorderConfig:
     """What the recorder draws for `mission`: the field, the map extent, the source and its
-    epsilon circle, trails of `trail_seconds` (default: the whole flight)."""
+    epsilon circle, trails of `trail_seconds` (default: the whole flight, shortened in
+    proportion past TRAIL_VEHICLES vehicles, 10 s at the least, so a large swarm's map shows
+    where it flies, not a tangle), the swarm's size and networks."""
     field, source = mission.field_model, mission.field_model.source
+    count = mission.swarm.count
+    if trail_seconds is None:
+        trail_seconds = mission.run.duration * min(1.0, TRAIL_VEHICLES / count)
+        trail_seconds = min(mission.run.duration, max(trail_seconds, 10.0))
+    parts = (network.split(count, mission.vehicles.network_size)
+             if mission.vehicles.kind == "fake" else [(0, count)])
     return RecorderConfig(
         field=field, extent=map_extent(mission),
         source=None if source is None else (float(source[0]), float(source[1])),
-        epsilon=mission.run.epsilon,
-        trail_seconds=mission.run.duration if trail_seconds is None else trail_seconds,
+        epsilon=mission.run.epsilon, trail_seconds=trail_seconds, vehicles=count,
+        networks=tuple((f"net{k + 1}", off, n) for k, (off, n) in enumerate(parts)),
     )
 
 

@@ -26,7 +26,12 @@ FEED_FORWARD = "series/feed_forward"  # A of omega = -k delta + A, rad/s
 SEARCHING = "series/searching"  # 1 while the swarm flies the faint-plume search
 DELTA = "series/delta"
 OMEGA = "series/omega"
+DELTA_BAND = "series/delta_band"  # p10, median, p90 over the vehicles of each tick
+OMEGA_BAND = "series/omega_band"
+CENTROID_TRACK = "map/centroid_track"  # the centroid of every tick: the swarm's track
+SPREAD = "map/spread"  # a circle of radius D = max |r_i - r_c| around the centroid
 ALIVE = "series/links/alive"
+ALIVE_BY_NETWORK = "series/links/networks"  # aircraft alive on each network
 COMMANDED = "series/commanded"
 EVENTS = "events"
 
@@ -39,6 +44,8 @@ def default_blueprint(
     *,
     trail_seconds: float = 30.0,
     with_commanded: bool = False,
+    banded: bool = False,
+    networks: bool = False,
 ) -> rrb.Blueprint:
     """Layout: the North-up map on the left, time series and the event log on the right.
 
@@ -46,6 +53,9 @@ def default_blueprint(
         extent: (xmin, xmax, ymin, ymax) metres ENU the map opens on, or None to fit the data.
         trail_seconds: seconds of vehicle time of past positions drawn as trails.
         with_commanded: add the "commanded omega: recorded vs recomputed" plot (replay).
+        banded: a large swarm: delta_i and omega_i as bands (median and p10-p90 over the
+            vehicles), each vehicle's own series in a tab beside the band.
+        networks: plot the aircraft alive on each MAVLink network.
     """
     bounds = None
     if extent is not None:
@@ -60,7 +70,9 @@ def default_blueprint(
         origin=MAP,
         name="Map (North up, metres ENU)",
         visual_bounds=bounds,
-        overrides={TRAILS: trail_range},
+        overrides={TRAILS: trail_range, CENTROID_TRACK: rrb.VisibleTimeRanges(
+            timeline=VEHICLE_TIME, start=rrb.TimeRangeBoundary.infinite(),
+            end=rrb.TimeRangeBoundary.cursor_relative())},
     )
 
     whole_run = rrb.TimeAxis(
@@ -72,14 +84,20 @@ def default_blueprint(
     def series(origin: str, name: str) -> rrb.TimeSeriesView:
         return rrb.TimeSeriesView(origin=origin, name=name, axis_x=whole_run)
 
+    def per_vehicle(origin: str, band: str, name: str):
+        if not banded:
+            return series(origin, name)
+        return rrb.Tabs(series(band, f"{name}: p10, median, p90"), series(origin, name))
+
     plots = [
         series(DISTANCE, "distance centroid-source (m)"),
         series(SIGMA_CENTROID, "sigma at centroid"),
         series(L_HAT_NORM, "|L_hat|"),
         series(DEGENERACY, "degeneracy (0 = collinear)"),
-        series(DELTA, "delta_i heading error (rad)"),
-        series(OMEGA, "omega_i commanded (rad/s)"),
-        series(ALIVE, "link alive"),
+        per_vehicle(DELTA, DELTA_BAND, "delta_i heading error (rad)"),
+        per_vehicle(OMEGA, OMEGA_BAND, "omega_i commanded (rad/s)"),
+        series(ALIVE_BY_NETWORK, "aircraft alive per network") if networks
+        else series(ALIVE, "link alive"),
     ]
     if with_commanded:
         plots.append(series(COMMANDED, "omega: recorded vs recomputed (rad/s)"))

@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 from fleet.record.heatmap import ScalarField
 
+BAND_FROM = 13  # vehicles: more lines than a plot can tell apart
+
 
 @dataclass(frozen=True)
 class RecorderConfig:
@@ -17,6 +19,11 @@ class RecorderConfig:
     source: (x, y) metres ENU of the known source, or None.
     epsilon: metres, radius of the arrival circle drawn around the source, or None.
     trail_seconds: seconds of vehicle time of past positions drawn as trails.
+    vehicles: how many aircraft the mission flies; from BAND_FROM on, the default layout shows
+        the per-vehicle series as bands (median and quantiles), each vehicle's own series in
+        a tab beside them.
+    networks: (name, id offset, aircraft) of each MAVLink network, for the alive count of each
+        (fleet.link.network); empty: one network, no count.
     """
 
     field: ScalarField | None = None
@@ -24,6 +31,13 @@ class RecorderConfig:
     source: tuple[float, float] | None = None
     epsilon: float | None = None
     trail_seconds: float = 30.0
+    vehicles: int = 0
+    networks: tuple[tuple[str, int, int], ...] = ()
+
+    @property
+    def banded(self) -> bool:
+        """Whether per-vehicle series are shown as bands (a large swarm)."""
+        return self.vehicles >= BAND_FROM
 
     @property
     def map_extent(self) -> tuple[float, float, float, float] | None:

@@ -37,6 +37,8 @@ from fleet.record.config import RecorderConfig
 from fleet.record.rows import (
     ARROW_COLORS,
     ARROW_IDS,
+    ELLIPSE_CENTERS,
+    ELLIPSE_HALF_SIZES,
     LEVEL,
     ORIGINS,
     POINT_IDS,
@@ -115,7 +117,7 @@ class Recorder:
             raise FleetError(f"cannot write the recording {self.path}: {exc.strerror}") from None
         self._stream = rr.RecordingStream(application_id, recording_id=None)
         self._stream.set_log_time_enabled(False)  # our own timelines carry the time
-        self._blueprint = bp.default_blueprint(self.extent, trail_seconds=config.trail_seconds)
+        self._blueprint = self._layout(with_commanded=False)
         self._open_sinks(viewer)
         self._stream.send_recording_name(recording_name)
         self._slot = np.full(MAX_FLEET_ID, -1, dtype=np.int64)  # fleet id -> series index
@@ -130,7 +132,14 @@ class Recorder:
         self._closed = False
         self._m_d_valid: bool | None = None
         scene.log_static_map(self._stream, config)
-        scene.log_styles(self._stream)
+        scene.log_styles(self._stream, config.networks if config.banded else ())
+
+    def _layout(self, with_commanded: bool):
+        """The default blueprint of this recording (see fleet.record.blueprint)."""
+        cfg = self.config
+        return bp.default_blueprint(self.extent, trail_seconds=cfg.trail_seconds,
+                                    with_commanded=with_commanded, banded=cfg.banded,
+                                    networks=cfg.banded)
 
     def _open_sinks(self, viewer: bool) -> None:
         """File sink always; with `viewer`, also a local gRPC server the viewer connects to.
@@ -265,6 +274,13 @@ class Recorder:
              class_ids)
         emit(at, bp.CENTROID, (POSITIONS,), c)
         emit(at, bp.M_D, (ORIGINS, VECTORS), c, m_d.astype(np.float32))
+        if self.config.banded:  # a large swarm: its track, spread and bands
+            emit(at, bp.CENTROID_TRACK, (POSITIONS,), c)
+            radius = scene.spread(frame.positions, frame.centroid)
+            emit(at, bp.SPREAD, (ELLIPSE_CENTERS, ELLIPSE_HALF_SIZES), c,
+                 np.full((1, 2), radius, dtype=np.float32))
+            emit(at, bp.DELTA_BAND, (SCALARS,), scene.band(frame.delta))
+            emit(at, bp.OMEGA_BAND, (SCALARS,), scene.band(frame.omega))
         if frame.m_d_valid != self._m_d_valid:
             self._m_d_valid = bool(frame.m_d_valid)
             emit(at, bp.M_D, (ARROW_COLORS,), row(ARROW_COLORS, [_M_D_COLORS[self._m_d_valid]]))
@@ -297,6 +313,9 @@ class Recorder:
         slots = self._slots(frame.ids)
         alive = np.asarray(frame.alive, dtype=float)
         self._emit(at, bp.ALIVE, (SCALARS,), self._per_slot(slots, alive))
+        if self.config.banded:
+            counts = scene.alive_per_network(frame.ids, frame.alive, self.config.networks)
+            self._emit(at, bp.ALIVE_BY_NETWORK, (SCALARS,), counts)
         self._maybe_flush()
 
     def log_event(self, event: Event) -> None:
@@ -320,9 +339,7 @@ class Recorder:
                 re-run on recorded telemetry); one series per vehicle and label.
         """
         if not self._commanded_labels:
-            self._blueprint = bp.default_blueprint(
-                self.extent, trail_seconds=self.config.trail_seconds, with_commanded=True
-            )
+            self._blueprint = self._layout(with_commanded=True)
             self._stream.send_blueprint(self._blueprint)
         at = self._times(t_vehicle)
         slots = self._slots(ids)

@@ -7,6 +7,8 @@ Map coordinates: a Rerun 2D view draws y downwards, so every map point is logged
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import rerun as rr
 
@@ -14,6 +16,7 @@ from fleet.record import blueprint as bp
 from fleet.record.config import RecorderConfig
 from fleet.record.heatmap import heatmap
 
+BAND_QUANTILES = (10.0, 50.0, 90.0)
 FLIP = np.array([1.0, -1.0])  # ENU (east, north) -> Rerun 2D (east, -north), and back
 
 # Tableau-10: distinct on the dark viewer background; vehicle colour = PALETTE[(id - 1) % 10].
@@ -75,9 +78,48 @@ def log_static_map(s: rr.RecordingStream, config: RecorderConfig) -> None:
             )
 
 
-def log_styles(s: rr.RecordingStream) -> None:
-    """Per-entity looks, logged once as static so each frame carries only data."""
+def band(values) -> np.ndarray:
+    """(3,) float64: p10, median and p90 of `values` (NaN ignored; all NaN when none is)."""
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    if not len(v):
+        return np.full(3, np.nan)
+    return np.percentile(v, BAND_QUANTILES)
+
+
+def spread(positions, centroid) -> float:
+    """D = max |r_i - r_c| metres (NaN for no vehicle): the radius the map draws around the
+    centroid, the paper's D."""
+    p = np.asarray(positions, dtype=float).reshape(-1, 2)
+    if not len(p):
+        return math.nan
+    return float(np.max(np.hypot(*(p - np.asarray(centroid, dtype=float)).T)))
+
+
+def alive_per_network(ids, alive, networks) -> np.ndarray:
+    """(K,) how many of the vehicles `ids` are alive on each of `networks` ((name, id offset,
+    aircraft); fleet ids offset + 1 .. offset + aircraft)."""
+    ids, alive = np.asarray(ids, dtype=int), np.asarray(alive, dtype=bool)
+    return np.array([float(np.sum(alive & (ids > off) & (ids <= off + n)))
+                     for _, off, n in networks])
+
+
+def log_styles(s: rr.RecordingStream, networks=()) -> None:
+    """Per-entity looks, logged once as static so each frame carries only data; `networks`
+    ((name, offset, aircraft)) names the per-network alive counts and, when given, the band
+    series and the swarm's track and spread are styled too."""
     ui = rr.Radius.ui_points
+    if networks:
+        s.log(bp.ALIVE_BY_NETWORK, rr.SeriesLines(names=[n for n, _, _ in networks]),
+              static=True)
+        for entity in (bp.DELTA_BAND, bp.OMEGA_BAND):
+            s.log(entity, rr.SeriesLines(names=["p10", "median", "p90"],
+                                         colors=[(120, 120, 200), (255, 255, 255),
+                                                 (120, 120, 200)]), static=True)
+        s.log(bp.CENTROID_TRACK, rr.Points2D.from_fields(radii=ui(1.5),
+                                                         colors=[(255, 255, 255)]), static=True)
+        s.log(bp.SPREAD, rr.Ellipses2D.from_fields(colors=[(255, 255, 255)], radii=ui(1.0)),
+              static=True)
     s.log(bp.VEHICLES, rr.Points2D.from_fields(radii=ui(5.0)), static=True)
     s.log(bp.TRAILS, rr.Points2D.from_fields(radii=ui(1.0), show_labels=False), static=True)
     s.log(bp.HEADINGS, rr.Arrows2D.from_fields(radii=ui(1.5), show_labels=False), static=True)
