@@ -179,7 +179,7 @@ def config(args: argparse.Namespace) -> Config:
                   reboots=mine(args.reboot), power_ons=mine(args.power_on),
                   wilds=mine(args.wild), disarms=mine(args.disarm),
                   statuses=mine(args.status), landings=mine(args.landed),
-                  links=mine(args.link), profile=args.profile,
+                  links=mine(args.link), radio=args.radio, profile=args.profile,
                   on_ground=args.on_ground, guided_slew=not args.no_guided_slew,
                   signing_key=key, sysid_enforce=args.sysid_enforce,
                   param_names=args.param_names)
@@ -212,6 +212,8 @@ def main(argv: list[str] | None = None) -> int:
         log = logging.getLogger("fakes")
         log.info("stopped at t=%.1f s: %d packets sent, %d garbage datagrams, %d attitude "
                  "violations", server.t, server.sent, server.garbage, violations)
+        if server.links.overflowed:
+            log.warning("%d datagrams dropped by full radio buffers", server.links.overflowed)
         for line in server.refusals():
             log.warning("%s", line)
         server.close()

@@ -146,14 +146,30 @@ def link(text: str) -> LinkSpec:
         values = {k: float(v) for k, v in (item.split("=") for item in settings.split(","))}
         imp = Impairment(**values)
         probabilities = (imp.loss, imp.duplicate, imp.reorder)
-        if not all(0 <= p < 1 for p in probabilities) or imp.latency < 0 or imp.jitter < 0:
+        if not all(0 <= p < 1 for p in probabilities) or min(
+                imp.latency, imp.jitter, imp.rate, imp.queue) < 0:
             raise ValueError
     except (ValueError, TypeError):
         raise argparse.ArgumentTypeError(
             f"--link wants SYSID|all:down|up|both:KEY=VALUE,... with KEY one of loss, "
-            f"duplicate, reorder (0 <= p < 1), latency, jitter (seconds >= 0), got {text!r}"
+            f"duplicate, reorder (0 <= p < 1), latency, jitter (seconds >= 0), rate (bytes "
+            f"per second), queue (bytes), got {text!r}"
         ) from None
     return LinkSpec(sysid, way, imp)
+
+
+def radio(text: str) -> tuple[float, float]:
+    """--radio RATE[,queue=BYTES]: the network's one shared radio channel."""
+    head, _, tail = text.partition(",")
+    try:
+        rate = float(head)
+        queue = float(tail.removeprefix("queue=")) if tail else 0.0
+        if not rate > 0 or queue < 0 or (tail and not tail.startswith("queue=")):
+            raise ValueError
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--radio wants BYTES_PER_S[,queue=BYTES] (positive), got {text!r}") from None
+    return rate, queue
 
 
 def add_fault_arguments(ap: argparse.ArgumentParser) -> None:
@@ -190,6 +206,10 @@ def add_fault_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--status", type=status, action="append", default=[],
                     help="SYSID:SIM_SECONDS:STATE: from then its heartbeat reports MAV_STATE "
                     "STATE, e.g. 3:40:CRITICAL as ArduPilot in a failsafe (repeatable)")
+    ap.add_argument("--radio", type=radio, default=None, metavar="BYTES_PER_S[,queue=BYTES]",
+                    help="one radio channel shared by every aircraft, both ways (a multipoint "
+                    "network's; with several networks, each has its own): datagrams wait their "
+                    "turn and a full buffer (default one second's worth) drops them")
     ap.add_argument("--link", type=link, action="append", default=[],
                     help="SYSID|all:down|up|both:KEY=VALUE,...: impair a radio link, KEY one of "
                     "loss, duplicate, reorder (probabilities) and latency, jitter (sim seconds), "

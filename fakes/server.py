@@ -37,7 +37,7 @@ from fakes.faults import (
     Text,
     Wild,
 )
-from fakes.impair import Links, LinkSpec
+from fakes.impair import Channel, Links, LinkSpec
 from fakes.protocol import Vehicle
 
 log = logging.getLogger("fakes")
@@ -76,6 +76,7 @@ class Config:
     statuses: tuple[Status, ...] = field(default_factory=tuple)
     landings: tuple[Landed, ...] = field(default_factory=tuple)
     links: tuple[LinkSpec, ...] = field(default_factory=tuple)
+    radio: tuple[float, float] | None = None  # the shared channel's bytes/s and buffer bytes
     profile: str = "ardupilot"
     on_ground: bool = False
     guided_slew: bool = True
@@ -117,7 +118,9 @@ class Server:
                                  cfg.landings)
         self.status: list[int | None] = [None] * self.fleet.n  # MAV_STATE a fault imposes
         self.landed = [False] * self.fleet.n  # a fault's land detector says it is down
-        self.links = Links(cfg.links, self.fleet.n, np.random.default_rng(cfg.seed + 7919))
+        shared = Channel(*cfg.radio) if cfg.radio is not None else None
+        self.links = Links(cfg.links, self.fleet.n, np.random.default_rng(cfg.seed + 7919),
+                           shared)
         self.boot_time = np.zeros(self.fleet.n)  # sim time each autopilot booted
         self.sockets: list[socket.socket] = []
         self.selector = selectors.DefaultSelector()

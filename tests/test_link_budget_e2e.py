@@ -7,7 +7,7 @@ import re
 from collections import defaultdict
 
 import pytest
-from e2e_util import MISSIONS, fleet_run
+from e2e_util import MISSIONS, fleet_run, mission_copy
 from fakes_util import free_base_port
 from pymavlink import mavutil
 
@@ -76,3 +76,25 @@ def test_the_summary_reports_the_bytes_each_way_as_the_tlog_counts_them(default_
         assert mine["down"] == pytest.approx(down, rel=0.05)
     assert re.search(r"^link: \d+ B/s up, \d+ B/s down per aircraft \(median; budget 1000 B/s",
                      default_run.stdout, re.MULTILINE), default_run.stdout
+
+
+def radio_drops(run) -> int:
+    """Datagrams the fakes' shared radio dropped for a full buffer (their log's last word)."""
+    found = re.search(r"(\d+) datagrams dropped by full radio buffers",
+                      (run.folder / "fakes.log").read_text())
+    return int(found.group(1)) if found else 0
+
+
+@pytest.mark.parametrize("budget", [0, 1000])
+def test_five_aircraft_share_one_57600_baud_radio_only_within_the_budget(tmp_path, budget):
+    """One 5 kB/s radio for all five aircraft, both ways: unbudgeted (about 2 kB/s each) its
+    buffer overflows all the flight; at the default budget (about 800 B/s each) it holds."""
+    mission = mission_copy(MISSIONS / "gaussian-5.toml", tmp_path / "radio.toml",
+                           vehicles={"radio": 5000.0}, link={"budget": float(budget)})
+    run = fleet_run(mission, tmp_path / "runs", "--base-port", str(free_base_port(5)))
+    drops = radio_drops(run)
+    if budget:
+        assert run.returncode == 0, run.stdout + run.stderr
+        assert drops < 50, drops  # the odd admission burst, not the flight
+    else:
+        assert drops > 1000, drops

@@ -281,6 +281,8 @@ def fakes_config(mission: Mission, base_port: int | None = None) -> FakesConfig:
         args += ["--power-on", f"{p.vehicle}:{p.at:g}"]
     if v.on_ground:
         args.append("--on-ground")
+    if v.radio:
+        args += ["--radio", f"{v.radio:g}"]
     if mission.signing_key_path is not None:
         args += ["--signing-key-file", str(mission.signing_key_path.resolve())]
     parts = network.split(len(positions), v.network_size)

@@ -36,6 +36,7 @@ RANGES: dict[tuple[str, str], tuple[float, float, str]] = {
     ("vehicles", "wind"): (-50.0, 50.0, "m/s"),
     ("vehicles", "altitude"): (10.0, 10000.0, "metres above home for the first layer"),
     ("vehicles", "altitude_step"): (0.0, 1000.0, "metres between layers"),
+    ("vehicles", "radio"): (0.0, 1e9, "bytes per second (0: no radio limit)"),
     ("vehicles", "network_size"): (1, 254, "aircraft a MAVLink network (system ids 1..254)"),
     ("vehicles", "wait"): (0.1, 3600.0, "wall seconds"),
     ("sensor", "noise_std"): (0.0, 1e6, "field units"),

@@ -168,6 +168,9 @@ class VehiclesSpec:
     network_size: fakes a MAVLink network at most (fleet.link.network): a larger swarm flies
     as several networks, one fakes process each, vehicle i (fleet id i + 1) on network
     i // network_size.
+    radio: bytes per second of vehicle time of the one radio a network of fakes shares, both
+    ways (python -m fakes --radio: datagrams queue for it, a full buffer of one second's worth
+    drops them); 0: no radio limit. A 57600-baud telemetry radio carries about 5000.
     """
 
     kind: str = "fake"
@@ -190,6 +193,7 @@ class VehiclesSpec:
     sysids: tuple[int, ...] = ()
     late: bool = True
     network_size: int = 250
+    radio: float = 0.0
 
 
 @dataclass(frozen=True)
