@@ -19,7 +19,14 @@ seeking phase only (after take-off, streams and GUIDED are set up) it reports:
   SET_ATTITUDE_TARGET and HEARTBEAT messages as it sent, in CPU seconds per second of flight,
   and the ratio station / bare.
 
-Targets (issue 4): N = 200 at 20 Hz, p99 processing latency < 10 ms, ratio <= 2. Figures are
+Each flight flies the link budget --budget (bytes per second per aircraft, both ways; 0: none,
+as before budgets) and, past --network-size aircraft, several MAVLink networks (one fakes process
+each, fleet.link.network). Also reported: the station's CPU in milliseconds per vehicle-second
+(CPU seconds / (N x flight seconds)) and the bytes per second per aircraft each way, from the
+link's own counters over the whole flight.
+
+Targets (issue 4): N = 200 at 20 Hz, p99 processing latency < 10 ms, ratio <= 2; (issue 19):
+N = 200 on the default budget <= 0.6 ms CPU per vehicle-second and <= 1000 B/s. Figures are
 medians over --runs repetitions; the table at the end is markdown for the README. The machine's
 load average is printed beside each size: the fakes take about one core of a small machine.
 With --pin the fakes get the last CPU and the station the others: on one shared core the fakes,
@@ -27,8 +34,8 @@ woken by the station's own commands, can preempt it in the middle of a tick. Wit
 link is MAVLink 2 signed both ways ([link] require_signed) and the baseline signs what it encodes
 and checks the signature of what it parses, with the same key.
 
-    .venv/bin/python bench/station_scale.py [--sizes 10 50 100 200] [--seconds 20] [--runs 2]
-        [--pin] [--recorder] [--signed]
+    .venv/bin/python bench/station_scale.py [--sizes 200 500 1000] [--seconds 20] [--runs 2]
+        [--budget 1000] [--network-size 250] [--pin] [--recorder] [--signed]
 """
 
 from __future__ import annotations
@@ -81,8 +88,11 @@ epsilon = 1.0
 [vehicles]
 speedup = 1.0
 base_port = {port}
-altitude_step = 2.0
-wait = 60.0
+altitude_step = {step}
+network_size = {network_size}
+wait = 120.0
+[link]
+budget = {budget}
 """
 
 
@@ -113,15 +123,31 @@ class Figures:
     bare: float
     bare_parse: float
     bare_encode: float
-    fakes_cpu: float  # the fakes process, CPU seconds per flight second
+    fakes_cpu: float  # the fakes processes, CPU seconds per flight second
     packets_in: float
     load: float
+    tick_hz_planned: float  # the control rate the budget carries
+    up: float  # bytes per second per aircraft from it (median over aircraft)
+    down: float  # ... to it
+
+    @property
+    def ms_per_vehicle_second(self) -> float:
+        """The station's CPU milliseconds per vehicle-second of flight."""
+        return 1e3 * self.cpu / self.n
 
 
 def cpu_seconds(pid: int) -> float:
-    """User + system CPU seconds of another process, from /proc."""
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / TICK
+    """User + system CPU seconds of another process and its children (the fakes of each network
+    are children of the first), from /proc."""
+    total = 0.0
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(stat.parent.name) == pid or int(fields[1]) == pid:
+            total += (int(fields[11]) + int(fields[12])) / TICK
+    return total
 
 
 def tlog_packets(path: Path) -> list[tuple[float, int, int, bytes]]:
@@ -182,15 +208,17 @@ def pin(fakes_pid: int) -> set[int]:
     return mine
 
 
-def fly(n: int, seconds: float, recorder: bool, pinned: bool = False, signed: bool = False
-        ) -> Figures:
+def fly(n: int, seconds: float, recorder: bool, pinned: bool = False, signed: bool = False,
+        budget: float = 1000.0, network_size: int = 250) -> Figures:
     """Fly one mission with n fakes for `seconds` of vehicle time; measure it. `pinned` keeps
-    the fakes and the station on different CPUs (see --pin); `signed` signs the link."""
+    the fakes and the station on different CPUs (see --pin); `signed` signs the link; `budget`
+    B/s per aircraft (0: none); `network_size` aircraft a MAVLink network."""
     base = free_base_port(n)
     key = os.urandom(32) if signed else None
     with tempfile.TemporaryDirectory(prefix="station-scale-") as tmp:
         text = MISSION.format(n=n, seconds=seconds, rate=RATE_HZ, port=base,
-                              radius=max(50.0, 10.0 * math.sqrt(n)))
+                              radius=max(50.0, 10.0 * math.sqrt(n)), budget=budget,
+                              network_size=network_size, step=min(2.0, 400.0 / n))
         if key is not None:
             (Path(tmp) / "key").write_text(key.hex())
             os.environ["XDG_STATE_HOME"] = str(Path(tmp) / "state")
@@ -213,10 +241,12 @@ def _fly(mission, tmp: Path, n: int, recorder: bool, pinned: bool, key: bytes | 
             flight.recorder.close()
         # The baseline runs while the fakes still fly and stream, so it shares the station's
         # conditions (the other core busy with the fakes).
-        flight.tlog.flush()
+        for log in flight.tlogs.values():
+            log.flush()
         (cpu0, epoch0, fakes0), (cpu1, epoch1, fakes1) = timer.marks["seeking"], \
             timer.marks["ending"]
-        window = [p for p in tlog_packets(flight.tlog.path) if epoch0 <= p[0] <= epoch1]
+        window = [p for log in flight.tlogs.values() for p in tlog_packets(log.path)
+                  if epoch0 <= p[0] <= epoch1]
         received = [p[3] for p in window if p[1] != GCS]
         sent_sat = sum(1 for p in window if p[1] == GCS and p[2] == SAT)
         sent_hb = sum(1 for p in window if p[1] == GCS and p[2] == HB)
@@ -228,6 +258,7 @@ def _fly(mission, tmp: Path, n: int, recorder: bool, pinned: bool, key: bytes | 
             if cpus is not None:
                 os.sched_setaffinity(0, cpus)
         station = flight.station
+        link = station.link_use()
     stats = station.tick_stats
     span_wall = epoch1 - epoch0
     proc = np.array([s.wall_sent - s.wall_tick for s in stats]) * 1e3
@@ -242,6 +273,8 @@ def _fly(mission, tmp: Path, n: int, recorder: bool, pinned: bool, key: bytes | 
         cpu=cpu, bare=bare, bare_parse=parse / span_wall, bare_encode=encode / span_wall,
         fakes_cpu=(fakes1 - fakes0) / span_wall,
         packets_in=len(received) / span_wall, load=os.getloadavg()[0],
+        tick_hz_planned=link["tick_hz"], up=link["median"].get("up", math.nan),
+        down=link["median"].get("down", math.nan),
     )
 
 
@@ -254,19 +287,22 @@ def median(flights: list[Figures]) -> Figures:
 
 
 def table(rows: list[Figures], spreads: list[tuple[float, float]], seconds: float, runs: int,
-          recorder: bool, pinned: bool) -> str:
-    head = ("| N | control Hz | processing p50 / p99 ms | telemetry-to-command p50 / p99 ms "
-            "| packets in /s | station CPU s/s | bare pymavlink CPU s/s | ratio | ratio min-max "
+          recorder: bool, pinned: bool, budget: float) -> str:
+    head = ("| N | budget B/s | control Hz | processing p50 / p99 ms | telemetry-to-command "
+            "p50 / p99 ms | packets in /s | B/s up / down per aircraft | station CPU s/s "
+            "| ms CPU per vehicle-s | bare pymavlink CPU s/s | ratio | ratio min-max "
             "| load (1 min) |")
-    lines = [head, "|" + "---|" * 10]
+    lines = [head, "|" + "---|" * 13]
     for r, (lo, hi) in zip(rows, spreads, strict=True):
         lines.append(
-            f"| {r.n} | {r.hz:.1f} | {r.proc_p50:.2f} / {r.proc_p99:.2f} | "
-            f"{r.t2c_p50:.1f} / {r.t2c_p99:.1f} | {r.packets_in:.0f} | {r.cpu:.3f} | "
+            f"| {r.n} | {budget:g} | {r.hz:.1f} | {r.proc_p50:.2f} / {r.proc_p99:.2f} | "
+            f"{r.t2c_p50:.1f} / {r.t2c_p99:.1f} | {r.packets_in:.0f} | {r.up:.0f} / "
+            f"{r.down:.0f} | {r.cpu:.3f} | {r.ms_per_vehicle_second:.3f} | "
             f"{r.bare:.3f} | {r.cpu / r.bare:.2f} | {lo:.2f}-{hi:.2f} | {r.load:.2f} |"
         )
     note = (f"\nMedians of {runs} flight(s) of {seconds:g} s vehicle time per size, fakes at "
-            f"speed-up 1 in one other process, control at {RATE_HZ:g} Hz, tlog on, Rerun "
+            f"speed-up 1 in one process per network, control asked at {RATE_HZ:g} Hz (the "
+            f"budget carries the rate in the column), tlog on, Rerun "
             f"recorder {'on' if recorder else 'off'}; {os.cpu_count()} CPUs"
             f"{', fakes and station pinned to different CPUs' if pinned else ''}. Bare pymavlink = "
             "parse every received packet + encode the SET_ATTITUDE_TARGET and HEARTBEAT "
@@ -277,7 +313,11 @@ def table(rows: list[Figures], spreads: list[tuple[float, float]], seconds: floa
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sizes", type=int, nargs="+", default=[10, 50, 100, 200])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[200, 500, 1000])
+    ap.add_argument("--budget", type=float, default=1000.0,
+                    help="bytes per second per aircraft, both ways (0: no budget)")
+    ap.add_argument("--network-size", type=int, default=250,
+                    help="aircraft a MAVLink network (one fakes process each)")
     ap.add_argument("--seconds", type=float, default=20.0, help="flight, s of vehicle time")
     ap.add_argument("--runs", type=int, default=2, help="repetitions per size")
     ap.add_argument("--recorder", action="store_true", help="also log to a Rerun recording")
@@ -291,19 +331,22 @@ def main(argv: list[str] | None = None) -> int:
     for n in args.sizes:
         flights = []
         for k in range(args.runs):
-            f = fly(n, args.seconds, args.recorder, args.pin, args.signed)
+            f = fly(n, args.seconds, args.recorder, args.pin, args.signed, args.budget,
+                    args.network_size)
             flights.append(f)
             print(f"N={n} run {k + 1}: {f.hz:.1f} Hz, processing p50/p99 {f.proc_p50:.2f}/"
                   f"{f.proc_p99:.2f} ms, telemetry-to-command {f.t2c_p50:.1f}/{f.t2c_p99:.1f} ms, "
                   f"{f.packets_in:.0f} packets/s, CPU {f.cpu:.3f} s/s vs bare {f.bare:.3f} "
                   f"(parse {f.bare_parse:.3f} + encode {f.bare_encode:.3f}) = "
-                  f"{f.cpu / f.bare:.2f}x, fakes {f.fakes_cpu:.2f} CPU s/s, load {f.load:.2f}",
+                  f"{f.cpu / f.bare:.2f}x, {f.ms_per_vehicle_second:.3f} ms CPU per vehicle-s, "
+                  f"{f.up:.0f}/{f.down:.0f} B/s up/down, fakes {f.fakes_cpu:.2f} CPU s/s, load "
+                  f"{f.load:.2f}",
                   flush=True)
         rows.append(median(flights))
         ratios = [f.cpu / f.bare for f in flights]
         spreads.append((min(ratios), max(ratios)))
     print()
-    print(table(rows, spreads, args.seconds, args.runs, args.recorder, args.pin))
+    print(table(rows, spreads, args.seconds, args.runs, args.recorder, args.pin, args.budget))
     return 0
 
 

@@ -333,10 +333,10 @@ class Station:
             bad_packets=sum(ep.bad_packets for ep in self.link.endpoints),
             bad_signatures=sum(ep.bad_signatures for ep in self.link.endpoints),
             unsigned_dropped=sum(ep.unsigned_dropped for ep in self.link.endpoints),
-            link=self._link_use(),
+            link=self.link_use(),
         )
 
-    def _link_use(self) -> dict:
+    def link_use(self) -> dict:
         """The link plan and the bytes each way per aircraft, for the summary."""
         plan = self.config.plan
         rates = self.link.traffic.rates(self.link.clock.now(), sorted(self.vehicles))
