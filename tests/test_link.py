@@ -197,6 +197,26 @@ def test_stream_requests_to_one_vehicle_queue_one_at_a_time_and_all_get_acked(pe
         (mavlink.MAVLINK_MSG_ID_ATTITUDE, 100_000.0)]
 
 
+def test_commands_to_one_vehicle_are_paced_by_the_spacing_and_vehicles_side_by_side(peers):
+    """A link budget's share for commands (command_spacing, s of vehicle time): four stream
+    requests to each of two vehicles take three spacings, not one burst, and not six."""
+    a, b = peers(1, free_port()), peers(2, free_port())
+    spacing = 0.5  # s of vehicle time
+    with Link([f"udpout:127.0.0.1:{a.sock.getsockname()[1]}",
+               f"udpout:127.0.0.1:{b.sock.getsockname()[1]}"], ORIGIN,
+              command_spacing=spacing) as link:
+        link.wait_for_vehicles(2, timeout=5.0)
+        spin(link, 1.0)  # let the clock fit the speed-up
+        rates = {"GLOBAL_POSITION_INT": 20, "ATTITUDE": 10, "VFR_HUD": 2, "SYS_STATUS": 1}
+        start = link.clock.now()
+        handles = link.wait(Action(link).request_streams(rates))
+        took = link.clock.now() - start
+    assert all(h.ok and h.attempts == 1 for h in handles)
+    assert 3 * spacing - 0.1 <= took < 5 * spacing, took
+    for peer in (a, b):
+        assert len(peer.commands(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL)) == 4
+
+
 def test_unanswered_command_is_retried_with_confirmation_then_fails_clearly(peers):
     p = peers(1, free_port(), answer=False)
     with Link([f"udpout:127.0.0.1:{p.sock.getsockname()[1]}"], ORIGIN,

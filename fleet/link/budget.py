@@ -42,6 +42,15 @@ HEADER, CRC, SIGNATURE = 10, 2, 13
 STOPPED = ("SYS_STATUS", "SYSTEM_TIME", "GPS_RAW_INT", "LOCAL_POSITION_NED")
 
 
+def command_spacing(budget: float, signed: bool = False) -> float:
+    """Seconds of vehicle time between two commands to one aircraft that keep a command and its
+    COMMAND_ACK within the budget's spare share (1 - HEADROOM); 0 without a budget."""
+    if not budget:
+        return 0.0
+    exchange = frame_bytes("COMMAND_LONG", signed) + frame_bytes("COMMAND_ACK", signed)
+    return exchange / ((1.0 - HEADROOM) * budget)
+
+
 def frame_bytes(name: str, signed: bool = False) -> int:
     """Bytes on the wire of one MAVLink 2 message `name` ("GLOBAL_POSITION_INT", ...), its
     payload without the (zero, so truncated) extension fields."""

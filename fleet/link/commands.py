@@ -83,6 +83,7 @@ class CommandHandle:
     done: bool = False
     deadline: float = field(default=0.0, repr=False)
     extensions: int = field(default=0, repr=False)
+    paced: bool = field(default=False, repr=False)  # waits for its vehicle's next send slot
 
     @property
     def ok(self) -> bool:
@@ -168,6 +169,10 @@ class CommandTracker:
         send: transmits one attempt of a handle (attempt 0 is the first try).
         wall_timeout: returns the current time-out in wall seconds.
         tries: sends in all before giving up.
+        spacing: returns the wall seconds between two sends to one vehicle (0: none): a
+            command and its answer take their share of the vehicle's link budget
+            (fleet.link.budget), so a thousand admissions are paced rather than a burst. A
+            command held back waits in its queue and goes out from `check_timeouts`.
     """
 
     def __init__(
@@ -175,9 +180,12 @@ class CommandTracker:
         send: Callable[[CommandHandle, int], None],
         wall_timeout: Callable[[], float],
         tries: int = 3,
+        spacing: Callable[[], float] = lambda: 0.0,
     ) -> None:
         self._send = send
         self._wall_timeout = wall_timeout
+        self._spacing = spacing
+        self._next_send: dict[int, float] = {}  # sysid -> monotonic time of its next slot
         self._tries = tries
         self._queues: dict[tuple[int, int], deque[CommandHandle]] = {}
 
@@ -195,7 +203,16 @@ class CommandTracker:
         return handle
 
     def _transmit(self, handle: CommandHandle) -> None:
-        handle.deadline = time.monotonic() + self._wall_timeout()
+        now = time.monotonic()
+        slot = self._next_send.get(handle.sysid, 0.0)
+        if now < slot:  # the vehicle's share of the link is spoken for: wait for the slot
+            handle.deadline, handle.paced = slot, True
+            return
+        handle.paced = False
+        spacing = self._spacing()
+        if spacing > 0:
+            self._next_send[handle.sysid] = now + spacing
+        handle.deadline = now + self._wall_timeout()
         self._send(handle, handle.attempts)
         handle.attempts += 1
 
@@ -281,7 +298,7 @@ class CommandTracker:
             handle = queue[0]
             if now < handle.deadline:
                 continue
-            if handle.attempts < self._tries:
+            if handle.paced or handle.attempts < self._tries:
                 self._transmit(handle)
             else:
                 self._finish(

@@ -65,6 +65,8 @@ class Link:
         min_wall_timeout: floor of the ACK wait in wall seconds.
         policy: which aircraft may join (fleet.link.admit); default any.
         signing: sign every endpoint with this key (fleet.link.signing); default unsigned.
+        command_spacing: seconds of vehicle time between two commands to one vehicle (0:
+            none), its link budget's share for commands (fleet.link.budget.command_spacing).
         id_offsets: each endpoint's network id offset (default 0 for all): a vehicle with
             system id s on it is fleet id offset + s, the id it has everywhere past the wire.
             Endpoints of one network share an offset; networks' offsets keep their fleet ids
@@ -86,7 +88,8 @@ class Link:
                  command_timeout: float = 0.5, command_tries: int = 3,
                  min_wall_timeout: float = 0.1, policy: AdmitPolicy | None = None,
                  signing: LinkSigning | None = None, id_offsets: Sequence[int] | None = None,
-                 tlogs: dict[int, TlogWriter] | None = None) -> None:
+                 tlogs: dict[int, TlogWriter] | None = None, command_spacing: float = 0.0
+                 ) -> None:
         if not endpoints:
             raise LinkError("no vehicle endpoints given")
         offsets = list(id_offsets) if id_offsets is not None else [0] * len(endpoints)
@@ -106,7 +109,9 @@ class Link:
         self._readiness = Readiness()
         self._command_timeout = command_timeout
         self._min_wall = min_wall_timeout
-        self.commands = CommandTracker(self._send_command, self._wall_timeout, command_tries)
+        self.commands = CommandTracker(
+            self._send_command, self._wall_timeout, command_tries,
+            spacing=lambda: self.clock.wall_seconds(command_spacing) if command_spacing else 0.0)
         self._inbound = Inbound(self, self._report)
         try:
             for spec, offset in zip(endpoints, offsets, strict=True):

@@ -16,6 +16,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from fleet.link.budget import command_spacing
 from fleet.link.clock import VehicleClock
 from fleet.link.link import Link
 from fleet.link.network import Network
@@ -130,6 +131,8 @@ class Flight:
         self.link = stack.enter_context(Link(
             endpoints, origin=lc.origin, tlogs=self.tlogs,
             id_offsets=[n.id_offset for n in nets for _ in n.endpoints],
+            command_spacing=command_spacing(mission.link.budget,
+                                            mission.signing_key_path is not None),
             clock=VehicleClock(initial_rate=lc.clock_rate),
             policy=layers.admit_policy(mission, list(endpoints)), signing=_signing(mission)))
         expected = layers.expected_vehicles(mission, list(endpoints))
