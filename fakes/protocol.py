@@ -14,7 +14,7 @@ from fakes import aircraft as A
 from fakes import params as P
 from fakes import telemetry as T
 from fakes.commands import DENIED, FAILED, Command, altitude_above_home, execute
-from fakes.signing import UNSIGNED_ACCEPTED, AutopilotSigning
+from fakes.signing import REFUSED_WHILE_ARMED, UNSIGNED_ACCEPTED, AutopilotSigning
 
 M = mavlink
 
@@ -191,6 +191,10 @@ class Vehicle:
 
     def on_SETUP_SIGNING(self, msg) -> None:
         # Carried out only if it passed `accepts`: once a key is set, it must come signed.
+        # ArduPilot refuses it while armed (GCS_MAVLINK::handle_setup_signing) and says so.
+        if self.srv.fleet.armed[self.i]:
+            self.text(M.MAV_SEVERITY_WARNING, REFUSED_WHILE_ARMED)
+            return
         self.signing.install(self.mav, bytes(msg.secret_key), int(msg.initial_timestamp))
 
     def on_TIMESYNC(self, msg) -> None:

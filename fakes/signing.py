@@ -8,7 +8,11 @@ minute behind the autopilot's own timestamp. ArduPilot lets two messages through
 telemetry port: RADIO_STATUS and RADIO (its accept_unsigned_callback; everything is accepted on
 USB, channel 0, which the fakes do not have). SETUP_SIGNING sets the key and the timestamp; an
 all-zero key with a zero timestamp turns signing off. Once a key is set, SETUP_SIGNING itself
-must come signed with it.
+must come signed with it. While armed it is refused with a STATUSTEXT (`REFUSED_WHILE_ARMED`,
+severity WARNING), as ArduPilot has done since 2019 (GCS_MAVLINK::handle_setup_signing, PR
+10311): a stray one in flight would lock the aircraft's own station out. It cannot come over
+MAVLink 1 at all: its message id, 256, does not fit MAVLink 1's one-byte id, so a MAVLink 1
+frame never decodes as SETUP_SIGNING, here as in ArduPilot.
 
 The key is never logged.
 """
@@ -27,6 +31,7 @@ UNITS_PER_S = 100_000  # 10 µs
 NEW_STREAM_SLACK = 60 * UNITS_PER_S
 UNSIGNED_ACCEPTED = frozenset({mavlink.MAVLINK_MSG_ID_RADIO_STATUS, mavlink.MAVLINK_MSG_ID_RADIO})
 LINK_ID = 1  # the fakes' UDP socket stands for a telemetry port (SERIAL1, MAVLink channel 1)
+REFUSED_WHILE_ARMED = "ERROR: Won't setup signing when armed"  # ArduPilot's STATUSTEXT
 
 
 def read_key(path: str) -> bytes:

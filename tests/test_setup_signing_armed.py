@@ -1,0 +1,99 @@
+"""SETUP_SIGNING as ArduPilot takes it: refused while armed, with a STATUSTEXT saying so
+(GCS_MAVLINK::handle_setup_signing, since ArduPilot PR 10311), and never from a MAVLink 1 frame
+(its message id, 256, has no MAVLink 1 form). Before, the fakes took a key from anyone in
+flight, and a stray SETUP_SIGNING locked their own station out.
+
+Real `python -m fakes` processes over UDP on 127.0.0.1; the station is a pymavlink client."""
+
+from __future__ import annotations
+
+import struct
+
+import pytest
+from fakes_util import Client, fakes
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+M = mavlink
+KEY = bytes(range(1, 33))
+REFUSAL = "ERROR: Won't setup signing when armed"
+SETUP_SIGNING_LEN = 42  # bytes: initial_timestamp, target system and component, secret_key
+
+
+def setup_signing(client: Client, key: bytes = KEY, stamp: int = 1 << 40) -> None:
+    client.mav.send(M.MAVLink_setup_signing_message(client.target, 1, list(key), stamp))
+
+
+def answers_unsigned(client: Client) -> bool:
+    """Whether the vehicle still answers an unsigned PARAM_REQUEST_READ, unsigned."""
+    for _ in range(3):
+        client.mav.param_request_read_send(client.target, 1, b"ROLL_LIMIT_DEG", -1)
+        msg = client.recv("PARAM_VALUE", timeout=2.0)
+        if msg is not None:
+            return not msg.get_signed()
+    return False
+
+
+def signs_its_heartbeats(client: Client) -> bool:
+    """Whether the next heartbeat the vehicle sends carries a signature."""
+    raw = client.recv("HEARTBEAT", timeout=5.0)
+    assert raw is not None, "no heartbeat"
+    return bool(raw.get_msgbuf()[2] & M.MAVLINK_IFLAG_SIGNED)
+
+
+def test_an_armed_fake_refuses_setup_signing_and_says_why():
+    with fakes(vehicles=1, speedup=5.0) as (_, base):  # airborne: armed, in LOITER
+        client = Client(base)
+        try:
+            beat = client.recv("HEARTBEAT", timeout=5.0)
+            assert beat.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
+            setup_signing(client)
+            text = client.recv("STATUSTEXT", timeout=5.0, cond=lambda m: "signing" in m.text)
+            assert text is not None and text.text == REFUSAL
+            assert text.severity == M.MAV_SEVERITY_WARNING
+            assert not signs_its_heartbeats(client)
+            assert answers_unsigned(client)
+        finally:
+            client.close()
+
+
+def test_a_disarmed_fake_takes_the_key_and_signs_from_then_on():
+    with fakes("--on-ground", vehicles=1, speedup=5.0) as (_, base):
+        client = Client(base)
+        try:
+            beat = client.recv("HEARTBEAT", timeout=5.0)
+            assert not beat.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
+            setup_signing(client)
+            assert client.recv("HEARTBEAT", timeout=5.0,
+                               cond=lambda m: m.get_msgbuf()[2] & M.MAVLINK_IFLAG_SIGNED)
+        finally:
+            client.close()
+
+
+def mavlink1_frame(msg, crc_extra: int, sysid: int = 255, compid: int = 190) -> bytes:
+    """`msg`'s payload in a MAVLink 1 frame: its message id cut to MAVLink 1's one byte."""
+    payload = msg.pack(M.MAVLink(None))[10:-2]  # an unsigned MAVLink 2 packet's payload
+    payload = payload + bytes(SETUP_SIGNING_LEN - len(payload))
+    header = struct.pack("<BBBBBB", M.PROTOCOL_MARKER_V1, len(payload), 0, sysid, compid,
+                         msg.id & 0xFF)
+    crc = M.x25crc(header[1:] + payload)
+    crc.accumulate(struct.pack("B", crc_extra))
+    return header + payload + struct.pack("<H", crc.crc)
+
+
+@pytest.mark.parametrize("crc_extra", [M.MAVLink_setup_signing_message.crc_extra,
+                                       M.MAVLink_heartbeat_message.crc_extra])
+def test_a_mavlink1_frame_with_a_setup_signing_payload_installs_no_key(crc_extra):
+    """With SETUP_SIGNING's own CRC extra the frame is a HEARTBEAT with a bad CRC; with the
+    heartbeat's it is a (long) HEARTBEAT: either way no key is set."""
+    with fakes("--on-ground", vehicles=1, speedup=5.0) as (_, base):
+        client = Client(base)
+        try:
+            assert client.recv("HEARTBEAT", timeout=5.0) is not None
+            frame = mavlink1_frame(M.MAVLink_setup_signing_message(1, 1, list(KEY), 1 << 40),
+                                   crc_extra)
+            for _ in range(5):
+                client.conn.write(frame)
+            assert answers_unsigned(client)
+            assert not signs_its_heartbeats(client)
+        finally:
+            client.close()
