@@ -22,7 +22,6 @@ from __future__ import annotations
 import hashlib
 import hmac
 import time
-from pathlib import Path
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -31,19 +30,43 @@ UNITS_PER_S = 100_000  # 10 µs
 NEW_STREAM_SLACK = 60 * UNITS_PER_S
 UNSIGNED_ACCEPTED = frozenset({mavlink.MAVLINK_MSG_ID_RADIO_STATUS, mavlink.MAVLINK_MSG_ID_RADIO})
 LINK_ID = 1  # the fakes' UDP socket stands for a telemetry port (SERIAL1, MAVLink channel 1)
+KEY_FILE_LIMIT = 1024  # bytes, as the station's (fleet.link.signing)
 REFUSED_WHILE_ARMED = "ERROR: Won't setup signing when armed"  # ArduPilot's STATUSTEXT
 
 
 def read_key(path: str) -> bytes:
-    """The 32-byte key in file `path` (64 hex digits, or base64); ValueError naming the file."""
+    """The 32-byte key in file `path` (64 hex digits, or base64); ValueError naming the file.
+
+    Only a regular file of at most KEY_FILE_LIMIT bytes is read (opened without blocking, so
+    a named pipe cannot hang the fakes, and never read past the limit, so /dev/zero cannot fill
+    memory)."""
     import base64
     import binascii
+    import os
+    import stat
 
     try:
-        body = "".join(Path(path).read_text(encoding="ascii").split())
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{path}: cannot read signing key file "
-                         f"({getattr(exc, 'strerror', None) or 'not text'})") from None
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_NOCTTY)
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot open signing key file ({exc.strerror})") from None
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            raise ValueError(f"{path}: not a regular file; a signing key file is a regular "
+                             f"file of at most {KEY_FILE_LIMIT} bytes")
+        data = b""
+        while len(data) <= KEY_FILE_LIMIT and (chunk := os.read(fd, KEY_FILE_LIMIT + 1)):
+            data += chunk
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read signing key file ({exc.strerror})") from None
+    finally:
+        os.close(fd)
+    if len(data) > KEY_FILE_LIMIT:
+        raise ValueError(f"{path}: larger than the {KEY_FILE_LIMIT}-byte limit of a signing "
+                         "key file")
+    try:
+        body = "".join(data.decode("ascii").split())
+    except UnicodeDecodeError:
+        body = ""
     if len(body) == 64:
         try:
             return bytes.fromhex(body)

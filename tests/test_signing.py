@@ -13,10 +13,10 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as M
 
 from fakes.signing import AutopilotSigning
-from fleet.errors import LinkError
 from fleet.link.endpoint import Endpoint, open_endpoint
 from fleet.link.pinning import Pins
 from fleet.link.signing import (
+    KeyFileError,
     LinkSigning,
     Signing,
     TimestampStore,
@@ -55,12 +55,12 @@ def test_a_key_file_holds_hex_or_base64(tmp_path, form):
 def test_a_bad_key_file_is_one_line_naming_the_file_not_its_content(tmp_path, text):
     path = tmp_path / "key"
     path.write_text(text)
-    with pytest.raises(LinkError) as err:
+    with pytest.raises(KeyFileError) as err:
         load_key(path)
     message = str(err.value)
     assert str(path) in message and "\n" not in message
     assert not text or text not in message
-    with pytest.raises(LinkError, match="no such signing key file"):
+    with pytest.raises(KeyFileError, match="no such signing key file"):
         load_key(tmp_path / "missing")
 
 

@@ -13,7 +13,10 @@ compares the signature first. Every parser of the link shares one `Signing`, so 
 replayed from another address is as stale as on the address it was first heard from.
 
 The key comes from a file (`load_key`): 64 hexadecimal digits, or the 44-character base64 form
-Mission Planner and MAVProxy write. It is never printed: errors name the file, not its content.
+Mission Planner and MAVProxy write, in a regular file of at most KEY_FILE_LIMIT bytes. Anything
+else (a named pipe, a device such as /dev/zero, a directory, a large file, other text) is a
+`KeyFileError`, a bad argument: one line naming the file, never its content, and no read that
+could block or fill memory.
 The timestamp never goes back across runs: it is at least the wall clock, and at least the
 last one used with this key, which `TimestampStore` keeps on disk.
 """
@@ -25,14 +28,17 @@ import binascii
 import hashlib
 import hmac
 import os
+import stat
 import time
 from pathlib import Path
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from fleet.errors import LinkError
+from fleet.errors import FleetError
 
 KEY_BYTES = 32
+KEY_FILE_LIMIT = 1024  # bytes: a key is 64 hex digits or 44 base64 characters, and whitespace
+KEY_FORMS = f"{KEY_BYTES} bytes as {2 * KEY_BYTES} hex digits or base64"
 EPOCH_2015 = 1420070400  # 1 January 2015 GMT, seconds since the Unix epoch
 UNITS_PER_S = 100_000  # the timestamp counts 10 µs
 NEW_STREAM_SLACK = 60 * UNITS_PER_S  # a new stream may be a minute behind our timestamp
@@ -45,10 +51,18 @@ def now_stamp(unix: float | None = None) -> int:
     return int((t - EPOCH_2015) * UNITS_PER_S)
 
 
+class KeyFileError(FleetError):
+    """A signing key file that cannot be used (missing, not a regular file, too large, not a
+    key): a bad argument, exit status 2. The message names the file, never its content."""
+
+
 def parse_key(text: str, where: str) -> bytes:
-    """The 32-byte key written in `text` (hex or base64); LinkError naming `where` otherwise
+    """The 32-byte key written in `text` (hex or base64); KeyFileError naming `where` otherwise
     (never the text: it may be most of a key)."""
     body = "".join(text.split())
+    if not body:
+        raise KeyFileError(f"{where}: empty; a signing key file holds {KEY_FORMS} "
+                           "(`fleet keys new FILE` writes one)")
     if len(body) == 2 * KEY_BYTES:
         try:
             return bytes.fromhex(body)
@@ -60,20 +74,47 @@ def parse_key(text: str, where: str) -> bytes:
         key = b""
     if len(key) == KEY_BYTES:
         return key
-    raise LinkError(f"{where}: not a MAVLink signing key (expected {KEY_BYTES} bytes as "
-                    f"{2 * KEY_BYTES} hex digits or base64)")
+    raise KeyFileError(f"{where}: not a MAVLink signing key (expected {KEY_FORMS})")
+
+
+_FILE_KINDS = ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a named pipe"),
+               (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+               (stat.S_ISSOCK, "a socket"))
 
 
 def load_key(path: str | Path) -> bytes:
-    """Read a signing key file; LinkError (one line, naming the file) when it cannot be used."""
+    """Read a signing key file; KeyFileError (one line, naming the file) when it cannot be used.
+
+    The file is opened without blocking (a named pipe with no writer would wait for ever) and
+    must be a regular file of at most KEY_FILE_LIMIT bytes; at most that much is ever read."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="ascii")
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_NOCTTY)
     except FileNotFoundError:
-        raise LinkError(f"{path}: no such signing key file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else "not text"
-        raise LinkError(f"{path}: cannot read signing key file: {reason}") from None
+        raise KeyFileError(f"{path}: no such signing key file") from None
+    except OSError as exc:
+        raise KeyFileError(f"{path}: cannot open signing key file: {exc.strerror}") from None
+    try:
+        mode = os.fstat(fd).st_mode
+        if not stat.S_ISREG(mode):
+            kind = next((name for test, name in _FILE_KINDS if test(mode)), "not a file")
+            raise KeyFileError(f"{path}: not a regular file ({kind}); a signing key file is a "
+                               f"regular file of at most {KEY_FILE_LIMIT} bytes")
+        data = b""
+        while len(data) <= KEY_FILE_LIMIT and (chunk := os.read(fd, KEY_FILE_LIMIT + 1)):
+            data += chunk
+    except OSError as exc:
+        raise KeyFileError(f"{path}: cannot read signing key file: {exc.strerror}") from None
+    finally:
+        os.close(fd)
+    if len(data) > KEY_FILE_LIMIT:
+        raise KeyFileError(f"{path}: larger than the {KEY_FILE_LIMIT}-byte limit of a signing "
+                           f"key file ({KEY_FORMS})")
+    try:
+        text = data.decode("ascii")
+    except UnicodeDecodeError:
+        raise KeyFileError(f"{path}: not a MAVLink signing key (not ASCII text; expected "
+                           f"{KEY_FORMS})") from None
     return parse_key(text, str(path))
 
 

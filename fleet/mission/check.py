@@ -16,7 +16,7 @@ from typing import Any
 from fleet.core import feedforward, robust, search, seeking
 from fleet.errors import LinkError, MissionError
 from fleet.link.endpoint import parse_endpoint
-from fleet.link.signing import load_key
+from fleet.link.signing import KeyFileError, load_key
 from fleet.mission.fault_tables import TABLES, read_tables
 from fleet.mission.ranges import MAX_TOP_LAYER, RANGES
 from fleet.mission.spec import (
@@ -212,7 +212,7 @@ def parse_mission(text: str, path: Path | None = None, read_key: bool = True) ->
     if read_key and mission.signing_key_path is not None:
         try:
             load_key(mission.signing_key_path)  # read now, so a bad file fails at load
-        except LinkError as exc:
+        except KeyFileError as exc:
             raise check.fail("[link] signing_key_file", str(exc)) from None
     _ = mission.field_model  # built once, here: a bad table fails at load
     return mission
