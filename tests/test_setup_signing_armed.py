@@ -97,3 +97,36 @@ def test_a_mavlink1_frame_with_a_setup_signing_payload_installs_no_key(crc_extra
             assert not signs_its_heartbeats(client)
         finally:
             client.close()
+
+
+def test_fleet_keys_install_names_each_armed_aircraft_that_refused_and_exits_3(
+        tmp_path, monkeypatch):
+    """Three aircraft on the ground, the second armed: the first and third take the key, the
+    second refuses it, and `fleet keys install` says which, why, and what to do."""
+    from e2e_util import fleet
+
+    monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path / "state"))
+    key_file = tmp_path / "fleet.key"
+    key_file.write_text(KEY.hex() + "\n")
+    with fakes("--on-ground", vehicles=3, speedup=5.0) as (_, base):
+        client = Client(base + 10, target=2)
+        try:
+            ack = client.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+            assert ack.result == M.MAV_RESULT_ACCEPTED
+        finally:
+            client.close()
+        endpoints = [f"udpout:127.0.0.1:{base + 10 * i}" for i in range(3)]
+        put = fleet("keys", "install", "--key-file", str(key_file), "--timeout", "5",
+                    *endpoints, cwd=tmp_path)
+        refused = [line for line in put.stderr.splitlines() if "vehicle 2" in line]
+        assert put.returncode == 3, put.stdout + put.stderr
+        assert "vehicle 1" in put.stdout and "vehicle 3" in put.stdout
+        assert put.stdout.count("signs with it") == 2, put.stdout
+        assert len(refused) == 1 and "must be disarmed" in refused[0], put.stderr
+        assert REFUSAL in refused[0]
+        assert "Traceback" not in put.stderr and KEY.hex() not in put.stdout + put.stderr
+        client = Client(base + 10, target=2)
+        try:
+            assert answers_unsigned(client) and not signs_its_heartbeats(client)
+        finally:
+            client.close()

@@ -135,9 +135,10 @@ def test_enforce_gcs_makes_the_aircraft_ignore_commands_from_other_system_ids(tm
 
 def test_fleet_keys_install_gives_unsigned_aircraft_the_key_and_they_then_fly_signed(
         tmp_path, monkeypatch):
-    """Five fakes with no key: `fleet keys install` sends SETUP_SIGNING over the unsigned link
-    and sees each of them sign; then a mission that requires signing flies them to the source,
-    and an unsigned client can no longer command them."""
+    """Five fakes with no key, on the ground (an armed aircraft refuses a key): `fleet keys
+    install` sends SETUP_SIGNING over the unsigned link and sees each of them sign; then a
+    mission that requires signing flies them to the source, and an unsigned client can no
+    longer command them."""
     from e2e_util import STARTS, fleet, fleet_run
     from fakes_util import fakes
 
@@ -146,7 +147,7 @@ def test_fleet_keys_install_gives_unsigned_aircraft_the_key_and_they_then_fly_si
     assert made.returncode == 0 and "fleet.key" in made.stdout, made.stderr
     assert (tmp_path / "fleet.key").stat().st_mode & 0o777 == 0o600
     starts = [f"--start={e},{n},100,45" for e, n in STARTS]
-    with fakes(*starts, vehicles=5, speedup=10.0) as (proc, base):
+    with fakes(*starts, "--on-ground", vehicles=5, speedup=10.0) as (proc, base):
         endpoints = [f"udpout:127.0.0.1:{base + 10 * i}" for i in range(5)]
         put = fleet("keys", "install", "--key-file", "fleet.key", *endpoints, cwd=tmp_path)
         assert put.returncode == 0, put.stdout + put.stderr

@@ -4,9 +4,15 @@
 only). `fleet keys install --key-file FILE ENDPOINT...` gives it to the aircraft on the
 endpoints, as MAVProxy's signing module does: SETUP_SIGNING (the key and a timestamp) to each
 vehicle heard, over the still unsigned link (or one signed with --current-key-file, to
-replace a key); then it listens with the key and says which
-vehicles now sign what they send, the proof the key took. The key itself is never printed:
-the station names a key by `fleet.link.signing.key_id`.
+replace a key); then it listens with the key and says which vehicles now sign what they send,
+the proof the key took. An aircraft takes a key only disarmed: ArduPilot refuses SETUP_SIGNING
+while armed and says so in a STATUSTEXT ("ERROR: Won't setup signing when armed"), which is
+quoted. The key itself is never printed: the station names a key by
+`fleet.link.signing.key_id`.
+
+Exit status: 0 when every vehicle heard signs with the key; 2 for a bad argument (a key file
+that cannot be used: `fleet.link.signing.load_key`); 3 when no vehicle answers, or some refused
+the key or did not take it (one line each on stderr).
 """
 
 from __future__ import annotations
@@ -61,7 +67,9 @@ def new_key(args: argparse.Namespace) -> int:
 
 def install_key(args: argparse.Namespace) -> int:
     """Send the key to every vehicle heard on the endpoints and check they now sign; 0 if all
-    of them do, 1 if some do not (named), LinkError (exit 3) if none is heard."""
+    of them do, 3 if some refused or did not take it (each named on stderr, with why), LinkError
+    (exit 3) if none is heard, KeyFileError (exit 2) for a key file that cannot be used."""
+    import sys
     import time
 
     from fleet.errors import LinkError
@@ -80,21 +88,53 @@ def install_key(args: argparse.Namespace) -> int:
                                        "signed with it: pass --current-key-file)")
             raise LinkError(f"no vehicle heard on {', '.join(args.endpoints)} within "
                             f"{args.timeout:g} s{hint}")
+        armed = {sysid for sysid in ids if link.states[sysid].armed}
         stamp = now_stamp()
         for sysid in ids:
             link.send(sysid, setup_signing(sysid, link.states[sysid].component, key, stamp))
-        # From now on listen with the key: only a vehicle that took it signs its packets.
-        signing = LinkSigning(key, require=True)
+        # From now on listen with the key: only a vehicle that took it signs its packets (its
+        # streams appear in the key's table). Unsigned ones still pass, so that a vehicle that
+        # refused is heard saying why.
+        signing = LinkSigning(key)
         for i, ep in enumerate(link.endpoints):
             ep.sign(signing.signing_for(i))
         signed: set[int] = set()
+        said: dict[int, str] = {}
         deadline = time.monotonic() + args.timeout
-        heartbeats = {sysid: link.states[sysid].packets for sysid in ids}
-        while time.monotonic() < deadline and len(signed) < len(ids):
-            link.poll(0.05)
-            signed |= {i for i in ids if link.states[i].packets > heartbeats[i]}
+        while time.monotonic() < deadline and len(signed | set(said)) < len(ids):
+            said.update(signing_refusals(link.poll(0.05), ids, said))
+            signed = {sysid for _, sysid, _ in signing.streams if sysid in ids}
         signing.save()
     for sysid in ids:
-        state = "signs with it" if sysid in signed else "did not take it (no signed packets)"
-        print(f"fleet keys: vehicle {sysid}: key {key_id(key)} {state}")
-    return 0 if len(signed) == len(ids) else 1
+        if sysid in signed:
+            print(f"fleet keys: vehicle {sysid}: key {key_id(key)} signs with it")
+        else:
+            print(f"fleet keys: vehicle {sysid}: {refusal(sysid in armed, said.get(sysid))}",
+                  file=sys.stderr)
+    return 0 if signed >= set(ids) else 3
+
+
+def signing_refusals(events, ids, said: dict[int, str]) -> dict[int, str]:
+    """The first STATUSTEXT about signing of each vehicle in `ids` not yet in `said`, among
+    `events` (fleet.records.Event): what ArduPilot says when it refuses SETUP_SIGNING."""
+    from fleet.records import EventKind
+
+    found: dict[int, str] = {}
+    for ev in events:
+        if (ev.kind is EventKind.STATUSTEXT and ev.vehicle in ids and ev.vehicle not in said
+                and ev.vehicle not in found and "signing" in ev.text.lower()):
+            found[ev.vehicle] = ev.text.split(": ", 1)[-1]
+    return found
+
+
+def refusal(armed: bool, text: str | None) -> str:
+    """The line for a vehicle that did not take the key: armed (as its heartbeat said) or
+    not, and its own STATUSTEXT about signing, if it sent one."""
+    if armed or (text is not None and "armed" in text.lower()):
+        why = ("refused the key: the aircraft must be disarmed to take one; disarm it on the "
+               "ground and install again")
+    elif text is not None:
+        why = "refused the key"
+    else:
+        why = "did not take the key (no packets signed with it)"
+    return why + (f" (it said: {text})" if text is not None else "")
