@@ -20,7 +20,9 @@ SETUP_SIGNING_LEN = 42  # bytes: initial_timestamp, target system and component,
 
 
 def setup_signing(client: Client, key: bytes = KEY, stamp: int = 1 << 40) -> None:
-    client.mav.send(M.MAVLink_setup_signing_message(client.target, 1, list(key), stamp))
+    """An unsigned MAVLink 2 SETUP_SIGNING from the station (255/190) to the client's vehicle."""
+    msg = M.MAVLink_setup_signing_message(client.target, 1, list(key), stamp)
+    client.conn.write(msg.pack(M.MAVLink(None, srcSystem=255, srcComponent=190)))
 
 
 def answers_unsigned(client: Client) -> bool:
@@ -130,3 +132,32 @@ def test_fleet_keys_install_names_each_armed_aircraft_that_refused_and_exits_3(
             assert answers_unsigned(client) and not signs_its_heartbeats(client)
         finally:
             client.close()
+
+
+def test_replacing_the_key_of_armed_aircraft_is_refused_and_they_keep_the_old_one(
+        tmp_path, monkeypatch):
+    """Keyed fakes in flight: SETUP_SIGNING signed with the current key passes their signing
+    check but is refused while armed (their refusal, signed with the old key, is not heard on a
+    link listening with the new one: the heartbeat's armed flag names why), and a station with
+    the old key is still answered."""
+    from e2e_util import fleet
+    from test_signing_fuzz import KEY as OLD
+    from test_signing_fuzz import signed_client, still_serves
+
+    monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path / "state"))
+    (tmp_path / "old.key").write_text(OLD.hex() + "\n")
+    (tmp_path / "new.key").write_text(KEY.hex() + "\n")
+    with fakes("--signing-key-file", str(tmp_path / "old.key"), vehicles=2, speedup=5.0) as (
+            _, base):
+        endpoints = [f"udpout:127.0.0.1:{base + 10 * i}" for i in range(2)]
+        put = fleet("keys", "install", "--key-file", "new.key", "--current-key-file", "old.key",
+                    "--timeout", "3", *endpoints, cwd=tmp_path)
+        assert put.returncode == 3, put.stdout + put.stderr
+        lines = put.stderr.strip().splitlines()
+        assert len(lines) == 2 and all("must be disarmed" in line for line in lines), lines
+        for i in range(2):
+            client = signed_client(base + 10 * i, target=i + 1)
+            try:
+                still_serves(client, signed=True)
+            finally:
+                client.close()

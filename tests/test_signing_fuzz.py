@@ -25,9 +25,16 @@ EPOCH_2015 = 1420070400
 
 
 def signed_client(port: int, target: int) -> Client:
+    """A station signing with KEY that believes only packets signed with it. Its codec is
+    MAVLink 2 from the start: mavutil's own starts as MAVLink 1 and, on the first MAVLink 2
+    packet, is replaced by one that has forgotten its key."""
     client = Client(port, target)
-    stamp = int((time.time() - EPOCH_2015) * 100_000)
-    client.conn.setup_signing(KEY, sign_outgoing=True, initial_timestamp=stamp, link_id=1)
+    mav = M.MAVLink(client.conn, srcSystem=255, srcComponent=190)
+    mav.robust_parsing = True
+    mav.signing.secret_key, mav.signing.sign_outgoing, mav.signing.link_id = KEY, True, 1
+    mav.signing.timestamp = int((time.time() - EPOCH_2015) * 100_000)
+    client.conn.mav = client.mav = mav
+    client.conn.first_byte, client.conn.WIRE_PROTOCOL_VERSION = False, "2.0"
     return client
 
 

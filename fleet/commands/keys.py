@@ -29,9 +29,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     new = sub.add_parser("new", help="write a new random key file")
     new.add_argument("file", type=Path, help="where to write it (must not exist)")
     new.set_defaults(func=new_key)
-    install = sub.add_parser("install", help="send a key to aircraft (SETUP_SIGNING)")
+    install = sub.add_parser("install", help="send a key to disarmed aircraft (SETUP_SIGNING)",
+                             description="Send a key to the aircraft on the endpoints and check "
+                             "they sign with it. An aircraft takes a key only disarmed (ArduPilot "
+                             "refuses SETUP_SIGNING while armed); each one that refuses is named. "
+                             "Exit 0 when all sign with it, 2 for a bad argument or key file, 3 "
+                             "when none answers or some refused.")
     install.add_argument("--key-file", type=Path, required=True,
-                         help="the key (64 hex digits or base64)")
+                         help="the key: a small regular file of 64 hex digits or base64")
     install.add_argument("--current-key-file", type=Path, default=None,
                          help="the key the aircraft have now, to replace it (an aircraft "
                          "with a key takes only packets signed with it)")
