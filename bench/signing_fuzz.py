@@ -33,7 +33,10 @@ ROUNDS = 20
 
 def round_trips(client) -> list[float]:
     """Wall seconds of ROUNDS parameter reads answered (a lost one is retried, and timed from
-    its own send)."""
+    its own send), after reading what had queued up: a keyed fake streams to its station all
+    through the fuzz, and nobody reads it then."""
+    while client.conn.recv_match(blocking=False) is not None:
+        pass
     out = []
     for _ in range(ROUNDS):
         for _ in range(3):
