@@ -37,7 +37,7 @@ lint: $(STAMP)
 
 .PHONY: docs
 docs: $(STAMP)
-	$(VENV)/bin/mkdocs build --strict -d site
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict -d site
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache
