@@ -49,7 +49,7 @@ def fly(mission: Mission, out: str | Path = "runs", *, viewer: bool = False,
 def replay(tlog: str | Path, out: str | Path | None = None, mission: Mission | None = None, *,
            k_gamma: float | None = None, profile: str | None = None, speed: float = 0.0,
            viewer: bool = False) -> replays.ReplayResult:
-    """Rebuild the recording of `tlog` (into `out`, default <tlog>.replay.rrd) as `fleet replay`
+    """Rebuild the recording of `tlog` (into `out`, default `<tlog>.replay.rrd`) as `fleet replay`
     does, recomputing the controller with `mission` (default: the one in run.json beside the
     tlog, when there is one) and the what-if `k_gamma` (1/s) or turn `profile`."""
     tlog = Path(tlog)

@@ -84,7 +84,7 @@ class Progress:
 def sweep(plan: Sweep | str | Path, out: str | Path | None = None, *,
           scheduler: str | None = None, workers: int | None = None,
           stream=None) -> SweepResult:
-    """Run the sweep `plan` (a Sweep or a sweep file) into `out` (default runs/sweep-<name>),
+    """Run the sweep `plan` (a Sweep or a sweep file) into `out` (default `runs/sweep-<name>`),
     resuming from the cells cached there; progress and messages on `stream` (default
     stderr). KeyboardInterrupt after writing what finished."""
     plan = plan if isinstance(plan, Sweep) else load_sweep(plan)
