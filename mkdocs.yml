@@ -4,6 +4,12 @@ docs_dir: docs
 site_dir: site
 strict: true
 
+# docs/api_coverage.py checks that the API reference covers every name fleet exports.
+hooks:
+  - docs/api_coverage.py
+exclude_docs: |
+  api_coverage.py
+
 # Everything the build needs is installed with the package's docs extra: no plugin or theme
 # feature may fetch from the web (no social cards, no privacy plugin, no web fonts, no
 # mkdocstrings inventories).
