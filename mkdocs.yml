@@ -73,7 +73,7 @@ plugins:
 nav:
   - Home: index.md
   - User guide:
-      - A run: runs.md
+      - What a run looks like: runs.md
       - Missions and keys: missions.md
       - Commands: commands.md
       - Python API: python-api.md
