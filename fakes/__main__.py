@@ -65,8 +65,15 @@ def _field(text: str) -> dict:
     return spec
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, with a bad argument said in one line (the usage is --help's)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
 def parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="python -m fakes", description=__doc__.splitlines()[0])
+    ap = _Parser(prog="python -m fakes", description=__doc__.splitlines()[0])
     ap.add_argument("--vehicles", type=int, default=1, help="number of aircraft N")
     ap.add_argument("--network-size", type=int, default=networks.NETWORK_SIZE,
                     help="aircraft a MAVLink network at most (1..254, default 250); more "
