@@ -118,7 +118,7 @@ def log_styles(s: rr.RecordingStream, networks=()) -> None:
                                                  (120, 120, 200)]), static=True)
         s.log(bp.CENTROID_TRACK, rr.Points2D.from_fields(radii=ui(1.5),
                                                          colors=[(255, 255, 255)]), static=True)
-        s.log(bp.SPREAD, rr.Ellipses2D.from_fields(colors=[(255, 255, 255)], radii=ui(1.0)),
+        s.log(bp.SPREAD, rr.Ellipses2D.from_fields(colors=[(255, 255, 255)], line_radii=ui(1.0)),
               static=True)
     s.log(bp.VEHICLES, rr.Points2D.from_fields(radii=ui(5.0)), static=True)
     s.log(bp.TRAILS, rr.Points2D.from_fields(radii=ui(1.0), show_labels=False), static=True)
