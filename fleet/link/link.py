@@ -124,6 +124,9 @@ class Link:
         except LinkError:
             self.close()
             raise
+        # Each network's writer once (housekeeping runs every few ms; N endpoints share one).
+        self._tlogs = list({id(ep.tlog): ep.tlog for ep in self.endpoints
+                            if ep.tlog is not None}.values())
         self._next_heartbeat = self.clock.now()
         self._next_housekeeping = 0.0
         self._housekeeping(time.monotonic())
@@ -210,9 +213,8 @@ class Link:
         for ep in self.endpoints:
             if ep.stream:
                 ep.flush()
-        for ep in self.endpoints:
-            if ep.tlog is not None:
-                ep.tlog.maybe_flush()  # once a half second: cheap for the others
+        for writer in self._tlogs:
+            writer.maybe_flush()
         if self.signing is not None:
             self.signing.maybe_save()
 
