@@ -85,3 +85,25 @@ def test_the_pack_of_a_command_names_the_system_id_on_its_network(offset):
     decoded = mavlink.MAVLink(None).decode(bytearray(data))
     assert decoded.target_system == 7
     assert msg.target_system == offset + 7  # the caller's message keeps its fleet id
+
+
+def test_a_packet_claiming_a_system_id_past_its_network_is_dropped_as_a_stray():
+    """A network of three (fleet ids 251..253) heard on one udpin port: a sender claiming
+    system id 5 there would be fleet id 255, another network's aircraft; it is not believed."""
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+    from fakes.ports import free_base_port
+
+    port = free_base_port(1)
+    with Link([f"udpin:127.0.0.1:{port}"], origin=HOME, id_offsets=[OFFSET],
+              sysid_limits=[3]) as link:
+        senders = {s: mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=s,
+                                                 source_component=1) for s in (2, 5)}
+        end = link.clock.now() + 2.0
+        while link.clock.now() < end:
+            for conn in senders.values():
+                conn.mav.heartbeat_send(mavlink.MAV_TYPE_FIXED_WING,
+                                        mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 0, 0)
+            link.poll(0.05)
+        assert sorted(link.states) == [OFFSET + 2]
+        assert link.roster.strays.get(OFFSET + 5, 0) > 0

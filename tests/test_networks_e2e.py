@@ -89,3 +89,66 @@ def test_the_run_folder_replays_as_one_swarm_of_six(split_run, tmp_path):
     assert len(recorded.times) > 0.9 * split_run.manifest["summary"]["ticks"]
     recomputed = ticks(rec, f"{bp.COMMANDED}/recomputed").omega
     np.testing.assert_allclose(recomputed, recorded.omega, atol=1e-6)
+
+
+NETWORKED = '''
+name = "two-swarms"
+[field]
+kind = "gaussian"
+centre = [800.0, 600.0]
+std = 400.0
+[swarm]
+count = 6
+[run]
+duration = 240.0
+epsilon = 100.0
+hold = 15.0
+[vehicles]
+kind = "endpoints"
+speedup = 10.0
+wait = 10.0
+'''
+
+
+def networks_toml(*nets: tuple[str, int, list[str]]) -> str:
+    return "".join(f'[[vehicles.networks]]\nname = "{name}"\nid_offset = {offset}\n'
+                   f"endpoints = {endpoints!r}\n".replace("'", '"')
+                   for name, offset, endpoints in nets)
+
+
+@pytest.mark.parametrize("nets, match", [
+    ([("a", 0, ["udpin:0.0.0.0:14550"]), ("b", 100, ["udpin:0.0.0.0:14560"])],
+     r"networks 'a' \(id_offset 0\) and 'b' \(id_offset 100\) would share fleet ids"),
+    ([("a", 0, ["udpin:0.0.0.0:14550"]), ("b", 300, ["udpin:0.0.0.0:14550"])],
+     r"networks\[1\] endpoints\[0\]: 'udpin:0.0.0.0:14550' is already an endpoint of network"),
+    ([("a", 0, ["udpin:0.0.0.0:14550"]), ("a", 300, ["udpin:0.0.0.0:14560"])],
+     r"network name 'a' is given twice"),
+    ([("a b", 0, ["udpin:0.0.0.0:14550"])], r"networks\[0\] name: expected letters"),
+])
+def test_networks_that_could_mix_their_aircraft_are_refused_naming_the_key(nets, match):
+    with pytest.raises(MissionError, match=match):
+        parse_mission(NETWORKED + networks_toml(*nets))
+
+
+def test_three_hundred_aircraft_on_two_networks_are_a_mission_of_endpoints():
+    m = parse_mission(NETWORKED.replace("count = 6", "count = 300") + networks_toml(
+        ("north", 0, ["udpin:0.0.0.0:14550"]), ("south", 255, ["udpin:0.0.0.0:14560"])))
+    assert [(n.name, n.id_offset) for n in m.vehicles.networks] == [("north", 0), ("south", 255)]
+
+
+def test_two_sitl_style_swarms_on_their_own_networks_fly_as_one(tmp_path):
+    """Two fakes processes, each a SITL-like swarm with system ids 1..3, named as two networks
+    with offsets 0 and 255: six aircraft, fleet ids 1..3 and 256..258."""
+    from fakes_util import fakes
+
+    with fakes(vehicles=3, speedup=10.0) as (_, a), fakes(vehicles=3, speedup=10.0) as (_, b):
+        mission = tmp_path / "two.toml"
+        mission.write_text(NETWORKED + networks_toml(
+            ("north", 0, [f"udpout:127.0.0.1:{a + 10 * i}" for i in range(3)]),
+            ("south", 255, [f"udpout:127.0.0.1:{b + 10 * i}" for i in range(3)])))
+        run = fleet_run(mission, tmp_path / "runs")
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert run.manifest["summary"]["vehicles"] == [1, 2, 3, 256, 257, 258]
+    logs = {n["name"]: n["tlog"] for n in run.manifest["networks"]}
+    assert logs == {"north": "session-north.tlog", "south": "session-south.tlog"}
+    assert "6 vehicles [1, 2, 3, 256, 257, 258]" in run.stdout

@@ -75,6 +75,7 @@ class Endpoint:
         id_offset: its network's id offset: a vehicle on it with system id s is fleet id
             id_offset + s (DESIGN.md, Scale and link budget).
         tlog: the writer of its network's telemetry log, or None.
+        max_sysid: the highest system id its network carries (fleet.link.network.Network).
     """
 
     # Reads per receive() call: up to max_reads, so one flooding socket cannot starve the
@@ -99,6 +100,7 @@ class Endpoint:
         self.bad_signatures = 0
         self.unsigned_dropped = 0
         self.id_offset = 0
+        self.max_sysid = 254
         self.tlog = None
         self._fast = True  # the codec's fast path takes unsigned packets (not when refused)
         self._parsers: dict[Address, mavlink.MAVLink] = {}

@@ -56,6 +56,11 @@ class Inbound:
     def fast(self, ep: Endpoint, addr: Address, p: Packet, seen: float, wall: float) -> None:
         """A fast-path packet (values None: only counted); the same as _handle does."""
         msgid, sysid = p.msgid, p.sysid + ep.id_offset  # the fleet id from here on
+        # Above its network's system ids a packet would claim another network's fleet id: only
+        # a ground station's heartbeat (system 255) is heard out, to be named and refused.
+        if p.sysid > ep.max_sysid and not (msgid == _HEARTBEAT and p.sysid == GCS_SYSID):
+            self.roster.stray(sysid)
+            return
         if msgid == _HEARTBEAT:
             self.heartbeat(ep, addr, sysid, p.compid, p.values, seen)
             return
@@ -94,6 +99,10 @@ class Inbound:
     def handle(self, ep: Endpoint, addr: Address, msg, seen: float, wall: float) -> None:
         """A pymavlink message: what the fast path does not take (see fleet.link.codec)."""
         sysid = msg.get_srcSystem() + ep.id_offset  # the fleet id from here on
+        if msg.get_srcSystem() > ep.max_sysid and not (
+                msg.get_type() == "HEARTBEAT" and msg.type == mavlink.MAV_TYPE_GCS):
+            self.roster.stray(sysid)  # another network's fleet id (see fast)
+            return
         if not self.pins.accepts(self.states.get(sysid), sysid, ep, addr, seen, self.events,
                                   msg.get_signed()):
             return
@@ -118,6 +127,9 @@ class Inbound:
         custom_mode, kind, autopilot, base_mode, status = values[:5]  # HEARTBEAT in wire order
         if not is_vehicle(kind, autopilot):
             self.events.extend(self.roster.not_vehicle(seen, sysid, kind, ep.spec))
+            return
+        if sysid - ep.id_offset > ep.max_sysid:  # an aircraft claiming 255: see fast
+            self.roster.stray(sysid)
             return
         if not self.pins.accepts(self.states.get(sysid), sysid, ep, addr, seen, self.events):
             return

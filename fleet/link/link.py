@@ -72,6 +72,8 @@ class Link:
             Endpoints of one network share an offset; networks' offsets keep their fleet ids
             apart (fleet.link.network).
         tlogs: id offset -> the writer of that network's telemetry log.
+        sysid_limits: each endpoint's highest system id (default 254): a packet claiming a
+            higher one is dropped as a stray, since it would name another network's fleet id.
 
     Attributes:
         clock: the mission clock.  states: fleet id -> VehicleState of every vehicle heard.
@@ -88,11 +90,12 @@ class Link:
                  command_timeout: float = 0.5, command_tries: int = 3,
                  min_wall_timeout: float = 0.1, policy: AdmitPolicy | None = None,
                  signing: LinkSigning | None = None, id_offsets: Sequence[int] | None = None,
-                 tlogs: dict[int, TlogWriter] | None = None, command_spacing: float = 0.0
-                 ) -> None:
+                 tlogs: dict[int, TlogWriter] | None = None, command_spacing: float = 0.0,
+                 sysid_limits: Sequence[int] | None = None) -> None:
         if not endpoints:
             raise LinkError("no vehicle endpoints given")
         offsets = list(id_offsets) if id_offsets is not None else [0] * len(endpoints)
+        limits = list(sysid_limits) if sysid_limits is not None else [254] * len(endpoints)
         tlogs = tlogs or {}
         self.clock: Clock = clock if clock is not None else VehicleClock()
         self.frame = geo.LocalFrame(*origin)
@@ -114,9 +117,9 @@ class Link:
             spacing=lambda: self.clock.wall_seconds(command_spacing) if command_spacing else 0.0)
         self._inbound = Inbound(self, self._report)
         try:
-            for spec, offset in zip(endpoints, offsets, strict=True):
+            for spec, offset, limit in zip(endpoints, offsets, limits, strict=True):
                 ep = open_endpoint(spec)
-                ep.id_offset, ep.tlog = offset, tlogs.get(offset, tlog)
+                ep.id_offset, ep.tlog, ep.max_sysid = offset, tlogs.get(offset, tlog), limit
                 if signing is not None:
                     ep.sign(signing.signing_for(len(self.endpoints)))
                 self.endpoints.append(ep)

@@ -24,11 +24,14 @@ class Network:
     name: how outputs name it ("net1", ...), also its telemetry log's suffix.
     id_offset: added to its system ids to make fleet ids.
     endpoints: its connection strings (fleet.link.endpoint).
+    size: the highest system id it carries (MAX_SYSID; a split swarm's network its aircraft):
+        a packet claiming a higher one would name another network's fleet id, and is dropped.
     """
 
     name: str
     id_offset: int
     endpoints: tuple[str, ...]
+    size: int = MAX_SYSID
 
     def fleet_id(self, sysid: int) -> int:
         """The fleet id of system id `sysid` on this network."""

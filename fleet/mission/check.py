@@ -19,6 +19,7 @@ from fleet.link.budget import minimum_budget
 from fleet.link.endpoint import parse_endpoint
 from fleet.link.signing import KeyFileError, load_key
 from fleet.mission.fault_tables import TABLES, read_tables
+from fleet.mission.networks import read_networks
 from fleet.mission.ranges import MAX_TOP_LAYER, RANGES
 from fleet.mission.spec import (
     ControlSpec,
@@ -125,6 +126,8 @@ class _Checker:
             return self.endpoints(key, value)
         if (section, name) == ("vehicles", "sysids"):
             return self.sysids(key, value)
+        if (section, name) == ("vehicles", "networks"):
+            return read_networks(self.fail, key, value)
         if section == "vehicles" and name in TABLES:
             return read_tables(self.fail, key, name, value)
         raise self.fail(key, f"unsupported list {value!r}")
@@ -236,7 +239,9 @@ def _cross_check(m: Mission, check: _Checker) -> None:
         raise check.fail(
             "[swarm] headings_deg", f"has {len(s.headings_deg)} entries but count is {s.count}"
         )
-    if m.vehicles.kind == "endpoints":
+    if m.vehicles.networks:
+        _check_networks(m, check)
+    elif m.vehicles.kind == "endpoints":
         if not m.vehicles.endpoints:
             raise check.fail("[vehicles] endpoints", "kind 'endpoints' needs at least one endpoint")
         shared = any(e.startswith("udpin:") for e in m.vehicles.endpoints)
@@ -250,7 +255,7 @@ def _cross_check(m: Mission, check: _Checker) -> None:
                              f"the swarm needs at least 3 vehicles, got {s.count}")
     elif s.count < 3:
         raise check.fail("[swarm] count", f"the swarm needs at least 3 vehicles, got {s.count}")
-    if s.count > MAX_VEHICLES and m.vehicles.kind != "fake":
+    if s.count > MAX_VEHICLES and m.vehicles.kind != "fake" and not m.vehicles.networks:
         raise check.fail("[swarm] count", f"at most {MAX_VEHICLES} vehicles on one MAVLink "
                                           f"network (system ids 1..255, 255 is the station's), "
                                           f"got {s.count}")
@@ -280,6 +285,22 @@ def _cross_check(m: Mission, check: _Checker) -> None:
     if m.link.require_signed and m.signing_key_path is None:
         raise check.fail("[link] require_signed", "needs [link] signing_key_file")
     _check_budget(m, check)
+
+
+def _check_networks(m: Mission, check: _Checker) -> None:
+    """[[vehicles.networks]]: aircraft of kind "endpoints" only, in place of the endpoints
+    list, at most 254 of them a network."""
+    v, key = m.vehicles, "[vehicles] networks"
+    if v.kind != "endpoints":
+        raise check.fail(key, "names the networks of kind 'endpoints' (fakes split into "
+                              "networks by themselves: see network_size)")
+    if v.endpoints:
+        raise check.fail("[vehicles] endpoints", "give the endpoints in [[vehicles.networks]] "
+                                                 "when there are networks, not both")
+    if m.swarm.count < 3 or m.swarm.count > MAX_VEHICLES * len(v.networks):
+        raise check.fail("[swarm] count", f"expected 3..{MAX_VEHICLES * len(v.networks)} "
+                                          f"vehicles on {len(v.networks)} networks, got "
+                                          f"{m.swarm.count}")
 
 
 def _check_budget(m: Mission, check: _Checker) -> None:

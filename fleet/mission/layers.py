@@ -218,19 +218,27 @@ def recorder_config(mission: Mission, trail_seconds: float | None = None) -> Rec
     )
 
 
+def vehicle_endpoints(mission: Mission) -> tuple[str, ...]:
+    """The endpoints of a mission of SITL or real aircraft: its list, or its networks'."""
+    v = mission.vehicles
+    return tuple(e for n in v.networks for e in n.endpoints) or v.endpoints
+
+
 def networks(mission: Mission, endpoints: list[str]) -> list[Network]:
     """The MAVLink networks `mission` flies on `endpoints` (fleet.link.network): its fakes split
     into networks of [vehicles] network_size (vehicle i, fleet id i + 1, on network
     i // network_size, whose aircraft all send to the station's `udpin:` endpoint k), or one
     network of the endpoints it names."""
     v = mission.vehicles
+    if v.networks:
+        return [network.Network(n.name, n.id_offset, n.endpoints) for n in v.networks]
     if v.kind != "fake":
         return [network.Network("net1", 0, tuple(endpoints))]
     parts = network.split(mission.swarm.count, v.network_size)
     if len(parts) == 1:
         return [network.Network("net1", 0, tuple(endpoints))]
-    return [network.Network(f"net{k + 1}", offset, (endpoints[k],))
-            for k, (offset, _) in enumerate(parts)]
+    return [network.Network(f"net{k + 1}", offset, (endpoints[k],), size=n)
+            for k, (offset, n) in enumerate(parts)]
 
 
 # A network of fakes sends to the station's port base_port + 10 offset + GCS_PORT_SLOT: inside

@@ -150,6 +150,16 @@ class PowerOnSpec:
 
 
 @dataclass(frozen=True)
+class NetworkSpec:
+    """One MAVLink network of SITL or real aircraft ([[vehicles.networks]]): its `name`, its
+    `id_offset` (system id s on it is fleet id id_offset + s) and its `endpoints`."""
+
+    name: str
+    id_offset: int
+    endpoints: tuple[str, ...]
+
+
+@dataclass(frozen=True)
 class VehiclesSpec:
     """Which aircraft fly the mission.
 
@@ -168,6 +178,8 @@ class VehiclesSpec:
     network_size: fakes a MAVLink network at most (fleet.link.network): a larger swarm flies
     as several networks, one fakes process each, vehicle i (fleet id i + 1) on network
     i // network_size.
+    networks: kind "endpoints" on several MAVLink networks (NetworkSpec each), in place of
+    `endpoints`; `sysids` then names fleet ids.
     radio: bytes per second of vehicle time of the one radio a network of fakes shares, both
     ways (python -m fakes --radio: datagrams queue for it, a full buffer of one second's worth
     drops them); 0: no radio limit. A 57600-baud telemetry radio carries about 5000.
@@ -194,6 +206,7 @@ class VehiclesSpec:
     late: bool = True
     network_size: int = 250
     radio: float = 0.0
+    networks: tuple[NetworkSpec, ...] = ()
 
 
 @dataclass(frozen=True)

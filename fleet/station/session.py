@@ -105,7 +105,7 @@ class Flight:
             self.manifest["fakes"] = {"argv": list(launch.argv[1:]), "log": "fakes.log"}
             endpoints = launch.endpoints
         else:
-            endpoints = v.endpoints
+            endpoints = layers.vehicle_endpoints(mission)
         self.manifest["endpoints"] = list(endpoints)
         nets = layers.networks(mission, list(endpoints))
         tlog_names = {n.name: tlog_name(n, len(nets)) for n in nets}
@@ -131,6 +131,7 @@ class Flight:
         self.link = stack.enter_context(Link(
             endpoints, origin=lc.origin, tlogs=self.tlogs,
             id_offsets=[n.id_offset for n in nets for _ in n.endpoints],
+            sysid_limits=[n.size for n in nets for _ in n.endpoints],
             command_spacing=command_spacing(mission.link.budget,
                                             mission.signing_key_path is not None),
             clock=VehicleClock(initial_rate=lc.clock_rate),
