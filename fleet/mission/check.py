@@ -7,8 +7,9 @@ and what was expected.
 
 from __future__ import annotations
 
+import ipaddress
 import math
-import tomllib
+import socket
 from dataclasses import fields
 from pathlib import Path
 from typing import Any
@@ -19,6 +20,7 @@ from fleet.link.budget import minimum_budget
 from fleet.link.endpoint import parse_endpoint
 from fleet.link.signing import KeyFileError, load_key
 from fleet.mission.fault_tables import TABLES, read_tables
+from fleet.mission.files import parse_toml, read_text, safe_name
 from fleet.mission.ranges import MAX_TOP_LAYER, RANGES
 from fleet.mission.spec import (
     ControlSpec,
@@ -148,9 +150,10 @@ class _Checker:
         seen = {}
         for i, spec in enumerate(value):
             try:
-                parsed = parse_endpoint(spec)
+                kind, host, port = parse_endpoint(spec)
             except LinkError as exc:
                 raise self.fail(f"{key}[{i}]", str(exc)) from None
+            parsed = (kind, _host(host), port)
             if parsed in seen:
                 raise self.fail(f"{key}[{i}]", f"{spec!r} is the same endpoint as "
                                                f"{key}[{seen[parsed]}]")
@@ -180,20 +183,19 @@ def parse_mission(text: str, path: Path | None = None, read_key: bool = True) ->
     only what the station accepted)."""
     where = f"{path}: " if path is not None else ""
     check = _Checker(where)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise MissionError(f"{where}not valid TOML: {exc}") from None
+    data = parse_toml(text, where, MissionError)
     top = {"name", "description", "field", "swarm", "control", "run", "vehicles", "sensor", "sim",
            "link"}
     for key in data:
         if key not in top:
             raise check.fail(key, f"unknown key (expected one of: {', '.join(sorted(top))})")
     if "field" not in data:
-        raise check.fail("[field]", "missing: every mission needs a [field] table")
+        raise check.fail("[field]", "missing: every mission needs a [field] table; a minimal "
+                                    "mission is: [field] kind = \"gaussian\" std = 10.0")
     name = data.get("name", path.stem if path is not None else "mission")
-    if not isinstance(name, str) or not name or any(c in name for c in "/\\"):
-        raise check.fail("name", f"expected a non-empty string without slashes, got {name!r}")
+    if not isinstance(name, str) or not name:
+        raise check.fail("name", f"expected a non-empty string, got {name!r}")
+    name = safe_name(name, "mission")  # it names the run folders
     if not isinstance(data.get("description", ""), str):
         raise check.fail("description", "expected a string")
     mission = Mission(
@@ -269,17 +271,64 @@ def _cross_check(m: Mission, check: _Checker) -> None:
     if top > MAX_TOP_LAYER:
         raise check.fail("[vehicles] altitude_step", f"the top layer would be {top:g} m above "
                                                      f"home; at most {MAX_TOP_LAYER:g} m")
+    _check_sim(m, check)
+    check_base_port(m.vehicles.base_port, s.count, check.fail)
+    _joinable(m, check)
+    if m.link.require_signed and m.signing_key_path is None:
+        raise check.fail("[link] require_signed", "needs [link] signing_key_file")
+    _check_budget(m, check)
+
+
+def _check_sim(m: Mission, check: _Checker) -> None:
+    """The checks of [sim] that span its keys."""
     lo, hi = m.sim.radius
     if not 0 < lo <= hi:
         raise check.fail("[sim] radius", f"expected 0 < min <= max, got {[lo, hi]}")
+    if not m.sim.epsilons:
+        raise check.fail("[sim] epsilons", "expected at least one neighbourhood, got []")
     if any(e <= 0 for e in m.sim.epsilons):
         raise check.fail("[sim] epsilons", f"must all be positive, got {list(m.sim.epsilons)}")
     if m.sim.robots < 3:
         raise check.fail("[sim] robots", f"the swarm needs at least 3 robots, got {m.sim.robots}")
-    check_base_port(m.vehicles.base_port, s.count, check.fail)
-    if m.link.require_signed and m.signing_key_path is None:
-        raise check.fail("[link] require_signed", "needs [link] signing_key_file")
-    _check_budget(m, check)
+
+
+def _joinable(m: Mission, check: _Checker) -> None:
+    """The aircraft `[vehicles] sysids` names can join: otherwise the link waits for them and
+    gives up ("only 0 of N vehicles answered", exit 3) where the file is at fault."""
+    v = m.vehicles
+    if not v.sysids:
+        return
+    if v.kind == "fake":  # the fakes are 1..count
+        for i, sysid in enumerate(v.sysids):
+            if sysid > m.swarm.count:
+                raise check.fail(f"[vehicles] sysids[{i}]", f"the fakes this mission starts are "
+                                 f"system ids 1..{m.swarm.count}, got {sysid}")
+    if len(v.sysids) < 3:
+        raise check.fail("[vehicles] sysids", f"names {len(v.sysids)} system ids; the swarm "
+                                              "needs at least 3")
+    single = [e for e in v.endpoints if not e.startswith("udpin:")]
+    if v.kind == "endpoints" and len(v.sysids) < len(single):
+        raise check.fail("[vehicles] sysids", f"names {len(v.sysids)} system ids for "
+                         f"{len(single)} endpoints of one aircraft each: the rest could never "
+                         "join")
+
+
+def _host(host: str) -> str:
+    """One spelling of a host, so that an endpoint named twice is found: localhost and the
+    numeric forms of an address (127.1, ::ffff:127.0.0.1) as the address. Other names stay as
+    written: resolving them would wait on DNS at load."""
+    if host.lower() in ("localhost", "localhost.localdomain"):
+        return "127.0.0.1"
+    try:
+        address = ipaddress.ip_address(host.strip("[]"))
+        mapped = getattr(address, "ipv4_mapped", None)
+        return str(mapped or address)
+    except ValueError:
+        pass
+    try:
+        return socket.inet_ntoa(socket.inet_aton(host))
+    except OSError:
+        return host.lower()
 
 
 def _check_budget(m: Mission, check: _Checker) -> None:
@@ -308,10 +357,4 @@ def _number(x: float) -> str:
 def load_mission(path: str | Path) -> Mission:
     """Read and validate a mission file; MissionError (one line, naming the file) on any fault."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise MissionError(f"{path}: no such mission file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise MissionError(f"{path}: cannot read mission file: {exc}") from None
-    return parse_mission(text, path)
+    return parse_mission(read_text(path, "mission file", MissionError), path)

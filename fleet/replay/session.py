@@ -3,7 +3,6 @@ rebuilds, re-streaming it as live MAVLink."""
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -11,6 +10,7 @@ from fleet.errors import MissionError
 from fleet.link.network import NETWORK_SIZE
 from fleet.mission import layers
 from fleet.mission.check import load_mission, parse_mission
+from fleet.mission.files import parse_json, read_text, safe_name, shown
 from fleet.mission.spec import Mission
 from fleet.record.config import RecorderConfig
 from fleet.record.recorder import Recorder
@@ -35,49 +35,89 @@ def log_sources(paths: list[Path]) -> list[tuple[Path, int]]:
     offset its run.json names, else (another station's logs) network k at k x NETWORK_SIZE.
 
     Raises:
-        MissionError: a run folder without a readable run.json.
+        MissionError: a run folder without a readable run.json, or one whose networks are not
+            what a run writes.
     """
     if len(paths) == 1 and paths[0].is_dir():
         folder = paths[0]
-        networks = _manifest(folder / "run.json").get("networks") or [
-            {"tlog": "session.tlog", "id_offset": 0}]
-        return [(folder / n["tlog"], int(n["id_offset"])) for n in networks]
+        networks = _networks(folder / "run.json", _manifest(folder / "run.json")) or [
+            ("session.tlog", 0)]
+        return [(folder / name, offset) for name, offset in networks]
     sources = []
     for k, path in enumerate(paths):
         named = {}
-        if (path.parent / "run.json").is_file():
-            named = {n["tlog"]: int(n["id_offset"]) for n in
-                     _manifest(path.parent / "run.json").get("networks", [])}
+        if _present(path.parent / "run.json"):
+            manifest = path.parent / "run.json"
+            named = dict(_networks(manifest, _manifest(manifest)))
         sources.append((path, named.get(path.name, k * NETWORK_SIZE)))
     return sources
 
 
+def _present(path: Path) -> bool:
+    """Whether anything is at `path` (a pipe or a folder too: it is refused, not ignored)."""
+    return path.exists() or path.is_symlink()
+
+
 def _manifest(path: Path) -> dict:
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
-        raise MissionError(f"{path}: not a readable run manifest ({exc})") from None
+    """run.json as a dict: a regular file under its cap, a JSON object; MissionError naming it
+    otherwise."""
+    data = parse_json(read_text(path, "run manifest", MissionError), f"{path}: ", MissionError)
     if not isinstance(data, dict):
-        raise MissionError(f"{path}: not a run manifest (expected a JSON object)")
+        raise MissionError(f"{path}: expected a JSON object (a run's manifest), got "
+                           f"{type(data).__name__}")
     return data
+
+
+def _networks(path: Path, data: dict) -> list[tuple[str, int]]:
+    """run.json's networks as (tlog file name in the run folder, fleet id offset); [] when it
+    names none. A name is a plain file name: run.json never sends a replay outside its folder."""
+    networks = data.get("networks")
+    if networks is None:
+        return []
+    if not isinstance(networks, list):
+        raise MissionError(f"{path}: networks: expected a list of {{tlog, id_offset}}, got "
+                           f"{shown(networks)}")
+    out = []
+    for k, n in enumerate(networks):
+        key = f"{path}: networks[{k}]"
+        if not isinstance(n, dict):
+            raise MissionError(f"{key}: expected {{tlog, id_offset}}, got {shown(n)}")
+        name, offset = n.get("tlog"), n.get("id_offset")
+        if not isinstance(name, str) or safe_name(name, "") != name or not name.endswith(
+                ".tlog"):
+            raise MissionError(f"{key}.tlog: expected a .tlog file name in the run folder, got "
+                               f"{shown(name)}")
+        if type(offset) is not int or not 0 <= offset <= 10**6:
+            raise MissionError(f"{key}.id_offset: expected a whole number in [0, 1000000], got "
+                               f"{shown(offset)}")
+        out.append((name, offset))
+    return out
 
 
 def recorded_mission(tlog: Path, mission_file: Path | None) -> Mission | None:
     """The mission to recompute with: `mission_file`, else run.json's mission_text beside the
-    tlog (or in the run folder `tlog`), else None."""
+    tlog (or in the run folder `tlog`), else None (no run.json there). MissionError naming
+    run.json and the key when it is no regular file, too large, not JSON or its fields are not
+    what a run writes."""
     if mission_file is not None:
         return load_mission(mission_file)
     manifest = (tlog if tlog.is_dir() else tlog.parent) / "run.json"
-    if not manifest.is_file():
+    if not _present(manifest):
         return None
+    data = _manifest(manifest)
+    if "mission_text" not in data:
+        raise MissionError(f"{manifest}: mission_text: missing; pass --mission FILE")
+    text, source = data["mission_text"], data.get("mission_file")
+    if not isinstance(text, str):
+        raise MissionError(f"{manifest}: mission_text: expected the mission's TOML text, got "
+                           f"{shown(text)}; pass --mission FILE")
+    if source is not None and (not isinstance(source, str) or "\0" in source):
+        raise MissionError(f"{manifest}: mission_file: expected a file name or null, got "
+                           f"{shown(source)}")
     try:
-        data = json.loads(manifest.read_text())
-        text = data["mission_text"]
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise MissionError(f"{manifest}: no readable mission_text ({exc}); "
-                           "pass --mission FILE") from None
-    source = data.get("mission_file")
-    return parse_mission(text, Path(source) if source else manifest, read_key=False)
+        return parse_mission(text, Path(source) if source else manifest, read_key=False)
+    except MissionError as exc:
+        raise MissionError(f"{manifest}: mission_text: {exc}") from None
 
 
 def replayer_for(recorder, mission: Mission | None, k_gamma: float | None = None,

@@ -41,13 +41,14 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
-import tomllib
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from fleet.errors import FleetError
 from fleet.mission.check import load_mission
+from fleet.mission.files import parse_toml, read_text, safe_name, shown
 from fleet.mission.spec import Mission
 from fleet.sim.outages import parse_outage
 
@@ -55,6 +56,8 @@ MODES = ("sim", "live")
 FORMATS = ("parquet", "csv")
 OUTAGES = "sim.outages"  # not a mission key: the sim's drop-outs, ROBOT:START[:END] each
 PAPER_TEXT = '[field]\nkind = "gaussian"\nstd = 10.0\n'  # the default base of a sim sweep
+MAX_CELLS = 10000  # a sweep of more is a typo in an axis, or a study for many machines' days
+MINIMAL = '[axes] "control.k_gamma" = [0.5, 1.0]'
 
 
 @dataclass(frozen=True)
@@ -103,19 +106,16 @@ def load_sweep(path: str | Path) -> Sweep:
     """Read and validate a sweep file and every cell it spans; FleetError (one line, naming
     the file) on any fault."""
     path = Path(path)
+    data = parse_toml(read_text(path, "sweep file"), f"{path}: ")
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise FleetError(f"{path}: no such sweep file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise FleetError(f"{path}: cannot read sweep file: {exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise FleetError(f"{path}: not valid TOML: {exc}") from None
-    return parse_sweep(data, path)
+        return parse_sweep(data, path)
+    except RecursionError:
+        raise FleetError(f"{path}: tables nested too deeply") from None
 
 
 def parse_sweep(data: dict, path: Path) -> Sweep:
-    """The Sweep of the parsed TOML `data` of the file `path`."""
+    """The Sweep of the parsed TOML `data` of the file `path`: the file's own keys checked,
+    types first, then every cell built and validated."""
 
     def fail(key: str, why: str) -> FleetError:
         return FleetError(f"{path}: {key}: {why}")
@@ -129,36 +129,69 @@ def parse_sweep(data: dict, path: Path) -> Sweep:
     for key in head:
         if key not in known:
             raise fail(f"[sweep] {key}", f"unknown key (expected one of {sorted(known)})")
-    mode = head.get("mode", "sim")
-    if mode not in MODES:
-        raise fail("[sweep] mode", f"expected one of {list(MODES)}, got {mode!r}")
-    fmt = head.get("format", "parquet")
-    if fmt not in FORMATS:
-        raise fail("[sweep] format", f"expected one of {list(FORMATS)}, got {fmt!r}")
+    mode = _choice(head, "mode", MODES, fail)
+    fmt = _choice(head, "format", FORMATS, fail)
+    name = head.get("name", path.stem)
+    if not isinstance(name, str) or not name:
+        raise fail("[sweep] name", f"expected a string, got {shown(name)}")
+    heat, eps = _heatmap(head, fail), _epsilon(head, fail)
+    seeds = head.get("seeds")
+    if seeds is not None and (not isinstance(seeds, list) or not seeds
+                              or not all(type(s) is int and 0 <= s < 2**32 for s in seeds)):
+        raise fail("[sweep] seeds", f"expected a list of seeds in [0, 4294967295], got "
+                                    f"{shown(seeds)}")
+    swarms = head.get("swarms")
+    if swarms is not None and (type(swarms) is not int or swarms < 1 or mode != "sim"):
+        raise fail("[sweep] swarms", f"expected a whole number >= 1 (sim mode), got "
+                                     f"{shown(swarms)}")
     base = _base(head, path, mode, fail)
     axes = _axes(_table(data, "axes", fail), fail)
     variants = _variants(_table(data, "variants", fail), fail)
-    seeds = head.get("seeds")
-    if seeds is not None and (not isinstance(seeds, list) or not seeds
-                              or not all(type(s) is int and s >= 0 for s in seeds)):
-        raise fail("[sweep] seeds", f"expected a list of whole numbers >= 0, got {seeds!r}")
-    swarms = head.get("swarms")
-    if swarms is not None and (type(swarms) is not int or swarms < 1 or mode != "sim"):
-        raise fail("[sweep] swarms", f"expected a whole number >= 1 (sim mode), got {swarms!r}")
+    if not axes and not variants and not seeds:
+        raise FleetError(f"{path}: nothing to sweep: no [axes], [variants] or [sweep] seeds; "
+                         f"a minimal sweep file is: {MINIMAL}")
+    count = math.prod(len(v) for v in [*axes.values(), *variants.values(), seeds or [0]])
+    if count > MAX_CELLS:
+        raise FleetError(f"{path}: {count} cells; a sweep may have at most {MAX_CELLS}")
     fixed = _flat(_table(data, "fixed", fail))
     cells = _cells(base, mode, fixed, axes, variants, seeds, swarms, path)
     names = tuple(axes) + tuple(variants) + (("seed",) if seeds else ())
-    heat = tuple(head.get("heatmap", names[:2] if len(names) >= 2 else ()))
-    if heat and (len(heat) != 2 or not set(heat) <= set(names) or heat[0] == heat[1]):
+    heat = heat if heat is not None else (names[:2] if len(names) >= 2 else ())
+    if heat and (not set(heat) <= set(names) or heat[0] == heat[1]):
         raise fail("[sweep] heatmap", f"expected two different axes of {list(names)}, "
                                       f"got {list(heat)}")
-    eps = head.get("epsilon")
-    if eps is not None and (mode != "sim" or float(eps) not in base.sim.epsilons):
+    if eps is not None and (mode != "sim" or eps not in base.sim.epsilons):
         raise fail("[sweep] epsilon", f"expected one of the mission's [sim] epsilons "
-                                      f"{list(base.sim.epsilons)} (sim mode), got {eps!r}")
-    return Sweep(name=str(head.get("name", path.stem)), path=path, mode=mode, axes=names,
-                 cells=tuple(cells), format=fmt, heatmap=heat,
-                 epsilon=None if eps is None else float(eps), base=base)
+                                      f"{list(base.sim.epsilons)} (sim mode), got {eps:g}")
+    return Sweep(name=safe_name(name, "sweep"), path=path, mode=mode, axes=names,
+                 cells=tuple(cells), format=fmt, heatmap=heat, epsilon=eps, base=base)
+
+
+def _choice(head: dict, key: str, choices: tuple[str, ...], fail) -> str:
+    value = head.get(key, choices[0])
+    if not isinstance(value, str) or value not in choices:
+        raise fail(f"[sweep] {key}", f"expected one of {', '.join(choices)}, got {shown(value)}")
+    return value
+
+
+def _heatmap(head: dict, fail) -> tuple[str, ...] | None:
+    """The heat map's two axes as written (None: not given, the first two)."""
+    value = head.get("heatmap")
+    if value is None:
+        return None
+    if not isinstance(value, list) or len(value) != 2 or not all(
+            isinstance(v, str) for v in value):
+        raise fail("[sweep] heatmap", f"expected a list of two axis names, got {shown(value)}")
+    return tuple(value)
+
+
+def _epsilon(head: dict, fail) -> float | None:
+    value = head.get("epsilon")
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise fail("[sweep] epsilon", f"expected a number, got {shown(value)}")
+    return float(value)
 
 
 def _table(data: dict, name: str, fail) -> dict:
@@ -176,7 +209,9 @@ def _base(head: dict, path: Path, mode: str, fail) -> Mission:
         if mode == "live":
             raise fail("[sweep] mission", "a live sweep needs a base mission file")
         return parse_mission(PAPER_TEXT)
-    mission = Path(str(name)).expanduser()
+    if not isinstance(name, str) or not name or "\0" in name:
+        raise fail("[sweep] mission", f"expected a file name, got {shown(name)}")
+    mission = Path(name).expanduser()
     return load_mission(mission if mission.is_absolute() else path.parent / mission)
 
 
