@@ -45,10 +45,17 @@ FLEET_MODULES = {module_name(p) for p in modules("fleet")}
 
 
 def imports(path: Path) -> set[str]:
-    """Every module `path` imports, anywhere in it (top level or inside a function)."""
+    """Every module `path` imports, anywhere in it (top level or inside a function), by an
+    import statement or by name (importlib.import_module("fleet...."), which hides a cycle
+    from the statements)."""
     found = set()
     for node in ast.walk(ast.parse(path.read_text())):
-        if isinstance(node, ast.Import):
+        if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute | ast.Name) and \
+                getattr(node.func, "attr", getattr(node.func, "id", None)) == "import_module" \
+                and node.args and isinstance(node.args[0], ast.Constant) \
+                and isinstance(node.args[0].value, str):
+            found.add(node.args[0].value)
+        elif isinstance(node, ast.Import):
             found |= {alias.name for alias in node.names}
         elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
             found.add(node.module)

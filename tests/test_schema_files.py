@@ -282,3 +282,12 @@ def test_a_grid_file_read_under_its_cap_still_flies(tmp_path):
     mission = parse_mission(field('kind = "grid"\npath = "g.npy"\nextent = [0, 1000, 0, 1000]'),
                             tmp_path / "m.toml")
     assert mission.field_model.value(np.array([[1000.0, 1000.0]]))[0] == pytest.approx(16.0)
+
+
+def test_a_variant_is_checked_by_the_reader_that_built_its_mission():
+    from fleet.mission.spec import Mission
+
+    variant = parse_mission(BASE).replace({"control.k_gamma": 2.0})
+    assert variant.control.k_gamma == 2.0 and variant.reader is parse_mission
+    with pytest.raises(MissionError, match="built by hand"):
+        Mission(name="x", path=None, field={"kind": "gaussian"}).replace({"run.hold": 1.0})

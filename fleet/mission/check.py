@@ -210,6 +210,7 @@ def parse_mission(text: str, path: Path | None = None, read_key: bool = True) ->
         sim=check.section(SimSpec, "sim", data.get("sim", {})),
         link=check.section(LinkSpec, "link", data.get("link", {})),
         text=text,
+        reader=parse_mission,
     )
     _cross_check(mission, check)
     if read_key and mission.signing_key_path is not None:

@@ -9,6 +9,7 @@ takes its own configuration, built from it by `fleet.mission.layers`.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -281,6 +282,10 @@ class Mission:
     sim: SimSpec = SimSpec()
     link: LinkSpec = LinkSpec()
     text: str = field(default="", repr=False)
+    # fleet.mission.check.parse_mission, which built it: a variant is checked as a file is,
+    # and this module, imported by the checker, need not import it back
+    reader: Callable[[str, Path | None], Mission] | None = field(default=None, repr=False,
+                                                                  compare=False)
 
     @cached_property
     def field_model(self):
@@ -302,22 +307,20 @@ class Mission:
         whole tables' keys (control={"k_gamma": 1.0}). Relative grid and key files still
         resolve against this mission's folder. Raises MissionError naming a bad key or value.
         """
-        import importlib
         import tomllib
 
         from fleet.mission.toml_text import dumps
 
-        # By name: fleet.mission.check imports this module to build missions, so this module
-        # reaches back to it only when a variant is asked for, never while being imported.
-        parse_mission = importlib.import_module("fleet.mission.check").parse_mission
-
+        if self.reader is None:
+            raise MissionError("a Mission built by hand has no reader to check a variant with; "
+                               "read it with fleet.parse_mission or fleet.load_mission")
         data = tomllib.loads(self.text) if self.text else {"field": dict(self.field)}
         for section, values in sections.items():
             data.setdefault(section, {}).update(values)
         for dotted, value in (changes or {}).items():
             section, _, name = dotted.rpartition(".")
             (data.setdefault(section, {}) if section else data)[name] = value
-        return parse_mission(dumps(data), self.path)
+        return self.reader(dumps(data), self.path)
 
     @property
     def signing_key_path(self) -> Path | None:
