@@ -228,6 +228,10 @@ def test_thirty_thousand_nested_arrays_are_refused(tmp_path):
     refused(fleet("sim", "m.toml", cwd=tmp_path), "m.toml", "nested")
     (tmp_path / "s.toml").write_text(DEEP)
     refused(fleet("sweep", "s.toml", cwd=tmp_path), "s.toml", "nested")
+    for text in ("[axes]\n" + ".".join(["a"] * 30000) + " = [1]\n",
+                 "x = {" + ".".join(["a"] * 30000) + " = 1}\n"):
+        (tmp_path / "s.toml").write_text(text)  # tomllib alone takes 90 s on this one
+        refused(fleet("sweep", "s.toml", cwd=tmp_path), "s.toml", "dotted key")
 
 
 @pytest.mark.parametrize("text", ["", "# nothing\n", '[sweep]\nname = "x"\n', "[fixed]\n"])
@@ -291,3 +295,27 @@ def test_a_variant_is_checked_by_the_reader_that_built_its_mission():
     assert variant.control.k_gamma == 2.0 and variant.reader is parse_mission
     with pytest.raises(MissionError, match="built by hand"):
         Mission(name="x", path=None, field={"kind": "gaussian"}).replace({"run.hold": 1.0})
+
+
+def test_the_sims_initial_swarms_and_the_sweeps_output_folder_are_refused_in_one_line(tmp_path):
+    os.mkfifo(tmp_path / "pipe.npz")
+    refused(fleet("sim", "--initial", "pipe.npz", cwd=tmp_path), "pipe.npz",
+            "not a regular file")
+    (tmp_path / "empty.npz").write_bytes(b"")
+    refused(fleet("sim", "--initial", "empty.npz", cwd=tmp_path), "empty.npz")
+    (tmp_path / "s.toml").write_text(f"[sweep]\nswarms = 2\n{AXES}")
+    refused(fleet("sweep", "s.toml", "--out", "s.toml/out", "--workers", "0", cwd=tmp_path),
+            "s.toml/out", "cannot create")
+
+
+def test_a_sweeps_cache_that_is_no_cells_result_is_computed_again_not_waited_on(tmp_path):
+    from fleet.study.results import cache_dir, cached
+
+    (tmp_path / "s.toml").write_text(AXES)
+    cells = load_sweep(tmp_path / "s.toml").cells
+    cache_dir(tmp_path).mkdir()
+    os.mkfifo(cache_dir(tmp_path) / f"{cells[0].key}.json")
+    (cache_dir(tmp_path) / f"{cells[1].key}.json").write_text("[1, 2]")
+    (cache_dir(tmp_path) / f"{cells[2].key}.json").write_text("[" * 100000)
+    (cache_dir(tmp_path) / f"{cells[3].key}.json").write_text(json.dumps({"key": cells[3].key}))
+    assert list(cached(tmp_path, cells)) == [cells[3].key]

@@ -94,9 +94,12 @@ def experiment(args: argparse.Namespace):
     (fleet.api.experiment_for); FleetError on a bad value."""
     from fleet.api.studies import experiment_for
     from fleet.mission.check import load_mission
+    from fleet.mission.files import open_bounded
     from fleet.sim.outages import parse_outage
 
     mission = load_mission(args.mission) if args.mission is not None else None
+    if args.initial is not None:  # a regular file under its cap, before numpy opens it
+        open_bounded(args.initial, "initial-swarms file").close()
     robots = mission.sim.robots if mission is not None else 5
     return experiment_for(
         mission, swarms=args.swarms, dynamics=args.dynamics, epsilons=args.epsilon or None,

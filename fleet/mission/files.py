@@ -24,7 +24,8 @@ MiB = 2**20
 # positions is about 10 kB; run.json keeps the mission and the summary; a grid of 4000 x 4000
 # float64 samples is 128 MiB), far below what takes minutes to read.
 LIMITS = {"mission file": 1 * MiB, "sweep file": 1 * MiB, "run manifest": 16 * MiB,
-          "grid file (.npy)": 256 * MiB, "grid file (.csv)": 32 * MiB}
+          "grid file (.npy)": 256 * MiB, "grid file (.csv)": 32 * MiB,
+          "initial-swarms file": 256 * MiB, "cached cell": 64 * MiB}
 
 _KINDS = ((stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a named pipe"),
           (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
@@ -72,9 +73,18 @@ def read_text(path: Path, what: str, error: type[FleetError] = FleetError) -> st
         raise error(f"{path}: cannot read {what}: not UTF-8 text (byte {exc.start})") from None
 
 
+# tomllib takes time quadratic in the parts of a dotted key (30 000 parts: 90 s); a real key
+# has two or three
+MAX_KEY_DOTS = 100
+
+
 def parse_toml(text: str, where: str, error: type[FleetError] = FleetError) -> dict[str, Any]:
-    """TOML `text` as a dict; `error` starting with `where` when it is not TOML or nests
-    deeper than the parser can follow."""
+    """TOML `text` as a dict; `error` starting with `where` when it is not TOML, nests deeper
+    than the parser can follow or has a dotted key of more than MAX_KEY_DOTS parts."""
+    for number, line in enumerate(text.splitlines(), 1):
+        if line.rpartition("=")[0].count(".") > MAX_KEY_DOTS:
+            raise error(f"{where}not valid TOML: line {number}: a dotted key of more than "
+                        f"{MAX_KEY_DOTS} parts")
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

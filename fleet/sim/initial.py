@@ -29,7 +29,7 @@ def load_initial(path: str | Path) -> tuple[np.ndarray, np.ndarray, dict | None]
             arrays = {name: data[name] for name in data.files}
     except FileNotFoundError:
         raise FleetError(f"{path}: no such initial-swarms file") from None
-    except (OSError, ValueError, zipfile.BadZipFile) as exc:
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
         raise FleetError(f"{path}: not an .npz of arrays ({exc})") from None
     for name in ("positions", "headings"):
         if name not in arrays:

@@ -28,6 +28,8 @@ import statistics
 from pathlib import Path
 from typing import Any
 
+from fleet.errors import FleetError
+from fleet.mission.files import parse_json, read_text
 from fleet.study.plan import Cell, Sweep
 
 
@@ -36,15 +38,18 @@ def cache_dir(out: Path) -> Path:
 
 
 def cached(out: Path, cells: tuple[Cell, ...]) -> dict[str, dict]:
-    """key -> result of the cells of `cells` already finished in `out`."""
+    """key -> result of the cells of `cells` already finished in `out`; a cached file that is
+    no regular file, too large or not one cell's result is computed again."""
     found = {}
     for cell in cells:
         path = cache_dir(out) / f"{cell.key}.json"
-        try:
-            result = json.loads(path.read_text())
-        except (OSError, ValueError):
+        if not (path.exists() or path.is_symlink()):
             continue
-        if result.get("key") == cell.key:
+        try:
+            result = parse_json(read_text(path, "cached cell"), f"{path}: ")
+        except FleetError:
+            continue
+        if isinstance(result, dict) and result.get("key") == cell.key:
             found[cell.key] = result
     return found
 

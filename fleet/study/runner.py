@@ -89,7 +89,10 @@ def sweep(plan: Sweep | str | Path, out: str | Path | None = None, *,
     stderr). KeyboardInterrupt after writing what finished."""
     plan = plan if isinstance(plan, Sweep) else load_sweep(plan)
     folder = Path(out) if out is not None else Path("runs") / f"sweep-{plan.name}"
-    folder.mkdir(parents=True, exist_ok=True)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise FleetError(f"{folder}: cannot create the sweep's folder ({exc.strerror})") from None
     stream = stream if stream is not None else sys.stderr
     results = res.cached(folder, plan.cells)
     todo = [c for c in plan.cells if c.key not in results]
