@@ -109,3 +109,28 @@ def test_random_and_mutated_run_json_fail_in_one_line_or_give_a_mission(manifest
             return
     event("read")
     assert mission is not None and mission.text == json.loads(text)["mission_text"]
+
+
+BASE = (ROOT / "missions" / "gaussian-5.toml").read_text()
+FIELD_KEYS = st.sampled_from(["kind", "peak", "centre", "std", "covariance", "matrix",
+                              "components", "path", "extent", "fill", "colour"])
+FIELD_VALUES = st.one_of(VALUES, st.sampled_from(["gaussian", "quadratic", "gaussian_sum",
+                                                  "grid", "g.npy", "g.csv"]),
+                         st.lists(st.dictionaries(FIELD_KEYS, VALUES, max_size=3), max_size=2))
+
+
+@SETTINGS
+@given(st.dictionaries(FIELD_KEYS, FIELD_VALUES, max_size=5))
+def test_random_field_tables_fail_in_one_line_or_give_a_field_of_finite_values(table):
+    import numpy as np
+
+    text = BASE[:BASE.index("[field]")] + dumps({"field": table}) + BASE[BASE.index("[swarm]"):]
+    try:
+        mission = parse_mission(text, Path("fuzz.toml"))
+    except MissionError as exc:
+        assert "\n" not in str(exc) and str(exc).startswith("fuzz.toml: "), str(exc)
+        event("refused")
+        return
+    event("flown")
+    values = mission.field_model.value(np.array([[0.0, 0.0], [800.0, 600.0]]))
+    assert np.all(np.isfinite(values))

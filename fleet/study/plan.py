@@ -212,7 +212,10 @@ def _base(head: dict, path: Path, mode: str, fail) -> Mission:
     if not isinstance(name, str) or not name or "\0" in name:
         raise fail("[sweep] mission", f"expected a file name, got {shown(name)}")
     mission = Path(name).expanduser()
-    return load_mission(mission if mission.is_absolute() else path.parent / mission)
+    try:
+        return load_mission(mission if mission.is_absolute() else path.parent / mission)
+    except FleetError as exc:
+        raise fail("[sweep] mission", str(exc)) from None
 
 
 def _axes(table: dict, fail, prefix: str = "") -> dict[str, list]:
