@@ -264,6 +264,9 @@ def endpoints(*specs: str, more: str = "") -> str:
      r"endpoints\[0\]"),
     (endpoints("udpout:127.0.0.1:14560", "udpout:127.1:14560", "udpout:127.0.0.1:14580"),
      r"endpoints\[1\]: 'udpout:127.1:14560' is the same endpoint"),
+    (endpoints(*(f"udpout:127.0.0.1:{20000 + 10 * i}" for i in range(255))),
+     r"\[vehicles\] endpoints: 255 endpoints of one aircraft each, but a MAVLink network has "
+     r"254"),
     (BASE.replace('kind = "fake"', 'kind = "fake"\nsysids = [1, 2, 7]'),
      r"\[vehicles\] sysids\[2\]: the fakes this mission starts are system ids 1..5, got 7"),
     (BASE.replace('kind = "fake"', 'kind = "fake"\nsysids = [1, 2]'),

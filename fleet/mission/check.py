@@ -297,6 +297,10 @@ def _joinable(m: Mission, check: _Checker) -> None:
     """The aircraft `[vehicles] sysids` names can join: otherwise the link waits for them and
     gives up ("only 0 of N vehicles answered", exit 3) where the file is at fault."""
     v = m.vehicles
+    single = [e for e in v.endpoints if not e.startswith("udpin:")]
+    if v.kind == "endpoints" and len(single) > MAX_VEHICLES:  # the endpoints are one network
+        raise check.fail("[vehicles] endpoints", f"{len(single)} endpoints of one aircraft "
+                         f"each, but a MAVLink network has {MAX_VEHICLES} aircraft system ids")
     if not v.sysids:
         return
     if v.kind == "fake":  # the fakes are 1..count
@@ -307,7 +311,6 @@ def _joinable(m: Mission, check: _Checker) -> None:
     if len(v.sysids) < 3:
         raise check.fail("[vehicles] sysids", f"names {len(v.sysids)} system ids; the swarm "
                                               "needs at least 3")
-    single = [e for e in v.endpoints if not e.startswith("udpin:")]
     if v.kind == "endpoints" and len(v.sysids) < len(single):
         raise check.fail("[vehicles] sysids", f"names {len(v.sysids)} system ids for "
                          f"{len(single)} endpoints of one aircraft each: the rest could never "
