@@ -91,3 +91,9 @@ altitude_step = 0.1
     assert lengths[100] == pytest.approx(48.0) and lengths[1000] == 10.0
     big = recorder_config(parse_mission(text.format(n=1000)))
     assert big.banded and [n for n, _, _ in big.networks] == ["net1", "net2", "net3", "net4"]
+
+
+def test_heading_arrows_shorten_with_a_large_swarm():
+    extent = (0.0, 1000.0, 0.0, 500.0)
+    assert scene.arrow_length(extent) == scene.arrow_length(extent, 12) == pytest.approx(60.0)
+    assert scene.arrow_length(extent, 1200) == pytest.approx(6.0)

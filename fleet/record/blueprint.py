@@ -57,24 +57,7 @@ def default_blueprint(
             vehicles), each vehicle's own series in a tab beside the band.
         networks: plot the aircraft alive on each MAVLink network.
     """
-    bounds = None
-    if extent is not None:
-        xmin, xmax, ymin, ymax = extent
-        bounds = rrb.VisualBounds2D(x_range=(xmin, xmax), y_range=(-ymax, -ymin))
-    trail_range = rrb.VisibleTimeRanges(
-        timeline=VEHICLE_TIME,
-        start=rrb.TimeRangeBoundary.cursor_relative(seconds=-trail_seconds),
-        end=rrb.TimeRangeBoundary.cursor_relative(),
-    )
-    map_view = rrb.Spatial2DView(
-        origin=MAP,
-        name="Map (North up, metres ENU)",
-        visual_bounds=bounds,
-        overrides={TRAILS: trail_range, CENTROID_TRACK: rrb.VisibleTimeRanges(
-            timeline=VEHICLE_TIME, start=rrb.TimeRangeBoundary.infinite(),
-            end=rrb.TimeRangeBoundary.cursor_relative())},
-    )
-
+    map_view = _map_view(extent, trail_seconds)
     whole_run = rrb.TimeAxis(
         view_range=rrb.TimeRange(
             start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.infinite()
@@ -110,4 +93,27 @@ def default_blueprint(
         rrb.Horizontal(map_view, right, column_shares=[3, 2]),
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
+    )
+
+
+def _map_view(extent: tuple[float, float, float, float] | None, trail_seconds: float
+              ) -> rrb.Spatial2DView:
+    """The North-up map on `extent` (or fitted), trails of `trail_seconds`, the centroid's
+    whole track up to the cursor."""
+    bounds = None
+    if extent is not None:
+        xmin, xmax, ymin, ymax = extent
+        bounds = rrb.VisualBounds2D(x_range=(xmin, xmax), y_range=(-ymax, -ymin))
+    trail_range = rrb.VisibleTimeRanges(
+        timeline=VEHICLE_TIME,
+        start=rrb.TimeRangeBoundary.cursor_relative(seconds=-trail_seconds),
+        end=rrb.TimeRangeBoundary.cursor_relative(),
+    )
+    return rrb.Spatial2DView(
+        origin=MAP,
+        name="Map (North up, metres ENU)",
+        visual_bounds=bounds,
+        overrides={TRAILS: trail_range, CENTROID_TRACK: rrb.VisibleTimeRanges(
+            timeline=VEHICLE_TIME, start=rrb.TimeRangeBoundary.infinite(),
+            end=rrb.TimeRangeBoundary.cursor_relative())},
     )

@@ -128,7 +128,7 @@ class Recorder:
         self._last_times: tuple[float, float] | None = None  # (t_vehicle, t_wall) of a frame
         self._first_times: tuple[float, float] | None = None
         self._next_links = -math.inf  # vehicle time the next periodic link record is due
-        self._arrow = scene.arrow_length(self.extent)  # metres drawn per heading arrow
+        self._arrow = scene.arrow_length(self.extent, config.vehicles)  # metres an arrow
         self._closed = False
         self._m_d_valid: bool | None = None
         scene.log_static_map(self._stream, config)

@@ -34,11 +34,12 @@ def vehicle_colors(ids: np.ndarray) -> np.ndarray:
     return PALETTE[(np.asarray(ids, dtype=int) - 1) % len(PALETTE)]
 
 
-def arrow_length(extent: tuple[float, float, float, float] | None) -> float:
-    """Metres a heading arrow is drawn: 6 % of the map's larger side, 20 m without a map."""
-    if extent is None:
-        return 20.0
-    return 0.06 * max(extent[1] - extent[0], extent[3] - extent[2])
+def arrow_length(extent: tuple[float, float, float, float] | None, vehicles: int = 0) -> float:
+    """Metres a heading arrow is drawn: 6 % of the map's larger side, 20 m without a map; for a
+    swarm of more than 12, shorter as 1 / sqrt(vehicles), so a thousand arrows do not hide the
+    map (the swarm's area grows with its number, each aircraft's share of it shrinks)."""
+    length = 20.0 if extent is None else 0.06 * max(extent[1] - extent[0], extent[3] - extent[2])
+    return length * min(1.0, math.sqrt(12.0 / vehicles)) if vehicles > 12 else length
 
 
 def log_static_map(s: rr.RecordingStream, config: RecorderConfig) -> None:
