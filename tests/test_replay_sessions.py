@@ -7,10 +7,11 @@ import math
 import os
 import signal
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
-from e2e_util import ROOT, tlog_tracks
+from e2e_util import ROOT, mission_copy, tlog_tracks
 from fakes_util import fakes, free_base_port
 from replay_util import (
     children,
@@ -31,9 +32,15 @@ MISSION = ROOT / "missions" / "gaussian-5.toml"
 pytestmark = pytest.mark.e2e
 
 
+def endless(tmp_path) -> Path:
+    """The default mission with a hold and a duration it cannot reach (a million seconds of
+    vehicle time): it ends only by the signal a test sends, however slow or busy the machine."""
+    return mission_copy(MISSION, tmp_path / "endless.toml", run={"duration": 1e6, "hold": 1e6})
+
+
 def test_sigkill_mid_flight_leaves_a_tlog_that_replays_to_within_a_second(tmp_path):
     out = tmp_path / "runs"
-    proc = popen_run(MISSION, out, free_base_port(5))
+    proc = popen_run(endless(tmp_path), out, free_base_port(5))
     orphans: list[int] = []
     try:
         folder = wait_for_commands(out, 5 * 200, proc)  # 200 ticks of 5 vehicles
@@ -59,9 +66,9 @@ def test_sigkill_mid_flight_leaves_a_tlog_that_replays_to_within_a_second(tmp_pa
 
 def test_ctrl_c_leaves_complete_files(tmp_path):
     out = tmp_path / "runs"
-    proc = popen_run(MISSION, out, free_base_port(5))
+    proc = popen_run(endless(tmp_path), out, free_base_port(5))
     try:
-        folder = wait_for_commands(out, 5 * 50, proc)
+        folder = wait_for_commands(out, 5 * 50, proc)  # mid-flight: seeking, 50 ticks in
         proc.send_signal(signal.SIGINT)
         code = proc.wait(timeout=30)
     finally:
