@@ -214,30 +214,65 @@ def test_a_cell_that_raises_is_recorded_with_its_error_line(tmp_path):
     assert result["status"] == "crashed" and result["error"].startswith("AttributeError: ")
 
 
-def test_an_interrupted_sweep_recomputes_only_its_unfinished_cells(tmp_path):
-    path = tiny(tmp_path, duration=150.0)
-    out = tmp_path / "out"
+ENDLESS = """\
+[sweep]
+name = "endless"
+mode = "sim"
+mission = "{paper}"
+swarms = 4
+seeds = [1, 2]
+format = "csv"
+
+[fixed]
+"sim.dynamics" = "unicycle"
+"sim.integrator" = "rk4"
+
+[axes]
+"run.duration" = [20.0, 1e6]
+"control.k_gamma" = [0.5, 1.0]
+"""
+
+
+def sweep_until(path: Path, out: Path, cached: int) -> tuple[subprocess.Popen, str]:
+    """Start `fleet sweep PATH --workers 0 --out OUT`, wait until `cached` cells are in the
+    cache (evidence of where it is), then press Ctrl-C; returns the process and its stderr."""
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     proc = subprocess.Popen([sys.executable, "-m", "fleet.cli", "sweep", str(path),
-                             "--workers", "0", "--out", str(out)], cwd=tmp_path, env=env,
+                             "--workers", "0", "--out", str(out)], cwd=path.parent, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and len(list(out.glob("cache/*.json"))) < 2:
+    deadline = time.monotonic() + 600  # only so that a broken sweep fails instead of hanging
+    while len(list(out.glob("cache/*.json"))) < cached:
+        if proc.poll() is not None or time.monotonic() > deadline:
+            proc.kill()
+            raise AssertionError(f"the sweep stopped short of {cached} cached cells: "
+                                 f"{proc.communicate()[1]}")
         time.sleep(0.05)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
+    return proc, err
+
+
+def test_an_interrupted_sweep_recomputes_only_its_unfinished_cells(tmp_path):
+    """Cells run in the file's order (workers 0): four of 20 s, then four of a million seconds,
+    which no sweep here finishes. So Ctrl-C after the first cached cell lands before the end
+    however busy the machine is, and so does the second Ctrl-C, once the resumed sweep has
+    cached all four short cells."""
+    path = tmp_path / "endless.toml"
+    path.write_text(ENDLESS.format(paper=MISSIONS / "paper-sim.toml"))
+    out = tmp_path / "out"
+    proc, err = sweep_until(path, out, cached=1)
     assert proc.returncode == 130, err
     done = {p.name: p.stat().st_mtime_ns for p in out.glob("cache/*.json")}
-    assert 2 <= len(done) < 8, err
+    assert 1 <= len(done) <= 4, err
     assert f"interrupted: {len(done)} of 8 cells done" in err
     assert (out / "cells.csv").exists()  # what finished is in the tables already
-    again = fleet("sweep", str(path), "--workers", "0", "--out", str(out), cwd=tmp_path)
-    assert again.returncode == 0, again.stderr
-    assert f"8 cells, {len(done)} cached, {8 - len(done)} to run" in again.stderr
+    again, err = sweep_until(path, out, cached=4)
+    assert again.returncode == 130, err
+    assert f"8 cells, {len(done)} cached, {8 - len(done)} to run" in err
     assert {p.name: p.stat().st_mtime_ns for p in out.glob("cache/*.json")
             if p.name in done} == done  # the finished cells were not recomputed
-    assert len(list(out.glob("cache/*.json"))) == 8
-    assert f"({8 - len(done)} computed, {len(done)} from the cache)" in again.stdout
+    assert len(list(out.glob("cache/*.json"))) == 4
+    assert "interrupted: 4 of 8 cells done" in err
 
 
 def free_tcp_port() -> int:
