@@ -8,7 +8,7 @@ import threading
 
 import pytest
 from e2e_util import MISSIONS, STARTS, fleet_run_watching, mission_copy
-from fakes_util import fakes
+from fakes_util import fakes, free_base_port
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from fleet.link.geo import LocalFrame
@@ -72,9 +72,7 @@ def fly_on_shared_port(tmp_path, name: str, client, cue=all_admitted, speedup: f
     """Fly the default mission on one shared udpin: port that the five fakes (at `speedup`)
     send to, with `client` (a thread with a `port` to send to and a `stop` event) started on
     `cue` (see fleet_run_watching; by default once every vehicle is admitted)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
+    port = free_base_port(1)  # this worker's own range: no other socket takes it meanwhile
     starts = [f"--start={e},{n},100,45" for e, n in STARTS]
     with fakes(*starts, "--gcs", f"127.0.0.1:{port}", vehicles=5, speedup=speedup):
         mission = mission_copy(MISSIONS / "gaussian-5.toml", tmp_path / f"{name}.toml",
