@@ -236,11 +236,16 @@ def test_a_pilot_taking_a_vehicle_out_of_guided_is_respected(tmp_path):
 
 
 def test_fakes_dying_mid_flight_end_the_run_with_one_line(tmp_path):
+    from replay_util import wait_for_commands
+
     port = free_base_port(5)
     out = tmp_path / "runs"
     out.mkdir()
+    # a hold and a duration it cannot reach: the flight is still on when the fakes die
+    mission = mission_copy(MISSIONS / "gaussian-5.toml", tmp_path / "endless.toml",
+                           run={"duration": 1e6, "hold": 1e6})
     proc = subprocess.Popen(
-        [sys.executable, "-m", "fleet.cli", "run", str(MISSIONS / "gaussian-5.toml"), "--out",
+        [sys.executable, "-m", "fleet.cli", "run", str(mission), "--out",
          str(out), "--base-port", str(port)], cwd=tmp_path, stdout=subprocess.PIPE,
         stderr=subprocess.PIPE, text=True, env=dict(os.environ, PYTHONPATH=str(ROOT)))
     deadline = time.monotonic() + 30
@@ -249,7 +254,7 @@ def test_fakes_dying_mid_flight_end_the_run_with_one_line(tmp_path):
         pid = _process_with_args("fakes", "--base-port", str(port))
         time.sleep(0.2)
     assert pid is not None
-    time.sleep(3.0)  # well into the flight
+    wait_for_commands(out, 5 * 20, proc)  # well into the flight: 20 ticks of turn commands
     os.kill(pid, signal.SIGKILL)
     stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 3, stdout + stderr
