@@ -18,7 +18,10 @@ import pytest
 
 from fakes.ports import RANGE_VARIABLE
 
-PORTS = (20000, 32760)  # [low, high), split evenly among the workers
+# [low, high), split evenly among the workers. Every base port found is low + 10 k, so ours end
+# in 3: fakes and SITL elsewhere on the machine (the fakes' default range, SITL's 14550 + 10 i)
+# sit on multiples of ten, and a fleet of 1000 of them fills every one from 20000 to 29990.
+PORTS = (20003, 32763)
 
 
 def worker_ports(worker: str, workers: int) -> tuple[int, int]:

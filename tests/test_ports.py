@@ -13,11 +13,12 @@ def test_each_worker_has_its_own_port_range_below_the_ephemeral_ports():
         assert all(PORTS[0] <= low < high <= 32768 for low, high in ranges)
         assert all(a[1] <= b[0] for a, b in zip(ranges, ranges[1:], strict=False))
         assert all(high - low >= 1000 for low, high in ranges)  # room for 100 fakes
+        assert all(low % 10 == 3 for low, _ in ranges)  # off the multiples of ten
     assert worker_ports("gw2", 2) == worker_ports("gw0", 2)  # a replaced worker's range
 
 
 def test_free_ports_come_from_the_range_in_the_environment(monkeypatch):
-    monkeypatch.setenv("FAKES_PORT_RANGE", "23000-23100")
+    monkeypatch.setenv("FAKES_PORT_RANGE", "23003-23103")
     bases = {free_base_port(5) for _ in range(20)}
-    assert all(b >= 23000 and b + 10 * 5 <= 23100 for b in bases)
-    assert 25000 <= free_base_port(5, low=25000, high=25100) < 25050
+    assert all(b >= 23003 and b + 10 * 5 <= 23103 and b % 10 == 3 for b in bases)
+    assert 25003 <= free_base_port(5, low=25003, high=25103) < 25053
