@@ -28,6 +28,7 @@ def test_a_mission_variant_is_validated_like_a_file_and_keeps_its_text():
         base.replace(swarm={"count": 1000})
 
 
+@pytest.mark.slow
 def test_simulate_is_what_fleet_sim_computes_and_repeats_with_its_seed(tmp_path):
     paper = api.load_mission(MISSIONS / "paper-sim.toml")
     one = api.simulate(paper, swarms=24, seed=3, duration=100.0)
@@ -60,6 +61,7 @@ def test_simulate_loads_neither_the_link_nor_rerun():
 
 
 @pytest.mark.e2e
+@pytest.mark.slow
 def test_fly_and_replay_are_what_fleet_run_and_fleet_replay_do(tmp_path):
     from fakes.ports import free_base_port
 

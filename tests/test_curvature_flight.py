@@ -22,6 +22,7 @@ def paper():
     return api.load_mission(MISSIONS / "paper-sim.toml")
 
 
+@pytest.mark.slow
 def test_with_the_curvature_term_the_feed_forward_closes_on_the_source(paper):
     # With eq. 4 as it is the feed-forward freezes the formation, and the swarm parks where
     # that formation's L_hat vanishes, a median 0.6 m from the source: 97.7 % of the paper's
@@ -67,6 +68,7 @@ def test_fleet_sim_names_the_curvature_term(paper, tmp_path):
 
 
 @pytest.mark.e2e
+@pytest.mark.slow
 def test_the_station_flies_the_curvature_term_and_replay_recomputes_it(tmp_path):
     mission = mission_copy(MISSIONS / "gaussian-5.toml", tmp_path / "curved.toml",
                            control={"gradient": "curvature"})

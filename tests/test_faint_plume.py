@@ -17,6 +17,7 @@ from fleet.record.rrd import RrdRecording
 pytestmark = pytest.mark.e2e
 
 
+@pytest.mark.slow
 def test_the_faint_plume_is_searched_then_sought(tmp_path):
     run = fleet_run(MISSIONS / "faint-plume.toml", tmp_path / "runs",
                     "--base-port", str(free_base_port(5)))

@@ -79,6 +79,7 @@ def test_the_controller_adds_the_estimate_to_every_turn_rate():
     np.testing.assert_allclose(b.omega, a.omega + b.feed_forward)
 
 
+@pytest.mark.slow
 def test_with_the_exact_feed_forward_a_swarm_parks_where_its_own_l_hat_vanishes():
     """Why no feed-forward shrinks the orbit much: with A = omega_d every heading tracks m_d,
     the robots fly in parallel, the formation freezes, and the centroid settles where L_hat of

@@ -11,6 +11,7 @@ from test_resilience_e2e import packets
 pytestmark = pytest.mark.e2e
 
 
+@pytest.mark.slow
 def test_a_disarmed_vehicle_and_one_in_a_failsafe_leave_the_swarm(tmp_path):
     """Vehicle 3 is disarmed by force and vehicle 4 reports MAV_STATE_CRITICAL (ArduPilot in a
     failsafe) 40 s in. Today the station kept a disarmed aircraft in the swarm and sent it
@@ -36,6 +37,7 @@ def test_a_disarmed_vehicle_and_one_in_a_failsafe_leave_the_swarm(tmp_path):
     assert seeking["3"] < seeking["1"] - 20 and seeking["4"] < seeking["1"] - 20, seeking
 
 
+@pytest.mark.slow
 def test_a_vehicle_that_reports_it_has_landed_leaves_the_swarm(tmp_path):
     """Vehicle 2's EXTENDED_SYS_STATE says ON_GROUND 40 s in (its land detector's word) while
     it still flies armed in GUIDED. Before, the station did not read the landed state and kept

@@ -11,6 +11,7 @@ from fakes.attack import Attack
 pytestmark = pytest.mark.e2e
 
 
+@pytest.mark.slow
 def test_the_mission_flies_through_hostile_traffic_and_accounts_for_it(tmp_path):
     """4000 hostile datagrams at 1000/s from the start of seeking on: all sent while the
     station flies (it seeks for some 8 s of wall time at the fakes' 10x)."""

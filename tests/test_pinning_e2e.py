@@ -87,6 +87,7 @@ def fly_on_shared_port(tmp_path, name: str, client, cue=all_admitted, speedup: f
                 client.join(timeout=5)
 
 
+@pytest.mark.slow
 def test_a_forger_claiming_a_vehicles_id_gets_no_commands_and_no_say(tmp_path):
     """Today heartbeats for vehicle 3 from another address moved its route: the forger got
     most of vehicle 3's turn commands and its positions 4 km off pulled the swarm away,
@@ -104,6 +105,7 @@ def test_a_forger_claiming_a_vehicles_id_gets_no_commands_and_no_say(tmp_path):
     assert run.stderr.count(f"packets for vehicle 3 from {host}:{fport}") == 1, run.stderr
 
 
+@pytest.mark.slow
 def test_a_forged_new_vehicle_is_refused_and_counted(tmp_path):
     """Today a HEARTBEAT (GUIDED, armed) and positions from sysid 42 made "vehicle 42 joined":
     it got turn commands and pulled the swarm 1.4 km off. Now the mission names its vehicles

@@ -23,7 +23,8 @@ from fleet.replay.reader import TlogReader
 
 MISSION = ROOT / "missions" / "gaussian-5.toml"
 
-pytestmark = pytest.mark.e2e
+# one live flight (the `live` fixture) for the module: under xdist its tests share a worker
+pytestmark = [pytest.mark.e2e, pytest.mark.xdist_group("replay-live")]
 
 
 @pytest.fixture(scope="module")

@@ -16,6 +16,7 @@ from fleet.record.rrd import RrdRecording
 pytestmark = pytest.mark.e2e
 
 
+@pytest.mark.slow
 def test_a_replayed_drop_out_keeps_the_rejoining_vehicle_out_of_the_sums(tmp_path):
     run = fleet_run(MISSIONS / "dropout.toml", tmp_path / "runs",
                     "--base-port", str(free_base_port(5)))

@@ -54,6 +54,7 @@ def command_rate(run, sysid: int, start: float, seconds: float) -> float:
     return len(times) / seconds
 
 
+@pytest.mark.slow
 def test_a_rebooted_vehicle_is_admitted_again_and_seeks_within_5_s(tmp_path):
     """Vehicle 3's autopilot resets 40 s in (2 s down, streams back to its heartbeat only,
     its clock from 0), as ArduPlane does. The station asks again for its streams, GUIDED and
@@ -70,6 +71,7 @@ def test_a_rebooted_vehicle_is_admitted_again_and_seeks_within_5_s(tmp_path):
     assert run.manifest["summary"]["final"]["3"] == "LOITER"
 
 
+@pytest.mark.slow
 def test_a_late_joiner_is_admitted_and_flies_into_the_swarm(tmp_path):
     """Vehicle 5 powers on 40 s into the flight, far behind the swarm: it gets its streams,
     GUIDED, a layer and turn commands within 5 s, flies after the swarm and enters the sums
@@ -91,6 +93,7 @@ def test_a_late_joiner_is_admitted_and_flies_into_the_swarm(tmp_path):
     assert summary["final_distance"] < 100.0
 
 
+@pytest.mark.slow
 def test_lossy_links_declare_no_false_losses(tmp_path):
     """20 % of the datagrams lost each way: heartbeats go missing three at a time, but the
     positions still arrive at 20 Hz, so no vehicle is declared lost and the swarm converges."""
@@ -129,6 +132,7 @@ def test_start_up_names_each_vehicle_as_it_joins_and_the_endpoints_that_never_an
     assert len(silent) == 2 and all(s.startswith("udpout:127.0.0.1:") for s in silent)
 
 
+@pytest.mark.slow
 def test_a_long_drop_out_does_not_wreck_the_formation(tmp_path):
     """Vehicle 2 silent for 15 s from 40 s (its dead-man loiter keeps it far behind): once
     back it is commanded toward the swarm (marked as flying back) and kept out of the sums while

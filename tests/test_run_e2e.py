@@ -30,6 +30,8 @@ from fleet.record.rrd import RrdRecording
 ROOT = Path(__file__).resolve().parents[1]
 
 pytestmark = pytest.mark.e2e
+# the tests of default_run, one flight, on one xdist worker (which flies it once)
+ONE_FLIGHT = pytest.mark.xdist_group("default-run")
 
 
 @pytest.fixture(scope="module")
@@ -40,6 +42,7 @@ def default_run(tmp_path_factory):
     return run
 
 
+@ONE_FLIGHT
 def test_default_mission_reaches_the_source(default_run):
     mission = load_mission(MISSIONS / "gaussian-5.toml")
     assert "gaussian-5: converged" in default_run.stdout
@@ -53,6 +56,7 @@ def test_default_mission_reaches_the_source(default_run):
     assert str(default_run.folder / "session.rrd") in default_run.stdout
 
 
+@ONE_FLIGHT
 def test_recording_shows_the_same_convergence(default_run):
     rec = RrdRecording(default_run.folder / "session.rrd")
     expected = {bp.FIELD, bp.SOURCE, bp.VEHICLES, bp.HEADINGS, bp.CENTROID, bp.M_D,
@@ -73,6 +77,7 @@ def test_recording_shows_the_same_convergence(default_run):
                                atol=0.5)
 
 
+@ONE_FLIGHT
 def test_logged_positions_are_the_fakes_trajectories(default_run):
     """Every position in the recording lies on the track that vehicle sent in its telemetry."""
     mission = load_mission(MISSIONS / "gaussian-5.toml")
@@ -92,6 +97,7 @@ def test_logged_positions_are_the_fakes_trajectories(default_run):
     assert np.linalg.norm(end.mean(0) - start.mean(0)) > 800
 
 
+@pytest.mark.slow
 def test_dropout_loses_two_keeps_seeking_and_takes_one_back(tmp_path):
     out = tmp_path / "runs"
     run = fleet_run(MISSIONS / "dropout.toml", out, "--base-port", str(free_base_port(5)))
@@ -169,6 +175,7 @@ def test_a_rejected_mode_change_is_named_and_retried(tmp_path):
     assert run.manifest["summary"]["rejected"] == 2
 
 
+@pytest.mark.slow
 def test_vehicles_on_the_ground_take_off_then_seek_with_their_own_sensors(tmp_path):
     """On the ground, disarmed in MANUAL (as SITL starts): TAKEOFF, arm, climb, GUIDED, seek —
     here with the aircraft's own NAMED_VALUE_FLOAT "FIELD" readings instead of the model."""
@@ -194,6 +201,7 @@ def test_vehicles_on_the_ground_take_off_then_seek_with_their_own_sensors(tmp_pa
     assert sum(len(i) == 5 for i in ids) > 0.95 * len(ids)
 
 
+@pytest.mark.slow
 def test_endpoints_mission_flies_separately_started_aircraft_without_guided_slew(tmp_path):
     """The SITL path: the mission names endpoints of aircraft started elsewhere. These answer
     UNSUPPORTED to MAV_CMD_GUIDED_CHANGE_ALTITUDE (ArduPlane built without guided slew), so the
@@ -263,6 +271,7 @@ def test_fakes_dying_mid_flight_end_the_run_with_one_line(tmp_path):
     assert "Traceback" not in stderr
 
 
+@pytest.mark.slow
 def test_a_grid_field_whose_edge_the_swarm_crosses(tmp_path):
     """Vehicles outside a gridded field's extent (no fill value) leave the sums with a warning
     instead of ending the run; the swarm still finds the grid's peak."""

@@ -14,6 +14,7 @@ pytestmark = pytest.mark.e2e
 WILD = ("clock", "attitude", "airspeed", "position", "jump")
 
 
+@pytest.mark.slow
 def test_wild_telemetry_is_dropped_counted_and_never_reaches_the_controller(tmp_path):
     """Each vehicle sends one kind of wild value for 20 s mid-mission, among its good
     telemetry: a time_boot_ms 50 days ahead (today's station ended the mission, "all vehicles

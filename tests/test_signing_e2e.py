@@ -133,6 +133,7 @@ def test_enforce_gcs_makes_the_aircraft_ignore_commands_from_other_system_ids(tm
     assert refusals(run) == {i: (0, 0, ROUNDS * 3) for i in range(1, 6)}, refusals(run)
 
 
+@pytest.mark.slow
 def test_fleet_keys_install_gives_unsigned_aircraft_the_key_and_they_then_fly_signed(
         tmp_path, monkeypatch):
     """Five fakes with no key: `fleet keys install` sends SETUP_SIGNING over the unsigned link
@@ -165,6 +166,7 @@ def test_fleet_keys_install_gives_unsigned_aircraft_the_key_and_they_then_fly_si
         assert key.hex() not in text.lower()
 
 
+@pytest.mark.slow
 def test_enforce_gcs_locks_an_ardupilot_47_by_its_new_parameter_names(tmp_path):
     """ArduPilot 4.7 names the GCS id MAV_GCS_SYSID and the enforcement bit 0 of MAV_OPTIONS;
     the station finds which names the aircraft has and locks it all the same."""

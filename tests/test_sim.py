@@ -31,6 +31,7 @@ def non_degenerate(count, robots, seed, radius):
     return pos[keep][:count], head[keep][:count]
 
 
+@pytest.mark.slow
 @settings(max_examples=12, deadline=None)
 @given(seed=seeds, k_gamma=st.floats(0.3, 5.0), speed=st.floats(0.3, 3.0),
        robots=st.integers(3, 7))
@@ -78,6 +79,7 @@ def test_free_dynamics_with_L_hat_reach_epsilon_for_small_swarms(seed, epsilon, 
     assert np.all(np.isfinite(res.stats.first_time))
 
 
+@pytest.mark.slow
 @settings(max_examples=6, deadline=None)
 @given(seed=seeds, epsilon=st.floats(0.2, 4.0), exact=st.booleans())
 def test_rk4_and_solve_ivp_agree_on_free_dynamics_times(seed, epsilon, exact):
@@ -93,6 +95,7 @@ def test_rk4_and_solve_ivp_agree_on_free_dynamics_times(seed, epsilon, exact):
         np.testing.assert_allclose(rk4.stats.first_time[i], ref.first_time[0], atol=1e-3)
 
 
+@pytest.mark.slow
 def test_rk4_and_solve_ivp_agree_on_unicycle_times():
     # Transversal crossings happen at ~u_r, RK4 at 0.05 s is ~1e-6 m off, so times agree to
     # ~1e-5 s; 1 ms leaves a wide margin. A swarm that grazes epsilon (distance minimum just at
@@ -189,6 +192,7 @@ def test_bad_layouts_raise_mission_errors(kwargs):
         layout(3, **kwargs)
 
 
+@pytest.mark.slow
 def test_outages_leave_the_sums_and_the_rejoin_gate_keeps_late_joiners_from_spoiling_them():
     """Robot 5 of every swarm joins 40 s late from where it started: admitted at once it drags
     the centroid estimate around (the paper's "robots may be added", unguarded); entering the

@@ -39,6 +39,7 @@ def fleet_sim(*args: str) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=120)
 
 
+@pytest.mark.slow
 def test_sim_writes_table_summary_and_the_four_figures(tmp_path):
     mission = tmp_path / "small.toml"
     mission.write_text(SMALL)
@@ -100,6 +101,7 @@ def test_bad_missions_exit_2_with_one_line_naming_the_key(edit, needle, tmp_path
     assert len(lines) == 1 and needle in lines[0] and "bad.toml" in lines[0], proc.stderr
 
 
+@pytest.mark.slow
 def test_outages_add_a_row_and_their_summary(tmp_path):
     path = tmp_path / "small.toml"
     path.write_text(SMALL)

@@ -26,6 +26,7 @@ def starts(count: int, seed: int = 7):
     return swarms.random_swarms(count, 5, centroid_std=20.0, radius=(0.5, 2.0), seed=seed)
 
 
+@pytest.mark.slow
 def test_fleet_sim_flies_the_wrapped_heading_error_by_default(paper):
     # today's main integrated delta_* = a - theta_d unwrapped from a0 - theta_d(0) in
     # (-2 pi, 2 pi): a quarter of the robots turned the long way; on the paper's own 1000
@@ -49,6 +50,7 @@ def test_the_augmented_form_starts_from_delta_0_as_eq_9_says(paper):
     np.testing.assert_allclose(np.sin(alpha), np.sin(head))  # the same way
 
 
+@pytest.mark.slow
 def test_given_swarms_fly_exactly_as_given(tmp_path, paper):
     pos, head = starts(40)
     np.savez(tmp_path / "start.npz", positions=pos, headings=head)
@@ -68,6 +70,7 @@ def test_given_swarms_fly_exactly_as_given(tmp_path, paper):
     assert "swarms from" in proc.stdout
 
 
+@pytest.mark.slow
 def test_the_augmented_form_matches_a_tight_rk45_reference_swarm_by_swarm(paper):
     pos, head = starts(12, seed=3)
     study = api.simulate(paper, initial=(pos, head), dynamics="unicycle", duration=60.0,
@@ -80,6 +83,7 @@ def test_the_augmented_form_matches_a_tight_rk45_reference_swarm_by_swarm(paper)
         np.testing.assert_allclose(mine[i], ref, atol=0.01)
 
 
+@pytest.mark.slow
 def test_the_wrapped_form_matches_a_tight_rk45_reference_swarm_by_swarm(tmp_path, paper):
     # today's main flew the wrapped form by RK4 at 0.05 s: a step across a jump of delta at
     # +-pi loses an order, and where robots' delta cross +-pi one after another by the source
@@ -103,6 +107,7 @@ def test_the_wrapped_form_matches_a_tight_rk45_reference_swarm_by_swarm(tmp_path
     assert summary["integrator"] == "rk45" and summary["rtol"] == 1e-9
 
 
+@pytest.mark.slow
 def test_rk4_stays_a_choice_and_rk45_refuses_the_sampled_estimate(paper):
     fixed = api.simulate(paper, swarms=20, dynamics="unicycle", duration=60.0, integrator="rk4")
     assert fixed.summary()["integrator"] == "rk4"
@@ -154,6 +159,7 @@ def test_a_bad_initial_file_is_one_line_naming_the_file_and_the_array(tmp_path, 
     assert re.search(message, proc.stderr), proc.stderr
 
 
+@pytest.mark.slow
 def test_an_initial_file_may_bring_its_own_field(tmp_path):
     pos, head = starts(20)
     field = {"kind": "gaussian", "peak": 2.0, "centre": [30.0, -10.0], "std": 12.0}
@@ -165,6 +171,7 @@ def test_an_initial_file_may_bring_its_own_field(tmp_path):
     np.testing.assert_array_equal(study.positions, pos + [30.0, -10.0])
 
 
+@pytest.mark.slow
 def test_feeding_omega_d_forward_tightens_the_orbit_at_the_source(paper):
     runs = {ff: api.simulate(paper, swarms=150, dynamics="unicycle", seed=5, feed_forward=ff,
                              integrator="rk4").summaries["unicycle"]

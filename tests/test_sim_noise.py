@@ -24,6 +24,7 @@ def paper():
     return api.load_mission(PAPER).replace({"sim.dynamics": "unicycle", "sim.swarms": 200})
 
 
+@pytest.mark.slow
 def test_the_missions_sensor_noise_reaches_the_simulator(paper):
     """Before: `fleet sim` flew noise-free readings whatever [sensor] noise_std said."""
     noisy = paper.replace({"sensor.noise_std": 0.05, "sim.swarms": 100, "sim.dt": 0.1})
@@ -38,6 +39,7 @@ def test_the_missions_sensor_noise_reaches_the_simulator(paper):
                               loud.results["unicycle"].final_positions)
 
 
+@pytest.mark.slow
 def test_without_noise_the_sampled_law_flies_as_the_continuous_one(paper):
     short = {"swarms": 30, "duration": 120.0}
     continuous = api.simulate(paper, **short)
@@ -54,6 +56,7 @@ def test_without_noise_the_sampled_law_flies_as_the_continuous_one(paper):
     assert robust.summaries["unicycle"]["searching"]["mean"] == 0.0
 
 
+@pytest.mark.slow
 def test_the_robust_estimate_and_the_search_converge_at_five_percent_noise(paper):
     noisy = paper.replace({"sensor.noise_std": 0.05})
     raw = api.simulate(noisy)
@@ -62,6 +65,7 @@ def test_the_robust_estimate_and_the_search_converge_at_five_percent_noise(paper
     assert robust.summaries["unicycle"]["searching"]["mean"] > 0  # some had to search
 
 
+@pytest.mark.slow
 def test_heading_noise_on_l_hat(paper):
     turned = api.simulate(paper, swarms=100, heading_noise_deg=10.0)
     plain = api.simulate(paper, swarms=100, sampled=True)
@@ -97,6 +101,7 @@ def test_the_cli_takes_the_noise_and_writes_it_down(tmp_path):
     assert exact.returncode != 0 and "continuous simulator" in exact.stderr
 
 
+@pytest.mark.slow
 def test_compare_flies_the_baselines_and_draws_them(tmp_path):
     proc = fleet("sim", str(PAPER), "--swarms", "20", "--dynamics", "unicycle", "--duration",
                  "60", "--noise-std", "0.02", "--filter", "kalman", "--feed-forward", "estimate",

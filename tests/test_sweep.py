@@ -104,6 +104,7 @@ def test_a_bad_sweep_file_exits_2_with_one_line_and_no_traceback(tmp_path):
     assert "sweep.toml: cell 1 (control.k_gamma = 0.0)" in proc.stderr
 
 
+@pytest.mark.slow
 def test_a_sim_sweep_on_a_local_cluster_is_what_simulate_gives_cell_by_cell(tmp_path):
     with open(os.devnull, "w") as quiet:
         result = api.sweep(tiny(tmp_path, fmt="parquet"), tmp_path / "out", workers=2,
@@ -162,6 +163,7 @@ short = {{ "run.duration" = 8.0 }}
 
 
 @pytest.mark.e2e
+@pytest.mark.slow
 def test_a_live_sweep_flies_each_cell_as_fly_does_and_keeps_failures_as_data(tmp_path):
     import pyarrow.parquet as pq
 
@@ -252,6 +254,7 @@ def sweep_until(path: Path, out: Path, cached: int) -> tuple[subprocess.Popen, s
     return proc, err
 
 
+@pytest.mark.slow
 def test_an_interrupted_sweep_recomputes_only_its_unfinished_cells(tmp_path):
     """Cells run in the file's order (workers 0): four of 20 s, then four of a million seconds,
     which no sweep here finishes. So Ctrl-C after the first cached cell lands before the end
@@ -281,6 +284,7 @@ def free_tcp_port() -> int:
         return s.getsockname()[1]
 
 
+@pytest.mark.slow
 def test_a_sweep_runs_on_a_scheduler_and_worker_started_by_hand(tmp_path):
     port = free_tcp_port()
     dask = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
