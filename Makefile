@@ -3,7 +3,13 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench bench-resilience bench-hostile lint clean
+.PHONY: demo test test-all check bench bench-resilience bench-hostile lint clean
+
+# pytest-xdist workers: one per core by default; WORKERS=0 runs the tests in this process.
+WORKERS ?= auto
+# Tests sharing a module fixture (one real flight) stay on one worker: they are marked
+# xdist_group, and loadgroup sends each group to one worker and spreads the rest.
+PYTEST := $(PY) -m pytest -q -n $(WORKERS) --dist loadgroup
 
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "error: $(PYTHON) not found (set PYTHON=...)"; exit 2; }
@@ -15,8 +21,19 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(VENV)/bin/fleet run missions/gaussian-5.toml
 
+# The quick tier, for the edit-test loop: unit and property tests and a few flights.
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PYTEST) -m "not slow"
+
+# Every test, the slow ones (marked slow) too.
+test-all: $(STAMP)
+	$(PYTEST)
+
+# Everything CI checks (.ci/run): all tests, the linter, the documentation site.
+check: $(STAMP)
+	$(MAKE) test-all
+	$(MAKE) lint
+	$(MAKE) docs
 
 bench: $(STAMP)
 	$(PY) bench/sim_batch.py --subset 100
