@@ -38,6 +38,7 @@ def endless(tmp_path) -> Path:
     return mission_copy(MISSION, tmp_path / "endless.toml", run={"duration": 1e6, "hold": 1e6})
 
 
+@pytest.mark.slow
 def test_sigkill_mid_flight_leaves_a_tlog_that_replays_to_within_a_second(tmp_path):
     out = tmp_path / "runs"
     proc = popen_run(endless(tmp_path), out, free_base_port(5))

@@ -121,6 +121,7 @@ def test_the_end_mode_waits_for_a_silent_vehicle_and_names_one_that_never_answer
     assert "not confirmed in LOITER: v4 (lost)" in run.stdout
 
 
+@pytest.mark.slow
 def test_start_up_names_each_vehicle_as_it_joins_and_the_endpoints_that_never_answer(tmp_path):
     run, _ = fly_against_fakes(tmp_path, "three", aircraft=3, silent=2,
                                vehicles={"wait": 3.0}, run={"duration": 20.0})

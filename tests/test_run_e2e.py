@@ -155,6 +155,7 @@ def test_bad_arguments_exit_2_with_one_line(args, message):
     assert message in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_a_rejected_mode_change_is_named_and_retried(tmp_path):
     """Vehicle 3 refuses GUIDED twice: the station names the error, retries, and flies it; the
     start waits for it (two retry waits, well inside SETTLE_GRACE), so it seeks from the first
@@ -223,6 +224,7 @@ def test_endpoints_mission_flies_separately_started_aircraft_without_guided_slew
     assert run.manifest["summary"]["converged"]
 
 
+@pytest.mark.slow
 def test_a_pilot_taking_a_vehicle_out_of_guided_is_respected(tmp_path):
     """Vehicle 2 switches itself to RTL mid-flight (a pilot's switch, or a failsafe): the
     station names it, takes it out of the swarm and never switches it back."""

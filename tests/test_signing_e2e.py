@@ -101,6 +101,7 @@ def assert_untouched(run, meddler) -> None:
     assert "ROLL_LIMIT_DEG" not in values, values
 
 
+@pytest.mark.slow
 def test_signed_links_refuse_a_second_clients_unsigned_and_wrongly_signed_commands(
         tmp_path, monkeypatch):
     monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path / "state"))
@@ -125,6 +126,7 @@ def test_signed_links_refuse_a_second_clients_unsigned_and_wrongly_signed_comman
     assert any((tmp_path / "state" / "fleet" / "signing").glob("*.timestamp"))
 
 
+@pytest.mark.slow
 def test_enforce_gcs_makes_the_aircraft_ignore_commands_from_other_system_ids(tmp_path):
     run, meddler = fly_meddled(tmp_path, "enforced", {"enforce_gcs": True}, sysid=77,
                                wrong_key=None)

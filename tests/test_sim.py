@@ -56,6 +56,7 @@ def test_deformation_bound_is_not_vacuous_for_a_low_gain():
     assert res.stats.deformation.max() > 0.3 * dyn.deformation_bound
 
 
+@pytest.mark.slow
 @settings(max_examples=10, deadline=None)
 @given(seed=seeds, epsilon=st.floats(0.01, 5.0), robots=st.integers(3, 7))
 def test_free_dynamics_with_exact_L_reach_any_epsilon(seed, epsilon, robots):
@@ -68,6 +69,7 @@ def test_free_dynamics_with_exact_L_reach_any_epsilon(seed, epsilon, robots):
     assert np.all(res.stats.stays)  # sigma(r_c) only grows, so the distance only shrinks
 
 
+@pytest.mark.slow
 @settings(max_examples=10, deadline=None)
 @given(seed=seeds, epsilon=st.floats(0.05, 5.0), robots=st.integers(3, 7))
 def test_free_dynamics_with_L_hat_reach_epsilon_for_small_swarms(seed, epsilon, robots):

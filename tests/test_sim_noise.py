@@ -74,6 +74,7 @@ def test_heading_noise_on_l_hat(paper):
     assert reached(turned) >= 0.97  # a bounded bearing error of 10 degrees still converges
 
 
+@pytest.mark.slow
 def test_the_faint_plume_needs_the_search():
     mission = api.load_mission(MISSIONS / "faint-plume.toml").replace({"sim.swarms": 100})
     found = api.simulate(mission)

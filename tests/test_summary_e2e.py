@@ -10,6 +10,7 @@ from fleet.record.rrd import RrdRecording
 pytestmark = pytest.mark.e2e
 
 
+@pytest.mark.slow
 def test_vehicle_error_messages_are_not_counted_as_rejected_commands(tmp_path):
     """The aircraft report errors of their own (ArduPilot's "GPS Glitch" is CRITICAL, an EKF
     warning ERROR): the events say so at error level, but no command was refused, so the
