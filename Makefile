@@ -3,7 +3,8 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-all check bench bench-resilience bench-hostile lint clean
+# docs is phony too: the docs/ folder (images) would otherwise make `make docs` look up to date
+.PHONY: demo test test-all check docs bench bench-resilience bench-hostile lint clean
 
 # pytest-xdist workers: one per core by default; WORKERS=0 runs the tests in this process.
 WORKERS ?= auto
