@@ -30,6 +30,8 @@ from fleet.record.rrd import RrdRecording
 ROOT = Path(__file__).resolve().parents[1]
 
 pytestmark = pytest.mark.e2e
+# the tests of default_run, one flight, on one xdist worker (which flies it once)
+ONE_FLIGHT = pytest.mark.xdist_group("default-run")
 
 
 @pytest.fixture(scope="module")
@@ -40,6 +42,7 @@ def default_run(tmp_path_factory):
     return run
 
 
+@ONE_FLIGHT
 def test_default_mission_reaches_the_source(default_run):
     mission = load_mission(MISSIONS / "gaussian-5.toml")
     assert "gaussian-5: converged" in default_run.stdout
@@ -53,6 +56,7 @@ def test_default_mission_reaches_the_source(default_run):
     assert str(default_run.folder / "session.rrd") in default_run.stdout
 
 
+@ONE_FLIGHT
 def test_recording_shows_the_same_convergence(default_run):
     rec = RrdRecording(default_run.folder / "session.rrd")
     expected = {bp.FIELD, bp.SOURCE, bp.VEHICLES, bp.HEADINGS, bp.CENTROID, bp.M_D,
@@ -74,6 +78,7 @@ def test_recording_shows_the_same_convergence(default_run):
                                atol=0.5)
 
 
+@ONE_FLIGHT
 def test_logged_positions_are_the_fakes_trajectories(default_run):
     """Every position in the recording lies on the track that vehicle sent in its telemetry."""
     mission = load_mission(MISSIONS / "gaussian-5.toml")
@@ -93,6 +98,7 @@ def test_logged_positions_are_the_fakes_trajectories(default_run):
     assert np.linalg.norm(end.mean(0) - start.mean(0)) > 800
 
 
+@pytest.mark.slow
 def test_dropout_loses_two_keeps_seeking_and_takes_one_back(tmp_path):
     out = tmp_path / "runs"
     run = fleet_run(MISSIONS / "dropout.toml", out, "--base-port", str(free_base_port(5)))
@@ -150,6 +156,7 @@ def test_bad_arguments_exit_2_with_one_line(args, message):
     assert message in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_a_rejected_mode_change_is_named_and_retried(tmp_path):
     """Vehicle 3 refuses GUIDED twice: the station names the error, retries, and flies it; the
     start waits for it (two retry waits, well inside SETTLE_GRACE), so it seeks from the first
@@ -170,6 +177,7 @@ def test_a_rejected_mode_change_is_named_and_retried(tmp_path):
     assert run.manifest["summary"]["rejected"] == 2
 
 
+@pytest.mark.slow
 def test_vehicles_on_the_ground_take_off_then_seek_with_their_own_sensors(tmp_path):
     """On the ground, disarmed in MANUAL (as SITL starts): TAKEOFF, arm, climb, GUIDED, seek —
     here with the aircraft's own NAMED_VALUE_FLOAT "FIELD" readings instead of the model."""
@@ -195,6 +203,7 @@ def test_vehicles_on_the_ground_take_off_then_seek_with_their_own_sensors(tmp_pa
     assert sum(len(i) == 5 for i in ids) > 0.95 * len(ids)
 
 
+@pytest.mark.slow
 def test_endpoints_mission_flies_separately_started_aircraft_without_guided_slew(tmp_path):
     """The SITL path: the mission names endpoints of aircraft started elsewhere. These answer
     UNSUPPORTED to MAV_CMD_GUIDED_CHANGE_ALTITUDE (ArduPlane built without guided slew), so the
@@ -216,6 +225,7 @@ def test_endpoints_mission_flies_separately_started_aircraft_without_guided_slew
     assert run.manifest["summary"]["converged"]
 
 
+@pytest.mark.slow
 def test_a_pilot_taking_a_vehicle_out_of_guided_is_respected(tmp_path):
     """Vehicle 2 switches itself to RTL mid-flight (a pilot's switch, or a failsafe): the
     station names it, takes it out of the swarm and never switches it back."""
@@ -237,11 +247,16 @@ def test_a_pilot_taking_a_vehicle_out_of_guided_is_respected(tmp_path):
 
 
 def test_fakes_dying_mid_flight_end_the_run_with_one_line(tmp_path):
+    from replay_util import wait_for_commands
+
     port = free_base_port(5)
     out = tmp_path / "runs"
     out.mkdir()
+    # a hold and a duration it cannot reach: the flight is still on when the fakes die
+    mission = mission_copy(MISSIONS / "gaussian-5.toml", tmp_path / "endless.toml",
+                           run={"duration": 1e6, "hold": 1e6})
     proc = subprocess.Popen(
-        [sys.executable, "-m", "fleet.cli", "run", str(MISSIONS / "gaussian-5.toml"), "--out",
+        [sys.executable, "-m", "fleet.cli", "run", str(mission), "--out",
          str(out), "--base-port", str(port)], cwd=tmp_path, stdout=subprocess.PIPE,
         stderr=subprocess.PIPE, text=True, env=dict(os.environ, PYTHONPATH=str(ROOT)))
     deadline = time.monotonic() + 30
@@ -250,7 +265,7 @@ def test_fakes_dying_mid_flight_end_the_run_with_one_line(tmp_path):
         pid = _process_with_args("fakes", "--base-port", str(port))
         time.sleep(0.2)
     assert pid is not None
-    time.sleep(3.0)  # well into the flight
+    wait_for_commands(out, 5 * 20, proc)  # well into the flight: 20 ticks of turn commands
     os.kill(pid, signal.SIGKILL)
     stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 3, stdout + stderr
@@ -259,6 +274,7 @@ def test_fakes_dying_mid_flight_end_the_run_with_one_line(tmp_path):
     assert "Traceback" not in stderr
 
 
+@pytest.mark.slow
 def test_a_grid_field_whose_edge_the_swarm_crosses(tmp_path):
     """Vehicles outside a gridded field's extent (no fill value) leave the sums with a warning
     instead of ending the run; the swarm still finds the grid's peak."""

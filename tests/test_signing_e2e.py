@@ -101,6 +101,7 @@ def assert_untouched(run, meddler) -> None:
     assert "ROLL_LIMIT_DEG" not in values, values
 
 
+@pytest.mark.slow
 def test_signed_links_refuse_a_second_clients_unsigned_and_wrongly_signed_commands(
         tmp_path, monkeypatch):
     monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path / "state"))
@@ -125,6 +126,7 @@ def test_signed_links_refuse_a_second_clients_unsigned_and_wrongly_signed_comman
     assert any((tmp_path / "state" / "fleet" / "signing").glob("*.timestamp"))
 
 
+@pytest.mark.slow
 def test_enforce_gcs_makes_the_aircraft_ignore_commands_from_other_system_ids(tmp_path):
     run, meddler = fly_meddled(tmp_path, "enforced", {"enforce_gcs": True}, sysid=77,
                                wrong_key=None)
@@ -133,6 +135,7 @@ def test_enforce_gcs_makes_the_aircraft_ignore_commands_from_other_system_ids(tm
     assert refusals(run) == {i: (0, 0, ROUNDS * 3) for i in range(1, 6)}, refusals(run)
 
 
+@pytest.mark.slow
 def test_fleet_keys_install_gives_unsigned_aircraft_the_key_and_they_then_fly_signed(
         tmp_path, monkeypatch):
     """Five fakes with no key, on the ground (an armed aircraft refuses a key): `fleet keys
@@ -166,6 +169,7 @@ def test_fleet_keys_install_gives_unsigned_aircraft_the_key_and_they_then_fly_si
         assert key.hex() not in text.lower()
 
 
+@pytest.mark.slow
 def test_enforce_gcs_locks_an_ardupilot_47_by_its_new_parameter_names(tmp_path):
     """ArduPilot 4.7 names the GCS id MAV_GCS_SYSID and the enforcement bit 0 of MAV_OPTIONS;
     the station finds which names the aircraft has and locks it all the same."""
