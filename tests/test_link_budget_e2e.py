@@ -12,6 +12,7 @@ from fakes_util import free_base_port
 from pymavlink import mavutil
 
 pytestmark = pytest.mark.e2e
+ONE_FLIGHT = pytest.mark.xdist_group("budget-run")  # the tests sharing default_run
 
 GCS = 255
 
@@ -54,6 +55,7 @@ def default_run(tmp_path_factory):
     return run
 
 
+@ONE_FLIGHT
 def test_the_default_mission_fits_1000_bytes_a_second_per_aircraft(default_run):
     traffic = traffic_per_vehicle_second(default_run.folder / "session.tlog")
     assert sorted(traffic) == [1, 2, 3, 4, 5]
@@ -64,6 +66,7 @@ def test_the_default_mission_fits_1000_bytes_a_second_per_aircraft(default_run):
         assert up > 200.0 and down > 100.0, (sysid, up, down)  # positions and commands flowed
 
 
+@ONE_FLIGHT
 def test_the_summary_reports_the_bytes_each_way_as_the_tlog_counts_them(default_run):
     traffic = traffic_per_vehicle_second(default_run.folder / "session.tlog")
     link = default_run.manifest["summary"]["link"]
@@ -85,6 +88,7 @@ def radio_drops(run) -> int:
     return int(found.group(1)) if found else 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("budget", [0, 1000])
 def test_five_aircraft_share_one_57600_baud_radio_only_within_the_budget(tmp_path, budget):
     """One 5 kB/s radio for all five aircraft, both ways: unbudgeted (about 2 kB/s each) its

@@ -18,6 +18,7 @@ from fleet.record import blueprint as bp
 from fleet.record.rrd import RrdRecording
 
 pytestmark = pytest.mark.e2e
+SPLIT_RUN = [pytest.mark.slow, pytest.mark.xdist_group("split-run")]  # one flight, ~40 s
 
 
 def test_a_thousand_fakes_are_a_mission_not_a_refusal():
@@ -46,6 +47,8 @@ def split_run(tmp_path_factory):
     return run
 
 
+@SPLIT_RUN[0]
+@SPLIT_RUN[1]
 def test_two_networks_holding_the_same_system_ids_are_six_aircraft(split_run):
     summary = split_run.manifest["summary"]
     assert summary["vehicles"] == [1, 2, 3, 4, 5, 6]
@@ -63,6 +66,8 @@ def test_two_networks_holding_the_same_system_ids_are_six_aircraft(split_run):
     assert "6 vehicles [1, 2, 3, 4, 5, 6]" in split_run.stdout
 
 
+@SPLIT_RUN[0]
+@SPLIT_RUN[1]
 def test_the_recording_names_six_aircraft(split_run):
     rec = RrdRecording(split_run.folder / "session.rrd")
     _, ids = rec.class_ids()
@@ -74,6 +79,8 @@ def test_the_recording_names_six_aircraft(split_run):
     json.dumps(split_run.manifest)  # run.json stays plain JSON
 
 
+@SPLIT_RUN[0]
+@SPLIT_RUN[1]
 def test_the_run_folder_replays_as_one_swarm_of_six(split_run, tmp_path):
     from replay_util import replay, ticks
 
@@ -136,6 +143,7 @@ def test_three_hundred_aircraft_on_two_networks_are_a_mission_of_endpoints():
     assert [(n.name, n.id_offset) for n in m.vehicles.networks] == [("north", 0), ("south", 255)]
 
 
+@pytest.mark.slow
 def test_two_sitl_style_swarms_on_their_own_networks_fly_as_one(tmp_path):
     """Two fakes processes, each a SITL-like swarm with system ids 1..3, named as two networks
     with offsets 0 and 255: six aircraft, fleet ids 1..3 and 256..258."""
