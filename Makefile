@@ -22,13 +22,17 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(VENV)/bin/fleet run missions/gaussian-5.toml
 
-# The quick tier, for the edit-test loop: unit and property tests and a few flights.
+# The quick tier, for the edit-test loop: unit and property tests on every core, then a few
+# flights one at a time (two flights side by side on two cores starve each other's fakes,
+# which then fall behind the station's clock).
 test: $(STAMP)
-	$(PYTEST) -m "not slow"
+	$(PYTEST) -m "not slow and not e2e"
+	$(PY) -m pytest -q -m "e2e and not slow"
 
-# Every test, the slow ones (marked slow) too.
+# Every test, the slow ones (marked slow) too: the live ones (e2e) one at a time, as above.
 test-all: $(STAMP)
-	$(PYTEST)
+	$(PYTEST) -m "not e2e"
+	$(PY) -m pytest -q -m e2e
 
 # Everything CI checks (.ci/run): all tests, the linter, the documentation site.
 check: $(STAMP)

@@ -5,8 +5,12 @@ from __future__ import annotations
 
 import time
 
+import pytest
 from fakes_util import Client, fakes
 from pymavlink import mavutil
+
+# Live: real processes or sockets on 127.0.0.1, on their clocks (run one at a time).
+pytestmark = pytest.mark.e2e
 
 M = mavutil.mavlink
 

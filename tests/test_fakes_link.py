@@ -7,8 +7,12 @@ import random
 import socket
 import time
 
+import pytest
 from fakes_util import Client, fakes, free_base_port
 from pymavlink import mavutil
+
+# Live: real processes or sockets on 127.0.0.1, on their clocks (run one at a time).
+pytestmark = pytest.mark.e2e
 
 M = mavutil.mavlink
 

@@ -9,6 +9,9 @@ import pytest
 from fakes_util import Client, G, Repeater, fakes, unwrapped_yaw_rate
 from pymavlink import mavutil
 
+# Live: real processes or sockets on 127.0.0.1, on their clocks (run one at a time).
+pytestmark = pytest.mark.e2e
+
 M = mavutil.mavlink
 GUIDED, LOITER = 15, 12
 V = 15.0

@@ -12,6 +12,9 @@ from pymavlink import mavutil
 
 from fakes import params
 
+# Live: real processes or sockets on 127.0.0.1, on their clocks (run one at a time).
+pytestmark = pytest.mark.e2e
+
 M = mavutil.mavlink
 TAKEOFF = 13
 

@@ -23,6 +23,9 @@ from hypothesis import strategies as st
 from fakes.signing import read_key
 from fleet.link.signing import KEY_FILE_LIMIT, KeyFileError, load_key
 
+# Live: real processes or sockets on 127.0.0.1, on their clocks (run one at a time).
+pytestmark = pytest.mark.e2e
+
 KEY = bytes(range(100, 132))
 HANG_GUARD = 60.0  # wall s: far beyond any answer; reaching it is the hang under test
 NOWHERE = "udpout:127.0.0.1:9"  # never reached: a bad key file is refused before the link opens

@@ -22,6 +22,9 @@ from fleet.link.link import Link
 from fleet.link.tlog import TlogWriter
 from fleet.link.turns import TurnConfig, Turns
 
+# Live: real processes or sockets on 127.0.0.1, on their clocks (run one at a time).
+pytestmark = pytest.mark.e2e
+
 ORIGIN = (47.397742, 8.545594)
 SPEEDUP = 5.0
 FRAME = geo.LocalFrame(*ORIGIN)

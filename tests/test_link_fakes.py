@@ -20,6 +20,9 @@ from fleet.link.link import Link
 from fleet.link.tlog import TlogWriter
 from fleet.link.turns import TurnConfig, Turns
 
+# Live: real processes or sockets on 127.0.0.1, on their clocks (run one at a time).
+pytestmark = pytest.mark.e2e
+
 ROOT = Path(__file__).resolve().parents[1]
 HOME = (-35.363261, 149.165230)  # the fakes' default home (SITL CMAC)
 STARTS = [(100.0, 200.0, 100.0, 0.0), (-150.0, 50.0, 110.0, 90.0), (0.0, -250.0, 120.0, 225.0)]

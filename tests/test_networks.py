@@ -15,6 +15,9 @@ from fleet.link.link import Link
 from fleet.link.protocol import PlaneMode
 from fleet.link.tlog import TlogWriter
 
+# Live: real processes or sockets on 127.0.0.1, on their clocks (run one at a time).
+pytestmark = pytest.mark.e2e
+
 HOME = (-35.363261, 149.165230)  # the fakes' default home (SITL CMAC)
 OFFSET = 250
 

@@ -13,6 +13,9 @@ import pytest
 from fakes_util import Client, fakes
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+# Live: real processes or sockets on 127.0.0.1, on their clocks (run one at a time).
+pytestmark = pytest.mark.e2e
+
 M = mavlink
 KEY = bytes(range(1, 33))
 REFUSAL = "ERROR: Won't setup signing when armed"

@@ -12,10 +12,14 @@ from __future__ import annotations
 
 import time
 
+import pytest
 from fakes_util import Client, fakes
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from fakes.attack import Fuzz
+
+# Live: real processes or sockets on 127.0.0.1, on their clocks (run one at a time).
+pytestmark = pytest.mark.e2e
 
 M = mavlink
 FUZZ_COUNT = 20_000

@@ -186,8 +186,12 @@ def test_feeding_omega_d_forward_tightens_the_orbit_at_the_source(paper):
 
 def test_the_station_refuses_the_exact_feed_forward(paper):
     from fleet.errors import MissionError
-    from fleet.mission.layers import controller_config
+    from fleet.mission.layers import controller_config, link_plan
 
     with pytest.raises(MissionError, match=r'\[control\] feed_forward: "exact" needs'):
         controller_config(paper.replace({"control.feed_forward": "exact"}))
-    assert controller_config(paper.replace({"control.feed_forward": "estimate"})).feed_tau == 0.2
+    # Two control ticks at the rate the link budget carries (fleet.link.budget).
+    estimate = paper.replace({"control.feed_forward": "estimate"})
+    assert controller_config(estimate).feed_tau == pytest.approx(2.0 / link_plan(estimate).tick_hz)
+    unbudgeted = estimate.replace({"link.budget": 0.0})
+    assert controller_config(unbudgeted).feed_tau == pytest.approx(0.2)
