@@ -90,13 +90,18 @@ def flyable(mission) -> None:
     if mission.vehicles.kind != "fake":
         return
     fc = layers.fakes_config(mission)
-    args = fakes_cli.parser().parse_args(list(fc.args))
-    server = Server(fakes_cli.config(args))
-    server.fleet.step(0.01)
-    snap = T.Snapshot(server.fleet, server.home)
-    for i in range(server.fleet.n):
-        for msgid in T.DEFAULT_INTERVAL_S:
-            T.build(msgid, server.vehicles[i].mav, i, snap, server).pack(server.vehicles[i].mav)
+    # Past one network's size the fakes are a process per network: each builds its own.
+    networks = len(layers.networks(mission, list(fc.endpoints)))
+    for k in range(networks):
+        extra = ["--network", str(k)] if networks > 1 else []
+        args = fakes_cli.parser().parse_args([*fc.args, *extra])
+        server = Server(fakes_cli.config(args))
+        server.fleet.step(0.01)
+        snap = T.Snapshot(server.fleet, server.home)
+        for i in range(server.fleet.n):
+            for msgid in T.DEFAULT_INTERVAL_S:
+                T.build(msgid, server.vehicles[i].mav, i, snap, server).pack(
+                    server.vehicles[i].mav)
 
 
 KEYS = ["duration", "epsilon", "hold", "radius", "count", "speed", "k_gamma", "rate_hz",
