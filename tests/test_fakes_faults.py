@@ -25,6 +25,7 @@ def drain(c: Client, types, seconds: float) -> list:
     return out
 
 
+@pytest.mark.slow  # over 4 s: make test stays under 3 min
 def test_a_reset_autopilot_restarts_its_clock_and_streams_only_its_heartbeat():
     """Vehicle 1 resets at 6 s (down 1 s) into MANUAL; vehicle 2 keeps the fakes' time."""
     with fakes("--reboot", "1:6:MANUAL:1", vehicles=2, speedup=4) as (_, base):

@@ -51,6 +51,7 @@ def test_forced_bank_is_clamped_to_roll_limit_and_param_changes_it():
             G * math.tan(math.radians(15)) / V, rel=0.02)
 
 
+@pytest.mark.slow  # over 4 s: make test stays under 3 min
 def test_stopping_the_commands_makes_the_aircraft_loiter_at_its_guided_point_after_3_s():
     phi = math.radians(-30)
     with fakes(vehicles=1, speedup=10) as (_, base):
@@ -79,6 +80,7 @@ def test_stopping_the_commands_makes_the_aircraft_loiter_at_its_guided_point_aft
         assert c.recv("HEARTBEAT").custom_mode == GUIDED
 
 
+@pytest.mark.slow  # over 4 s: make test stays under 3 min
 def test_attitude_targets_are_ignored_outside_guided():
     with fakes(vehicles=1, speedup=10) as (_, base):
         c = Client(base)

@@ -103,6 +103,7 @@ def test_lossy_links_declare_no_false_losses(tmp_path):
     assert run.manifest["summary"]["lost"] == {}
 
 
+@pytest.mark.slow  # over 4 s: make test stays under 3 min
 def test_the_end_mode_waits_for_a_silent_vehicle_and_names_one_that_never_answers(tmp_path):
     """Vehicle 2 is silent when the mission ends and back a few seconds later: the end mode
     is retried until it takes it. Vehicle 4 is silent for good: the summary names it."""

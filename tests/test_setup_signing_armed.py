@@ -137,6 +137,7 @@ def test_fleet_keys_install_names_each_armed_aircraft_that_refused_and_exits_3(
             client.close()
 
 
+@pytest.mark.slow  # over 4 s: make test stays under 3 min
 def test_replacing_the_key_of_armed_aircraft_is_refused_and_they_keep_the_old_one(
         tmp_path, monkeypatch):
     """Keyed fakes in flight: SETUP_SIGNING signed with the current key passes their signing
