@@ -23,7 +23,7 @@ from fleet.sim.stats import summarize
 
 PLOTTED = 30  # swarms drawn in the centroid figures
 INTEGRATORS = ("auto", "rk45", "rk4")  # of the continuous law ([sim] integrator)
-OUTAGES = "outages"  # the row of the unicycles with drop-outs and late joins
+OUTAGE_ROW = "outages"  # the row of the unicycles with drop-outs and late joins
 
 
 @dataclass(frozen=True)
@@ -106,11 +106,11 @@ def run(exp: Experiment) -> tuple[dict, dict, np.ndarray, np.ndarray]:
                                        gradient=exp.gradient)
         res = simulate_outages(exp.field, pos, headings, wrapped, exp.duration, exp.outages,
                                exp.rejoin, dt=exp.dt, epsilons=exp.epsilons)
-        results[OUTAGES] = res
-        summaries[OUTAGES] = summarize(res.stats, exp.speed)
-        summaries[OUTAGES]["seconds"] = round(time.perf_counter() - started, 2)
-        summaries[OUTAGES]["outages"] = [vars(o) | {"robot": o.robot + 1} for o in exp.outages]
-        summaries[OUTAGES]["rejoin"] = exp.rejoin
+        results[OUTAGE_ROW] = res
+        summaries[OUTAGE_ROW] = summarize(res.stats, exp.speed)
+        summaries[OUTAGE_ROW]["seconds"] = round(time.perf_counter() - started, 2)
+        summaries[OUTAGE_ROW]["outages"] = [vars(o) | {"robot": o.robot + 1} for o in exp.outages]
+        summaries[OUTAGE_ROW]["rejoin"] = exp.rejoin
     return results, summaries, pos, headings
 
 
@@ -145,7 +145,7 @@ def table(summaries: dict, exp: Experiment) -> str:
             cells += f"  {row['reached']:>5.1%} {row['stays']:>5.1%}"
         first = s["epsilon"][f"{exp.epsilons[0]:g}"]
         bound = f"({exp.unicycle().deformation_bound:.2f})" if dyn == "unicycle" else ""
-        dyn = f"{dyn}/{exp.rejoin}" if dyn == OUTAGES else dyn
+        dyn = f"{dyn}/{exp.rejoin}" if dyn == OUTAGE_ROW else dyn
         lines.append(
             f"{dyn:<17} {s['swarms']:>6}{cells}  {_fmt(first.get('ratio_median')):>9}"
             f" {_fmt(first.get('ratio_p90')):>5}  {_fmt(s['orbit_radius']['median']):>7}"
@@ -166,7 +166,7 @@ def table(summaries: dict, exp: Experiment) -> str:
 
 def integrator_text(exp: Experiment) -> str:
     """One phrase naming how the continuous law was integrated."""
-    outages = f", the {OUTAGES} row RK4 at {exp.dt:g} s" if exp.outages else ""
+    outages = f", the {OUTAGE_ROW} row RK4 at {exp.dt:g} s" if exp.outages else ""
     if exp.method == "rk45":
         return f"adaptive Dormand-Prince 5(4) at rtol {exp.rtol:g}{outages}"
     return f"RK4 at {exp.dt:g} s"

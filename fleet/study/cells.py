@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from fleet.errors import FleetError
-from fleet.study.plan import OUTAGES, Cell
+from fleet.study.plan import OUTAGES_KEY, Cell
 
 BIND_TRIES = 3  # another worker may take a cell's ports between the check and the bind
 
@@ -60,7 +60,7 @@ def _sim(cell: Cell) -> dict:
     from fleet.sim.outages import parse_outage
 
     mission = _mission(cell)
-    outages = tuple(parse_outage(o, mission.sim.robots, OUTAGES) for o in cell.outages)
+    outages = tuple(parse_outage(o, mission.sim.robots, OUTAGES_KEY) for o in cell.outages)
     result = simulate(mission, outages=outages)
     exp = result.experiment
     rows, swarms = [], []

@@ -54,7 +54,7 @@ from fleet.sim.outages import parse_outage
 
 MODES = ("sim", "live")
 FORMATS = ("parquet", "csv")
-OUTAGES = "sim.outages"  # not a mission key: the sim's drop-outs, ROBOT:START[:END] each
+OUTAGES_KEY = "sim.outages"  # not a mission key: the sim's drop-outs, ROBOT:START[:END] each
 PAPER_TEXT = '[field]\nkind = "gaussian"\nstd = 10.0\n'  # the default base of a sim sweep
 MAX_CELLS = 10000  # a sweep of more is a typo in an axis, or a study for many machines' days
 MINIMAL = '[axes] "control.k_gamma" = [0.5, 1.0]'
@@ -277,21 +277,21 @@ def _cells(base: Mission, mode: str, fixed: dict, axes: dict, variants: dict, se
 def _cell(base: Mission, mode: str, index: int, values: dict, changes: dict, swarms,
           path: Path) -> Cell:
     where = f"{path}: cell {index + 1} ({', '.join(f'{k} = {v}' for k, v in values.items())})"
-    outages = changes.pop(OUTAGES, [])
+    outages = changes.pop(OUTAGES_KEY, [])
     if mode == "sim":
         if "swarm.count" in changes:
             changes.setdefault("sim.robots", changes["swarm.count"])
         if swarms is not None:
             changes["sim.swarms"] = swarms
     elif outages:
-        raise FleetError(f"{where}: {OUTAGES} is for sim sweeps; a live one uses "
+        raise FleetError(f"{where}: {OUTAGES_KEY} is for sim sweeps; a live one uses "
                          "vehicles.faults")
     if not isinstance(outages, list):
-        raise FleetError(f"{where}: {OUTAGES}: expected a list of ROBOT:START[:END]")
+        raise FleetError(f"{where}: {OUTAGES_KEY}: expected a list of ROBOT:START[:END]")
     try:
         mission = base.replace(changes)
         for text in outages:
-            parse_outage(text, mission.sim.robots, OUTAGES)
+            parse_outage(text, mission.sim.robots, OUTAGES_KEY)
     except FleetError as exc:
         raise FleetError(f"{where}: {exc}") from None
     return Cell(index=index, values=values, text=mission.text,

@@ -134,10 +134,10 @@ def _column(values: list) -> list:
 def primary(result: dict) -> dict | None:
     """The row a sim cell is judged by: the drop-out row when it has one, else the unicycles,
     else the first."""
-    from fleet.sim.experiment import OUTAGES
+    from fleet.sim.experiment import OUTAGE_ROW
 
     rows = {row.get("dynamics"): row for row in result["rows"]}
-    for dyn in (OUTAGES, "unicycle"):
+    for dyn in (OUTAGE_ROW, "unicycle"):
         if dyn in rows:
             return rows[dyn]
     return result["rows"][0] if result["rows"] else None
