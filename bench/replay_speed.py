@@ -26,7 +26,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from fleet.link.geo import LocalFrame
 from fleet.mission.check import load_mission
-from fleet.replay.session import replay
+from fleet.playback.session import replay
 
 ROOT = Path(__file__).resolve().parents[1]
 MISSION = ROOT / "missions" / "gaussian-5.toml"

@@ -18,9 +18,9 @@ from e2e_util import ROOT, fleet
 from fakes_util import Client
 from pymavlink import mavutil
 
+from fleet.playback.reader import TlogReader
 from fleet.record import blueprint as bp
 from fleet.record.rrd import RrdRecording
-from fleet.replay.reader import TlogReader
 
 
 def replay(tlog: Path, out: Path, *extra: str) -> subprocess.CompletedProcess:

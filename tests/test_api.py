@@ -78,3 +78,12 @@ def test_fly_and_replay_are_what_fleet_run_and_fleet_replay_do(tmp_path):
     replayed = replay(run.tlog)
     assert replayed.summary.vehicles == [1, 2, 3, 4, 5]
     assert (run.folder / "session.replay.rrd").exists()
+
+
+def test_fleet_replay_is_the_api_function_not_a_package():
+    """The package that replays logs is fleet.playback, so importing it never hides the API's
+    replay (it did while the package was fleet.replay)."""
+    import fleet.playback.session  # noqa: F401
+
+    assert api.replay is api.api.replay and callable(api.replay)
+    assert "replay" in api.__all__

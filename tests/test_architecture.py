@@ -22,12 +22,12 @@ ALLOWED = {
     "link": set(),
     "record": set(),
     "mission": {"core", "link", "record"},
-    "replay": {"core", "link", "record", "mission"},
+    "playback": {"core", "link", "record", "mission"},
     "station": {"core", "link", "record", "mission"},
     "study": {"core", "sim", "mission", "api"},
 }
 THIRD_PARTY_ONLY_IN = {"rerun": {"record"}, "pyarrow": {"record", "study"},
-                       "pymavlink": {"link", "replay"}}
+                       "pymavlink": {"link", "playback"}}
 
 
 def modules(package: str) -> list[Path]:
@@ -116,7 +116,7 @@ def test_the_shared_vocabulary_imports_nothing_of_fleet():
 
 
 def test_the_core_knows_no_io_layer_and_no_io_library():
-    forbidden = ("fleet.link", "fleet.record", "fleet.replay", "fleet.station", "fleet.mission",
+    forbidden = ("fleet.link", "fleet.record", "fleet.playback", "fleet.station", "fleet.mission",
                  "pymavlink", "rerun", "socket", "pyarrow")
     for path in modules("fleet/core"):
         for target in imports(path):

@@ -12,9 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
+from fleet.playback.session import recorded_mission, replay
 from fleet.record import blueprint as bp
 from fleet.record.rrd import RrdRecording
-from fleet.replay.session import recorded_mission, replay
 
 DATA = Path(__file__).resolve().parent / "data" / "golden"
 # rad/s. The turn rates come out of libm and numpy's vectorised loops (atan, tan, sums), whose

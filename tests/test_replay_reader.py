@@ -10,11 +10,11 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from fleet import angles
 from fleet.link import geo
+from fleet.playback.reader import TlogReader
+from fleet.playback.replayer import Replayer, decode_turn_rates
 from fleet.record import blueprint as bp
 from fleet.record.recorder import Recorder
 from fleet.record.rrd import RrdRecording
-from fleet.replay.reader import TlogReader
-from fleet.replay.replayer import Replayer, decode_turn_rates
 
 HOME = (-35.363261, 149.165230)
 T0 = 1_700_000_000.0

@@ -23,9 +23,9 @@ from replay_util import (
 )
 
 from fleet.mission.check import load_mission
+from fleet.playback.reader import TlogReader
 from fleet.record import blueprint as bp
 from fleet.record.rrd import RrdRecording
-from fleet.replay.reader import TlogReader
 
 MISSION = ROOT / "missions" / "gaussian-5.toml"
 

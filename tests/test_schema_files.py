@@ -16,7 +16,7 @@ import pytest
 
 from fleet.errors import FleetError, MissionError
 from fleet.mission.check import parse_mission
-from fleet.replay.session import recorded_mission
+from fleet.playback.session import recorded_mission
 from fleet.study.plan import load_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -138,7 +138,7 @@ def test_replay_checks_every_field_it_reads_from_run_json(tmp_path, manifest, me
 ])
 def test_replay_reads_run_jsons_networks_only_as_files_in_the_run_folder(tmp_path, networks,
                                                                         message):
-    from fleet.replay.session import log_sources
+    from fleet.playback.session import log_sources
 
     (tmp_path / "run.json").write_text(json.dumps({"mission_text": SIM, "networks": networks}))
     with pytest.raises(MissionError, match=message):

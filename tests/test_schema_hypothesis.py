@@ -15,7 +15,7 @@ from fleet.errors import FleetError, MissionError
 from fleet.mission.check import parse_mission
 from fleet.mission.files import NAME_LENGTH
 from fleet.mission.toml_text import dumps
-from fleet.replay.session import recorded_mission
+from fleet.playback.session import recorded_mission
 from fleet.study.plan import MAX_CELLS, load_sweep
 
 ROOT = Path(__file__).resolve().parents[1]

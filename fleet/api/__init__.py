@@ -23,7 +23,7 @@ WHERE = {"RunResult": "fleet.api.flights", "fly": "fleet.api.flights",
          "replay": "fleet.api.flights", "SimResult": "fleet.api.studies",
          "experiment_for": "fleet.api.studies", "simulate": "fleet.api.studies",
          "load_mission": "fleet.mission.check", "parse_mission": "fleet.mission.check",
-         "Mission": "fleet.mission.spec", "ReplayResult": "fleet.replay.session",
+         "Mission": "fleet.mission.spec", "ReplayResult": "fleet.playback.session",
          "load_sweep": "fleet.study.plan", "sweep": "fleet.study.runner",
          "SweepResult": "fleet.study.runner"}
 __all__ = sorted(WHERE)

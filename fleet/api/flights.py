@@ -8,8 +8,8 @@ from pathlib import Path
 
 from fleet.errors import FleetError
 from fleet.mission.spec import Mission
+from fleet.playback import session as replays
 from fleet.records import Event
-from fleet.replay import session as replays
 from fleet.station import session as flights
 from fleet.station.summary import Summary
 

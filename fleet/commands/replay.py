@@ -38,11 +38,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def main(args: argparse.Namespace) -> int:
     from fleet.errors import FleetError
+    from fleet.playback.session import recorded_mission, replay
+    from fleet.playback.stream import parse_address
     from fleet.records import vehicle_list
-    from fleet.replay.session import recorded_mission, replay
-    from fleet.replay.stream import parse_address
 
-    # The API's replay without --to; re-streaming stays the command's own (fleet.replay.stream).
+    # The API's replay without --to; re-streaming stays the command's own (fleet.playback.stream).
 
     if args.speed is not None and args.speed < 0:
         raise FleetError(f"--speed {args.speed:g}: expected 0 (as fast as possible) or more")

@@ -12,11 +12,11 @@ from fleet.mission import layers
 from fleet.mission.check import load_mission, parse_mission
 from fleet.mission.files import parse_json, read_text, safe_name, shown
 from fleet.mission.spec import Mission
+from fleet.playback.reader import MergedReader
+from fleet.playback.replayer import Recompute, Replayer, ReplaySummary
+from fleet.playback.stream import Pacer, UdpStreamer
 from fleet.record.config import RecorderConfig
 from fleet.record.recorder import Recorder
-from fleet.replay.reader import MergedReader
-from fleet.replay.replayer import Recompute, Replayer, ReplaySummary
-from fleet.replay.stream import Pacer, UdpStreamer
 
 
 @dataclass(frozen=True)
