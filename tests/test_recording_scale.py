@@ -97,3 +97,25 @@ def test_heading_arrows_shorten_with_a_large_swarm():
     extent = (0.0, 1000.0, 0.0, 500.0)
     assert scene.arrow_length(extent) == scene.arrow_length(extent, 12) == pytest.approx(60.0)
     assert scene.arrow_length(extent, 1200) == pytest.approx(6.0)
+
+
+def test_the_alive_counts_follow_the_networks_a_mission_names():
+    text = '''
+name = "two"
+[field]
+kind = "gaussian"
+[swarm]
+count = 300
+[vehicles]
+kind = "endpoints"
+[[vehicles.networks]]
+name = "north"
+id_offset = 0
+endpoints = ["udpin:0.0.0.0:14550"]
+[[vehicles.networks]]
+name = "south"
+id_offset = 255
+endpoints = ["udpin:0.0.0.0:14650"]
+'''
+    config = recorder_config(parse_mission(text))
+    assert config.networks == (("north", 0, 254), ("south", 255, 254))

@@ -137,7 +137,7 @@ def plan(budget: float, rate_hz: float, vehicle_sensor: bool = False, signed: bo
     least = minimum_budget(vehicle_sensor, signed)
     if budget < least:
         raise ValueError(f"{budget:g} B/s per aircraft cannot carry one position report and one "
-                         f"turn command a second; at least {least:.0f} B/s can")
+                         f"turn command a second; at least {least:.0f} B/s can (0: no budget)")
     usable = HEADROOM * budget
     status = STATUS_HZ if budget >= LEAN_BELOW else LEAN_STATUS_HZ
     fixed = _cost(_lean(0.0, 0.0, status, vehicle_sensor), 0.0, signed)

@@ -16,7 +16,7 @@ from typing import Any
 
 from fleet.core import feedforward, robust, search, seeking
 from fleet.errors import LinkError, MissionError
-from fleet.link.budget import minimum_budget
+from fleet.link.budget import plan
 from fleet.link.endpoint import parse_endpoint
 from fleet.link.signing import KeyFileError, load_key
 from fleet.mission.fault_tables import TABLES, read_tables
@@ -358,11 +358,11 @@ def _check_networks(m: Mission, check: _Checker) -> None:
 
 def _check_budget(m: Mission, check: _Checker) -> None:
     """The link budget carries at least one control tick a second (fleet.link.budget)."""
-    least = minimum_budget(m.sensor.source == "vehicle", m.signing_key_path is not None)
-    if m.link.budget and m.link.budget < least:
-        raise check.fail("[link] budget", f"{m.link.budget:g} B/s per aircraft cannot carry one "
-                                          "position report and one turn command a second; at "
-                                          f"least {least:.0f} B/s can (0: no budget)")
+    try:  # the plan's own refusal, so the mission and the station say the same
+        plan(m.link.budget, m.control.rate_hz, vehicle_sensor=m.sensor.source == "vehicle",
+             signed=m.signing_key_path is not None)
+    except ValueError as exc:
+        raise check.fail("[link] budget", str(exc)) from None
 
 
 def check_base_port(port: int, count: int, fail) -> None:

@@ -208,13 +208,12 @@ def recorder_config(mission: Mission, trail_seconds: float | None = None) -> Rec
     if trail_seconds is None:
         trail_seconds = mission.run.duration * min(1.0, TRAIL_VEHICLES / count)
         trail_seconds = min(mission.run.duration, max(trail_seconds, 10.0))
-    parts = (network.split(count, mission.vehicles.network_size)
-             if mission.vehicles.kind == "fake" else [(0, count)])
+    nets = networks(mission, list(vehicle_endpoints(mission)))
     return RecorderConfig(
         field=field, extent=map_extent(mission),
         source=None if source is None else (float(source[0]), float(source[1])),
         epsilon=mission.run.epsilon, trail_seconds=trail_seconds, vehicles=count,
-        networks=tuple((f"net{k + 1}", off, n) for k, (off, n) in enumerate(parts)),
+        networks=tuple((n.name, n.id_offset, n.size) for n in nets),
     )
 
 
@@ -237,7 +236,7 @@ def networks(mission: Mission, endpoints: list[str]) -> list[Network]:
     parts = network.split(mission.swarm.count, v.network_size)
     if len(parts) == 1:
         return [network.Network("net1", 0, tuple(endpoints))]
-    return [network.Network(f"net{k + 1}", offset, (endpoints[k],), size=n)
+    return [network.Network(f"net{k + 1}", offset, tuple(endpoints[k:k + 1]), size=n)
             for k, (offset, n) in enumerate(parts)]
 
 

@@ -56,8 +56,8 @@ class Flight:
         record: write the Rerun recording (session.rrd).
         on_event, on_phase: passed to the Station.
 
-    Attributes (once entered): folder, manifest, fakes (a FakeFleet or None), tlog, recorder
-    (or None), link, station.
+    Attributes (once entered): folder, manifest, fakes (a FakeFleet or None), tlogs (id offset
+    -> each network's TlogWriter), recorder (or None), link, station.
     """
 
     def __init__(self, mission: Mission, out: Path, *, viewer: bool = False,
@@ -119,7 +119,6 @@ class Flight:
         self.tlogs = {n.id_offset: stack.enter_context(TlogWriter(self.folder
                                                                   / tlog_names[n.name]))
                       for n in nets}
-        self.tlog = self.tlogs[nets[0].id_offset]
         if opts["record"]:
             self.recorder = stack.enter_context(Recorder(
                 self.folder / "session.rrd", layers.recorder_config(mission),
