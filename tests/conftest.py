@@ -48,3 +48,17 @@ def _own_state_folder(tmp_path_factory):
         os.environ.pop("XDG_STATE_HOME", None)
     else:
         os.environ["XDG_STATE_HOME"] = saved
+
+
+@pytest.fixture(scope="session")
+def default_run(tmp_path_factory):
+    """One real `fleet run` of the default mission (missions/gaussian-5.toml, fakes at 10x),
+    flown once for every test that reads it (mark them xdist_group("default-run"), so that
+    under xdist they share the worker that flies it)."""
+    from e2e_util import MISSIONS, fleet_run
+    from fakes_util import free_base_port
+
+    out = tmp_path_factory.mktemp("default") / "runs"
+    run = fleet_run(MISSIONS / "gaussian-5.toml", out, "--base-port", str(free_base_port(5)))
+    assert run.returncode == 0, run.stdout + run.stderr
+    return run

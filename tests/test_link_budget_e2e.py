@@ -12,7 +12,7 @@ from fakes_util import free_base_port
 from pymavlink import mavutil
 
 pytestmark = pytest.mark.e2e
-ONE_FLIGHT = pytest.mark.xdist_group("budget-run")  # the tests sharing default_run
+ONE_FLIGHT = pytest.mark.xdist_group("default-run")  # conftest default_run, flown once
 
 GCS = 255
 
@@ -45,14 +45,6 @@ def traffic_per_vehicle_second(tlog) -> dict[int, tuple[float, float]]:
         span = (max(times) - min(times)) * 1e-3
         out[sysid] = (up[sysid] / span, (down[sysid] + shared / len(boot)) / span)
     return out
-
-
-@pytest.fixture(scope="module")
-def default_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("budget") / "runs"
-    run = fleet_run(MISSIONS / "gaussian-5.toml", out, "--base-port", str(free_base_port(5)))
-    assert run.returncode == 0, run.stdout + run.stderr
-    return run
 
 
 @ONE_FLIGHT

@@ -34,14 +34,6 @@ pytestmark = pytest.mark.e2e
 ONE_FLIGHT = pytest.mark.xdist_group("default-run")
 
 
-@pytest.fixture(scope="module")
-def default_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("default") / "runs"
-    run = fleet_run(MISSIONS / "gaussian-5.toml", out, "--base-port", str(free_base_port(5)))
-    assert run.returncode == 0, run.stdout + run.stderr
-    return run
-
-
 @ONE_FLIGHT
 def test_default_mission_reaches_the_source(default_run):
     mission = load_mission(MISSIONS / "gaussian-5.toml")
