@@ -40,6 +40,7 @@ class Inbound:
         """The packets `msgs` [(packet or pymavlink message, source address)] read from `ep`
         at the round's times: `wall`, `seen` (mission) and `stamp` (tlog)."""
         tlog, count, offset = ep.tlog, self.traffic.received, ep.id_offset
+        self.updater.stamp = int(stamp * 1e6)  # as the tlog stamps them (fleet.link.tlog)
         for msg, addr in msgs:
             if type(msg) is Packet:
                 count(msg.sysid + offset, len(msg.raw), seen)

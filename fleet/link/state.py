@@ -52,6 +52,9 @@ class VehicleState:
         t_position, t_heading: vehicle time of the position and heading, seconds.
         seen_position, seen_field: mission-clock time they arrived, seconds.
         wall_position: monotonic wall time the position arrived, seconds.
+        stamp_position: the tlog timestamp of the round that read the position, integer
+            microseconds since the epoch (0 before the first): a report's age at a control tick
+            is measured against it, exactly as a replay of the tlog measures it.
         seen_heartbeat: mission-clock time of the last heartbeat, seconds.
         seen: mission-clock time of its last packet of any kind, seconds.
         alive: anything heard from it within the last 3 s of vehicle time.
@@ -83,6 +86,7 @@ class VehicleState:
     seen_position: float = NAN
     seen_field: float = NAN
     wall_position: float = NAN
+    stamp_position: int = 0
     seen_heartbeat: float = NAN
     seen: float = NAN
     alive: bool = False
@@ -118,6 +122,8 @@ class Telemetry:
         values: (N,) FIELD readings (NaN if none).  age: (N,) seconds of vehicle time since
             the position arrived.  alive: (N,) bool.  modes: (N,) int HEARTBEAT custom_mode
             (fleet.link.protocol.PlaneMode; -1 before the first heartbeat).
+        velocities: (N, 2) m/s ENU over ground.  stamps: (N,) int64 tlog microseconds of the
+            positions' arrival (VehicleState.stamp_position).
     """
 
     t: float
@@ -130,6 +136,8 @@ class Telemetry:
     age: np.ndarray
     alive: np.ndarray
     modes: np.ndarray
+    velocities: np.ndarray | None = None
+    stamps: np.ndarray | None = None
 
 
 def speed_estimate(airspeed, groundspeed, v_east, v_north) -> np.ndarray:
@@ -156,6 +164,7 @@ def telemetry(states: list[VehicleState], t: float) -> Telemetry:
     a = np.array([(s.sysid, s.east, s.north, s.altitude, s.yaw, s.airspeed, s.groundspeed,
                    s.v_east, s.v_north, s.field_value, s.seen_position, s.alive, s.custom_mode)
                   for s in states], dtype=float).reshape(n, 13)
+    stamps = np.array([s.stamp_position for s in states], dtype=np.int64)
     return Telemetry(
         t=t,
         ids=a[:, 0].astype(int),
@@ -167,6 +176,8 @@ def telemetry(states: list[VehicleState], t: float) -> Telemetry:
         age=t - a[:, 10],
         alive=a[:, 11].astype(bool),
         modes=a[:, 12].astype(int),
+        velocities=a[:, 7:9].copy(),
+        stamps=stamps,
     )
 
 
@@ -198,6 +209,7 @@ class StateUpdater:
 
     def __init__(self, frame: geo.LocalFrame | None) -> None:
         self.frame = frame
+        self.stamp = 0  # tlog microseconds of the round being applied (set by the reader)
         self.rejections: list[tuple[VehicleState, str, str]] = []
 
     def _reject(self, s: VehicleState, name: str, why: str) -> None:
@@ -285,6 +297,7 @@ class StateUpdater:
             s.t_heading = NAN
             s.rebooted = True
         s.t_position, s.seen_position, s.wall_position = t, seen, wall
+        s.stamp_position = self.stamp
         if hdg != 65535 and not t < s.t_heading:
             s.yaw = math.radians(hdg * 1e-2)
             s.t_heading = t

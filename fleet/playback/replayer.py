@@ -108,6 +108,7 @@ class Replayer:
         self._wall = 0.0
         self._now = 0.0
         self._ts0: float | None = None
+        self._stamp_us = 0
         # Positions need the ENU origin; until it is known, the rest is applied without one.
         self._updater = StateUpdater(None if origin is None else geo.LocalFrame(*origin))
         self._origin_known = origin is not None
@@ -133,6 +134,7 @@ class Replayer:
             self._ts0 = ts
         self.summary.packets += 1
         self._wall = ts - self._ts0
+        self._stamp_us = round(ts * 1e6)  # the tlog's own microseconds
         src = msg.get_srcSystem()
         kind = msg.get_type()
         if src in self._gcs:
@@ -168,6 +170,7 @@ class Replayer:
                 return  # no place on the Earth: no origin (fleet.link.sanity drops it too)
             self._updater = StateUpdater(geo.LocalFrame(msg.lat * 1e-7, msg.lon * 1e-7))
             self._origin_known = True
+        self._updater.stamp = self._stamp_us
         reported = self._updater.apply(s, msg, now, self._wall)
         if self._updater.rejections:
             self._events(self._bad.report(self._updater.rejections, now))
