@@ -190,8 +190,9 @@ def test_the_station_refuses_the_exact_feed_forward(paper):
 
     with pytest.raises(MissionError, match=r'\[control\] feed_forward: "exact" needs'):
         controller_config(paper.replace({"control.feed_forward": "exact"}))
-    # Two control ticks at the rate the link budget carries (fleet.link.budget).
+    # Two turn commands at the rate the link budget carries (fleet.link.budget).
     estimate = paper.replace({"control.feed_forward": "estimate"})
-    assert controller_config(estimate).feed_tau == pytest.approx(2.0 / link_plan(estimate).tick_hz)
+    tau = 2.0 / link_plan(estimate).command_hz
+    assert controller_config(estimate).feed_tau == pytest.approx(tau)
     unbudgeted = estimate.replace({"link.budget": 0.0})
     assert controller_config(unbudgeted).feed_tau == pytest.approx(0.2)

@@ -9,17 +9,21 @@ what the law and the safety checks read, and nothing else:
 - always: both heartbeats (the aircraft's, and the station's, which ArduPlane's GCS failsafe
   watches), 1 Hz each; EXTENDED_SYS_STATE (landed or not) and VFR_HUD (the airspeed a bank is
   planned with) at a slow status rate;
-- per control tick: one SET_ATTITUDE_TARGET and POSITIONS_PER_TICK GLOBAL_POSITION_INT (the
+- per turn command: one SET_ATTITUDE_TARGET and POSITIONS_PER_COMMAND GLOBAL_POSITION_INT (the
   position, the ground velocity and the heading, hdg), plus as many NAMED_VALUE_FLOAT readings
-  when the aircraft carry the sensor. The tick rate is the mission's, or less where the budget
-  cannot carry it;
+  when the aircraft carry the sensor. Commands go at most at the mission's control rate, or
+  less where the budget cannot carry it (`command_hz`); the control tick itself keeps the
+  mission's rate and flies each aircraft's state predicted from its last report
+  (fleet.core.predict), and an aircraft is sent a command only when its bank changed by
+  fleet.link.pacing.BANK_STEP, within its share, or to refresh a held one (fleet.link.pacing);
 - ATTITUDE (the bank, for the record) only where room is left;
 - the streams ArduPilot sends unasked that nothing reads (SYS_STATUS, SYSTEM_TIME, GPS_RAW_INT,
   LOCAL_POSITION_NED) are stopped.
 
 Only HEADROOM of the budget is planned: the rest carries command ACKs, parameter reads, retries
 and the radio's own framing. Budget 0 is no budget: the streams of an unbudgeted link (positions
-at twice the control rate, ATTITUDE at the control rate) and a command every tick.
+at twice the control rate, ATTITUDE at the control rate) and a command to every aircraft every
+tick.
 
 Sizes are MAVLink 2 frames: a 10-byte header, the payload without its extensions, a 2-byte CRC
 and, when signed, a 13-byte signature. No I/O here.
@@ -27,12 +31,15 @@ and, when signed, a 13-byte signature. No I/O here.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from fleet.link.pacing import BANK_STEP, REFRESH
+
 HEADROOM = 0.8
-POSITIONS_PER_TICK = 1.5  # a position at most 2/3 of a tick old at every tick
+POSITIONS_PER_COMMAND = 1.5  # reports per turn command: what was measured, then predicted
 STATUS_HZ = 1.0  # EXTENDED_SYS_STATE and VFR_HUD
 LEAN_STATUS_HZ = 0.25  # ... under a budget of LEAN_BELOW B/s
 LEAN_BELOW = 600.0
@@ -62,10 +69,12 @@ def frame_bytes(name: str, signed: bool = False) -> int:
 class LinkPlan:
     """What one aircraft's share of the radio carries.
 
-    budget: bytes/s per aircraft both ways (0: none). tick_hz: control ticks (and turn
-    commands) per second of vehicle time. streams: message name -> Hz asked of the aircraft
-    with MAV_CMD_SET_MESSAGE_INTERVAL; 0 stops the stream. planned: bytes/s per aircraft both
-    ways that the plan costs (heartbeats, streams and commands). asked_hz: the mission's rate.
+    budget: bytes/s per aircraft both ways (0: none). tick_hz: control ticks per second of
+    vehicle time (the mission's rate). command_hz: turn commands per second each aircraft may
+    be sent at most (tick_hz without a budget, when each is sent one every tick). streams:
+    message name -> Hz asked of the aircraft with MAV_CMD_SET_MESSAGE_INTERVAL; 0 stops the
+    stream. planned: bytes/s per aircraft both ways that the plan costs at most (heartbeats,
+    streams and commands at command_hz). asked_hz: the mission's rate.
     """
 
     budget: float
@@ -73,16 +82,32 @@ class LinkPlan:
     asked_hz: float
     streams: dict[str, float]
     planned: float
+    command_hz: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not self.command_hz:
+            object.__setattr__(self, "command_hz", self.tick_hz)
+
+    @property
+    def command_step(self) -> float:
+        """The bank change (rad) worth a command: fleet.link.pacing.BANK_STEP under a budget,
+        0 (a command every tick) without."""
+        return BANK_STEP if self.budget else 0.0
+
+    @property
+    def command_spacing(self) -> float:
+        """Seconds of vehicle time per turn command each aircraft's share earns (0: none)."""
+        return 1.0 / self.command_hz if self.budget else 0.0
 
     def describe(self) -> str:
         """One line for the console: the budget and what it buys."""
         rates = ", ".join(f"{name} {hz:.3g} Hz" for name, hz in self.streams.items() if hz > 0)
         if not self.budget:
             return f"no link budget: control at {self.tick_hz:g} Hz; streams {rates}"
-        tick = (f"control at {self.tick_hz:.3g} Hz" if self.tick_hz == self.asked_hz else
-                f"control at {self.tick_hz:.3g} Hz (of {self.asked_hz:g} asked)")
+        turns = (f"a turn command on a {math.degrees(self.command_step):g} deg bank change, "
+                 f"at most {self.command_hz:.3g} Hz and at least every {REFRESH:g} s")
         return (f"link budget {self.budget:g} B/s per aircraft, {self.planned:.0f} planned: "
-                f"{tick}; streams {rates}")
+                f"control at {self.tick_hz:g} Hz on predicted states, {turns}; streams {rates}")
 
 
 def unbudgeted_streams(rate_hz: float, vehicle_sensor: bool) -> dict[str, float]:
@@ -113,7 +138,7 @@ def minimum_budget(vehicle_sensor: bool = False, signed: bool = False) -> float:
 
 def _lean(tick_hz: float, attitude_hz: float, status_hz: float, vehicle_sensor: bool
           ) -> dict[str, float]:
-    positions = POSITIONS_PER_TICK * tick_hz
+    positions = POSITIONS_PER_COMMAND * tick_hz
     streams = {"GLOBAL_POSITION_INT": positions, "ATTITUDE": attitude_hz,
                "VFR_HUD": status_hz, "EXTENDED_SYS_STATE": status_hz}
     if vehicle_sensor:
@@ -150,4 +175,5 @@ def plan(budget: float, rate_hz: float, vehicle_sensor: bool = False, signed: bo
     attitude = min(tick, spare / frame_bytes("ATTITUDE", signed))
     attitude = attitude if attitude >= MIN_ATTITUDE_HZ else 0.0
     streams = _lean(tick, attitude, status, vehicle_sensor)
-    return LinkPlan(float(budget), tick, rate_hz, streams, _cost(streams, tick, signed))
+    return LinkPlan(float(budget), rate_hz, rate_hz, streams, _cost(streams, tick, signed),
+                    command_hz=tick)

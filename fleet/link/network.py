@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 MAX_SYSID = 254  # 255 is the ground station's
+MAX_FLEET_ID = 1 << 16  # fleet ids, id_offset + system id, fit 16 bits
 NETWORK_SIZE = 250  # aircraft a network when a swarm is split, as Skybrush does
 
 

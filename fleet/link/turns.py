@@ -1,9 +1,13 @@
-"""Turn commands as a capability over a link: every vehicle's turn rate as one
-SET_ATTITUDE_TARGET per control tick.
+"""Turn commands as a capability over a link: each vehicle's turn rate as a SET_ATTITUDE_TARGET,
+sent at a control tick when its pacing (fleet.link.pacing) says it is due: every tick without a
+link budget; under one, when the bank changed enough, as often as the budget allows, and at least
+every second.
 
 `Turns(link, config)` speaks through the link's public routes and `transmit`. The loop runs over
-every vehicle at every tick, so the packets are framed by hand (`fleet.link.codec.frame`), the
-same bytes as pymavlink's pack at a third of its cost.
+the vehicles due at every tick, so the packets are framed by hand (`fleet.link.codec.frame`), the
+same bytes as pymavlink's pack at a third of its cost. `commanded_omega` decodes what went on the
+wire (float32 quaternions) into the turn rate the aircraft flies, for the prediction between
+reports and for replay alike.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from fleet import angles
 from fleet.errors import LinkError
 from fleet.link import geo
+from fleet.link.pacing import TurnPacing
 from fleet.link.state import VehicleState, best_speeds
 
 MASK_ARDUPILOT = 198  # ArduPlane: roll from q only (see Turns.send)
@@ -49,12 +54,91 @@ class TurnConfig:
             raise LinkError(f"unknown turn profile {self.profile!r} (use 'ardupilot' or 'rate')")
 
 
-class Turns:
-    """Streams turn-rate commands to the vehicles on `link`, as `config` says."""
+def commanded_omega(masks, qw, qx, yaw_rates, speeds) -> np.ndarray:
+    """The CCW turn rates omega (N,) rad/s that N SET_ATTITUDE_TARGET commands ask for, from
+    their type_mask (N,), q's w and x (N,) and body_yaw_rate (N,) as on the wire (float32).
 
-    def __init__(self, link, config: TurnConfig) -> None:
+    type_mask 198 ("ardupilot"): bank phi from q, omega = -g tan(phi) / V with V = `speeds` (N,)
+    m/s, the airspeeds the station planned with (NaN where unknown). Otherwise ("rate"):
+    omega = -body_yaw_rate.
+    """
+    f32 = np.float32
+    masks = np.asarray(masks)
+    speeds = np.asarray(speeds, dtype=float)
+    bank = masks == MASK_ARDUPILOT
+    omega = geo.yaw_rate_to_omega(np.asarray(yaw_rates, dtype=f32).astype(float))
+    if bank.any():
+        w = np.asarray(qw, dtype=f32).astype(float)[bank]
+        x = np.asarray(qx, dtype=f32).astype(float)[bank]
+        zero = np.zeros(len(w))
+        roll, _, _ = geo.quaternion_to_euler(np.column_stack((w, x, zero, zero)))
+        v = np.where(speeds[bank] > 0.0, speeds[bank], np.nan)
+        omega[bank] = geo.yaw_rate_to_omega(angles.yaw_rate_for_bank(roll, v))
+    return omega
+
+
+@dataclass(frozen=True)
+class TurnCommands:
+    """One tick's turn commands, as they would go on the wire, and which are due.
+
+    out: (N,) bank (rad, "ardupilot") or NED yaw rate (rad/s, "rate") of every vehicle.
+    mask: the type_mask.  qw, qx, yaw_rates, marks: (N,) the fields of each.  due: (N,) bool,
+    those the pacing sends now.
+    """
+
+    out: np.ndarray
+    mask: int
+    qw: np.ndarray
+    qx: np.ndarray
+    yaw_rates: np.ndarray
+    marks: np.ndarray
+    due: np.ndarray
+
+
+def paced(config: TurnConfig, pacing: TurnPacing, ids: np.ndarray, omega, speeds, rejoining,
+          now: float) -> TurnCommands:
+    """The commands that turn vehicles `ids` (N,) at omega (N,) rad/s CCW (see Turns.send for
+    the profiles, `speeds` and `rejoining`) at link-clock time `now`, and those due by
+    `pacing`, which records them as sent with the turn rate they command (commanded_omega).
+    No I/O: a replay's recompute paces its own commands with it."""
+    ids = np.asarray(ids, dtype=int).reshape(-1)
+    n = len(ids)
+    r = geo.omega_to_yaw_rate(np.broadcast_to(np.asarray(omega, dtype=float), (n,)))
+    if config.profile == "ardupilot":
+        speeds = np.asarray(speeds, dtype=float).reshape(n)
+        speeds = np.where(speeds > 0, speeds, config.cruise_speed)
+        out = angles.bank_for_yaw_rate(r, speeds, config.roll_limit)
+        qw, qx = geo.roll_quaternion(out)
+        mask, yaw_rates = MASK_ARDUPILOT, np.zeros(n)
+    else:
+        out = np.asarray(r, dtype=float)
+        speeds = np.full(n, np.nan)
+        qw, qx = np.ones(n), np.zeros(n)
+        mask, yaw_rates = MASK_RATE, out
+    marks = np.zeros(n) if rejoining is None else np.where(
+        np.asarray(rejoining, dtype=bool), REJOINING_MARK, 0.0)
+    due = pacing.due(ids, out, marks, now)
+    k = np.flatnonzero(due)
+    if len(k):
+        flown = commanded_omega(np.full(len(k), mask), qw[k], qx[k], yaw_rates[k], speeds[k])
+        pacing.sent(ids[k], out[k], marks[k], flown, now)
+    return TurnCommands(np.asarray(out, dtype=float), mask, qw, qx, yaw_rates, marks, due)
+
+
+class Turns:
+    """Streams turn-rate commands to the vehicles on `link`, as `config` says, paced by `pacing`
+    (default: every vehicle at every call).
+
+    Attributes:
+        pacing: the last command of each vehicle and when the next is due.
+        sent: (N,) bool, which of the last call's vehicles were sent a command.
+    """
+
+    def __init__(self, link, config: TurnConfig, pacing: TurnPacing | None = None) -> None:
         self.link = link
         self.config = config
+        self.pacing = pacing if pacing is not None else TurnPacing()
+        self.sent = np.zeros(0, dtype=bool)
 
     def send(self, ids: Sequence[int], omega, speeds=None, t: float | None = None,
              rejoining=None) -> np.ndarray:
@@ -72,32 +156,25 @@ class Turns:
         profile "rate": body_yaw_rate = r with type_mask 195 (attitude ignored); PX4-style,
         never for ArduPlane, which would take yaw from q.
         `rejoining` (N,) bool marks the vehicles flying back into the formation (REJOINING_MARK
-        in the ignored thrust field).
+        in the ignored thrust field). Only the vehicles the pacing finds due are sent (`sent`).
 
         Returns:
-            (N,) the bank angles sent (rad) for "ardupilot", the yaw rates (rad/s) for "rate".
+            (N,) the bank angles (rad) for "ardupilot", the yaw rates (rad/s) for "rate", of
+            every vehicle, sent or held.
         """
         cfg, states = self.config, self.link.states
-        ids = [int(i) for i in ids]
-        n = len(ids)
-        r = geo.omega_to_yaw_rate(np.broadcast_to(np.asarray(omega, dtype=float), (n,)))
-        t_ms = int((self.link.clock.now() if t is None else t) * 1000) & 0xFFFFFFFF
-        if cfg.profile == "ardupilot":
-            if speeds is None:
-                speeds = best_speeds([states.get(i) or VehicleState(i) for i in ids])
-            speeds = np.asarray(speeds, dtype=float)
-            speeds = np.where(speeds > 0, speeds, cfg.cruise_speed)
-            out = angles.bank_for_yaw_rate(r, speeds, cfg.roll_limit)
-            qw, qx = (c.tolist() for c in geo.roll_quaternion(out))
-            mask, yaw_rates = MASK_ARDUPILOT, [0.0] * n
-        else:
-            out = r
-            qw, qx = [1.0] * n, [0.0] * n
-            mask, yaw_rates = MASK_RATE, r.tolist()
-        marks = [0.0] * n if rejoining is None else [REJOINING_MARK if r else 0.0
-                                                     for r in np.asarray(rejoining).tolist()]
-        self._transmit(ids, t_ms, mask, qw, qx, yaw_rates, marks)
-        return np.asarray(out, dtype=float)
+        ids = np.asarray(ids, dtype=int).reshape(-1)
+        now = self.link.clock.now() if t is None else t
+        if cfg.profile == "ardupilot" and speeds is None:
+            speeds = best_speeds([states.get(int(i)) or VehicleState(int(i)) for i in ids])
+        c = paced(cfg, self.pacing, ids, omega, speeds, rejoining, now)
+        self.sent = c.due
+        k = np.flatnonzero(c.due)
+        if len(k):
+            self._transmit(ids[k].tolist(), int(now * 1000) & 0xFFFFFFFF, c.mask,
+                           c.qw[k].tolist(), c.qx[k].tolist(), c.yaw_rates[k].tolist(),
+                           c.marks[k].tolist())
+        return c.out
 
     def _transmit(self, ids, t_ms: int, mask: int, qw, qx, yaw_rates, marks) -> None:
         # Packed by hand, the same bytes as pymavlink's pack at a third of its cost: this loop

@@ -10,6 +10,13 @@ heartbeat, loss and STATUSTEXT rules are the live link's (`fleet.link.protocol.R
 events are the station's. It logs to anything with the `fleet.record.recorder.Recorder` methods;
 with a `Recompute` it re-runs the controller at each burst ("recomputed" beside the decoded
 "recorded" commands).
+
+A station that paces its commands (fleet.link.pacing) records each control tick in the tlog
+(fleet.link.ticklog): then a tick is that record, with the vehicles it flew, the tick's time and
+the stamp the reports' ages were measured to, so the replay carries each report forward exactly as
+the station did (fleet.core.predict) with the turn rates the recorded commands asked for. The
+"recorded" commands are then those in effect at each tick (sent then or held from before), and a
+recompute paces its own through the same rules, so with the same mission both are equal.
 """
 
 from __future__ import annotations
@@ -20,12 +27,12 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from fleet import angles
 from fleet.core.controller import SwarmController
 from fleet.core.sensor import Sensor
-from fleet.link import geo
+from fleet.link import geo, ticklog
 from fleet.link.admit import AdmitPolicy
 from fleet.link.clock import VehicleClock
+from fleet.link.pacing import TurnPacing
 from fleet.link.protocol import (
     GCS_SYSID,
     HOUSEKEEPING,
@@ -34,39 +41,26 @@ from fleet.link.protocol import (
 )
 from fleet.link.rejections import BadData
 from fleet.link.state import StateUpdater, VehicleState, best_speeds, link_frame, telemetry
-from fleet.link.turns import MASK_ARDUPILOT, REJOINING_MARK
-from fleet.records import ControlFrame, Event
+from fleet.link.turns import REJOINING_MARK, TurnConfig
+from fleet.playback.ticks import RecordedTicks, decode_turn_rates
+from fleet.records import ControlFrame, Event, EventKind
 
+# the events after which the station sends a vehicle its next turn command at once
+FORGETS = frozenset({EventKind.JOINED, EventKind.LOST, EventKind.BACK, EventKind.REBOOTED})
 SAMPLE_PERIOD = 0.1  # s of vehicle time between frames of a log without command bursts
-
-
-def decode_turn_rates(msgs, speeds: np.ndarray) -> np.ndarray:
-    """The CCW turn rates omega (N,) rad/s that N SET_ATTITUDE_TARGET packets command, undoing
-    the link's encoding.
-
-    type_mask 198 ("ardupilot"): bank phi from q, omega = -g tan(phi) / V with V = `speeds` (N,)
-    m/s, the airspeeds the station planned with (NaN where unknown). Otherwise ("rate"):
-    omega = -body_yaw_rate.
-    """
-    speeds = np.asarray(speeds, dtype=float)
-    bank = np.array([m.type_mask == MASK_ARDUPILOT for m in msgs], dtype=bool)
-    omega = geo.yaw_rate_to_omega(np.array([m.body_yaw_rate for m in msgs], dtype=float))
-    if bank.any():
-        q = np.array([m.q for m, b in zip(msgs, bank, strict=True) if b], dtype=float)
-        roll, _, _ = geo.quaternion_to_euler(q)
-        v = np.where(speeds[bank] > 0.0, speeds[bank], np.nan)
-        omega[bank] = geo.yaw_rate_to_omega(angles.yaw_rate_for_bank(roll, v))
-    return omega
 
 
 @dataclass(frozen=True)
 class Recompute:
     """What a replay re-runs on the recorded telemetry: the controller (a fresh one, with the
     gain and profile to try), and the model sensor, or None to use the vehicles' own recorded
-    readings."""
+    readings; for a log with tick records, the turn commands (`turns`) and their pacing
+    (a fresh one, as the mission's link budget sets it)."""
 
     controller: SwarmController
     sensor: Sensor | None
+    turns: TurnConfig | None = None
+    pacing: TurnPacing | None = None
 
 
 @dataclass
@@ -124,6 +118,7 @@ class Replayer:
         self._pending: list = []  # (kind, record) before t0 is known
         self._next_housekeeping = 0.0
         self._next_sample = 0.0
+        self._ticks = RecordedTicks(self)  # a log with tick records (fleet.link.ticklog)
 
     # ---- per packet ------------------------------------------------------------------------
 
@@ -141,10 +136,17 @@ class Replayer:
             if kind == "SET_ATTITUDE_TARGET":
                 self._command(msg, msg.target_system + id_offset)
                 return
+            if kind == "TUNNEL" and (record := ticklog.decode(msg, id_offset)) is not None:
+                if self._burst:
+                    self._close_burst()
+                self._ticks.record(record, self._stamp_us)
+                return
         elif kind == "HEARTBEAT" and msg.type == mavlink.MAV_TYPE_GCS:
             self._gcs.add(src)
         if self._burst:
             self._close_burst()
+        if self._ticks.open:
+            self._ticks.close()
         now = self._now = self.clock.now()  # when the link saw it, as its `seen`
         if src not in self._gcs:
             self._vehicle_packet(src + id_offset, kind, msg, now, id_offset)
@@ -181,6 +183,9 @@ class Replayer:
 
     def _command(self, msg, target: int) -> None:
         """A turn command the station sent to fleet id `target`: one of this tick's burst."""
+        if self._ticks.open:
+            self._ticks.command(msg, target)
+            return
         if self._burst and (msg.time_boot_ms != self._burst[0][0].time_boot_ms
                             or any(t == target for _, t in self._burst)):
             self._close_burst()
@@ -200,6 +205,9 @@ class Replayer:
 
     def _events(self, events: list[Event]) -> None:
         for e in events:
+            if (e.vehicle is not None and e.kind in FORGETS and self.recompute is not None
+                    and self.recompute.pacing is not None):
+                self.recompute.pacing.forget([e.vehicle])  # as the station's pacing does
             if self._t0 is None:
                 self._pending.append(("event", e))
             else:
@@ -263,6 +271,19 @@ class Replayer:
             return
         self._shift = (stamp - self._stamp0) - (now - self._t0)
 
+    def tick_clock(self, t: float) -> tuple[float, float]:
+        """(replay-clock time, wall s since t = 0) of a recorded tick at mission time `t`, the
+        station's own clock, which the replay follows from here."""
+        now, wall = self._burst_now, self._burst_wall
+        if self._t0 is None:
+            self._start(now, wall, bursts=True)
+        self._follow_station(now, t)
+        return now, wall - self._wall_t0
+
+    def tick_links(self, now: float) -> None:
+        """After a tick's frame: the link states, when they are due."""
+        self._links(now)
+
     def _close_burst(self) -> None:
         burst, self._burst = self._burst, []
         now, wall = self._burst_now, self._burst_wall
@@ -302,6 +323,8 @@ class Replayer:
 
     def finish(self) -> ReplaySummary:
         """Close the last burst and return the summary (call once, after the last packet)."""
+        if self._ticks.open:
+            self._ticks.close()
         if self._burst:
             self._close_burst()
         if self._t0 is None:

@@ -3,11 +3,12 @@ rebuilds, re-streaming it as live MAVLink."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from fleet.errors import MissionError
 from fleet.link.network import NETWORK_SIZE
+from fleet.link.pacing import TurnPacing
 from fleet.mission import layers
 from fleet.mission.check import load_mission, parse_mission
 from fleet.mission.files import parse_json, read_text, safe_name, shown
@@ -128,8 +129,13 @@ def replayer_for(recorder, mission: Mission | None, k_gamma: float | None = None
         return Replayer(recorder)
     lc = layers.link_config(mission)
     sensor = None if mission.sensor.source == "vehicle" else layers.sensor(mission)
-    return Replayer(recorder, origin=lc.origin, clock_rate=lc.clock_rate,
-                    recompute=Recompute(layers.controller(mission, k_gamma, profile), sensor),
+    plan = layers.link_plan(mission)
+    turns = layers.turn_config(mission)
+    if profile is not None:
+        turns = replace(turns, profile=profile)
+    pacing = TurnPacing(plan.command_step, plan.command_spacing, slack=1.0 / plan.tick_hz)
+    recompute = Recompute(layers.controller(mission, k_gamma, profile), sensor, turns, pacing)
+    return Replayer(recorder, origin=lc.origin, clock_rate=lc.clock_rate, recompute=recompute,
                     policy=layers.admit_policy(mission, []))
 
 

@@ -14,8 +14,8 @@ class StationConfig:
     """The mission sequence's parameters. Times are seconds of vehicle time unless named wall.
 
     name: the mission's name, for the summary.
-    rate_hz: control ticks per second: the mission's, or fewer where the link budget cannot
-        carry them (`plan`).  duration: seeking time at most.
+    rate_hz: control ticks per second, the mission's (the link budget paces the turn commands
+        instead, `plan`).  duration: seeking time at most.
     epsilon: metres around the source.  hold: seconds within epsilon that end the mission early
         (0: fly the duration).
     end_mode: "LOITER" or "RTL", the mode the vehicles are left in.
@@ -28,7 +28,8 @@ class StationConfig:
         rejoining vehicle may be to enter the sums (fleet.core.formation).
     end_grace: s of vehicle time the end mode is retried for a vehicle that is lost.
     plan: what each aircraft's share of the radio carries (fleet.link.budget): the streams
-        asked for and the tick rate; default no budget at `rate_hz`.
+        asked for and how often each aircraft may be sent a turn command; default no budget
+        at `rate_hz`.
     """
 
     name: str

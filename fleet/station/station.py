@@ -17,12 +17,15 @@ import math
 import time
 from collections.abc import Callable
 
+import numpy as np
+
 from fleet.core.controller import SwarmController
 from fleet.core.sensor import Sensor
 from fleet.errors import CommandRejected, LinkError
 from fleet.link import traffic
 from fleet.link.actions import Action
 from fleet.link.link import Link
+from fleet.link.pacing import TurnPacing
 from fleet.link.protocol import PlaneMode
 from fleet.link.state import link_frame
 from fleet.link.turns import TurnConfig, Turns
@@ -77,7 +80,10 @@ class Station:
         self.on_phase = on_phase
         self.vehicles: dict[int, Vehicle] = {}
         self.admission = Admission(self.action, link.states, config, self._emit)
-        self.swarm = Swarm(self, Turns(link, turns), sensor)
+        plan = config.plan
+        self.pacing = TurnPacing(plan.command_step, plan.command_spacing,
+                                 slack=1.0 / config.rate_hz)
+        self.swarm = Swarm(self, Turns(link, turns, self.pacing), sensor)
         self._rejected = 0
         self.ending = False  # the end mode is being sent: no admission goes on
         self._t0: float | None = None  # link-clock time of the first tick (t = 0)
@@ -115,6 +121,7 @@ class Station:
                                                EventKind.BACK, EventKind.REBOOTED):
             return
         v = self.vehicle(e.vehicle)
+        self.pacing.forget([v.sysid])  # its next turn command goes at once
         if e.kind is EventKind.LOST:
             v.lost()
             self.link.commands.cancel(v.sysid)  # nobody will answer them
@@ -341,8 +348,15 @@ class Station:
         plan = self.config.plan
         rates = self.link.traffic.rates(self.link.clock.now(), sorted(self.vehicles))
         median = traffic.medians(rates)
+        errors = self.swarm.errors
+        errors = np.concatenate(errors) if errors else np.zeros(0)
+        prediction = ({"median_m": float(np.median(errors)),
+                       "p95_m": float(np.percentile(errors, 95)), "reports": len(errors)}
+                      if len(errors) else {})
         return {
             "budget": plan.budget, "planned": plan.planned, "tick_hz": plan.tick_hz,
+            "command_hz": plan.command_hz, "commands": self.pacing.sent_count,
             "per_vehicle": {i: {"up": r.up, "down": r.down} for i, r in rates.items()},
             "median": {"up": median.up, "down": median.down} if rates else {},
+            "prediction": prediction,
         }

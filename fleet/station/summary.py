@@ -43,8 +43,12 @@ class Summary:
     bad_signatures: signed packets dropped for a wrong signature, a replayed or stale timestamp;
     unsigned_dropped: unsigned packets dropped because signing is required (fleet.link.signing).
     link: the radio's share per aircraft: "budget" and "planned" bytes/s both ways, "tick_hz"
-    the control rate flown, "per_vehicle" system id -> {"up", "down"} bytes/s of vehicle time
-    measured, "median" the same over the aircraft (fleet.link.budget, fleet.link.traffic).
+    the control rate flown, "command_hz" the most turn commands a second each aircraft may be
+    sent and "commands" how many were sent in all (fleet.link.pacing), "per_vehicle" system id
+    -> {"up", "down"} bytes/s of vehicle time measured, "median" the same over the aircraft
+    (fleet.link.budget, fleet.link.traffic), "prediction" how far each new position report
+    landed from the prediction from the one before: "median_m", "p95_m" and "reports"
+    (fleet.core.predict).
     """
 
     mission: str
@@ -114,6 +118,10 @@ class Summary:
                    else "no budget")
             out.append(f"link: {m['up']:.0f} B/s up, {m['down']:.0f} B/s down per aircraft "
                        f"(median; {cap}; control at {self.link['tick_hz']:.3g} Hz)")
+        if self.link.get("prediction"):
+            p = self.link["prediction"]
+            out.append(f"prediction between reports: {p['median_m']:.2f} m median, "
+                       f"{p['p95_m']:.2f} m p95 from each new report ({p['reports']} reports)")
         if self.unconfirmed:
             out.append(f"not confirmed in {self.end_mode}: "
                        + ", ".join(f"v{i} ({why})" for i, why in self.unconfirmed.items()))

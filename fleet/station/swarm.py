@@ -7,19 +7,29 @@ by the controller; REJOINING ones enter the sums once inside the formation
 pilot's (or failsafe's) switch out of GUIDED, a vehicle that stopped sending positions while it
 is heard (its streams are gone: a reboot, or a lost request) and a vehicle first heard after the
 start; the latter two go through admission again.
+
+The tick works on current states: each aircraft's last report carried forward to the tick
+(fleet.core.predict), turning as it was last commanded. It records itself in the tlogs
+(fleet.link.ticklog) before its commands, which go only to the aircraft the pacing finds due
+(fleet.link.pacing); and it measures how far each new report lands from the prediction made
+from the one before (`prediction`).
 """
 
 from __future__ import annotations
 
 import math
+import time
+from dataclasses import replace
 
 import numpy as np
 
 from fleet.core import formation
 from fleet.core.lock import LockWatch, break_lock
+from fleet.core.predict import PredictionError, carried
 from fleet.core.sensor import Sensor
 from fleet.link.protocol import FAILSAFE, ON_GROUND, STALE_AFTER, PlaneMode, mavlink_state_name
 from fleet.link.state import Telemetry
+from fleet.link.ticklog import TickLog
 from fleet.link.turns import Turns
 from fleet.records import ControlFrame, Event, EventKind
 from fleet.station.vehicle import FLYING, Phase
@@ -56,13 +66,33 @@ class Swarm:
         self.station, self.turns, self.sensor = station, turns, sensor
         self.lock = LockWatch()
         self._last_t: float | None = None
+        self.ticklog = TickLog(station.link)
+        self.prediction = PredictionError(horizon=STALE_AFTER)
+        self.errors: list[np.ndarray] = []  # m, each tick's new reports against the prediction
+        self.tick_errors = np.zeros(0)  # the last tick's
+
+    def _predict(self, snap: Telemetry, stamp_us: int, rate: float) -> Telemetry:
+        """`snap` carried to the tick at tlog time `stamp_us`; scores the new reports."""
+        omega = self.turns.pacing.omega[snap.ids]
+        states = self.station.link.states
+        t_reports = np.array([states[i].t_position for i in snap.ids.tolist()], dtype=float)
+        _, distance, _ = self.prediction.update(snap.ids, t_reports, snap.positions,
+                                                snap.velocities, snap.headings, omega)
+        self.tick_errors = distance
+        if len(distance):
+            self.errors.append(distance.astype(np.float32))
+        positions, headings = carried(snap.positions, snap.velocities, snap.headings, omega,
+                                      snap.stamps, stamp_us, rate, STALE_AFTER)
+        return replace(snap, positions=positions, headings=headings)
 
     def tick(self, now: float, t: float, wall: float) -> tuple[ControlFrame, list[Event], float]:
         """The control tick at link-clock time `now`, mission time `t` and wall time `wall`
         (s): sends the turn commands and returns the frame, the controller's events and the
         monotonic arrival time of the newest position used."""
         st = self.station
-        snap = st.link.telemetry()
+        stamp = time.time()  # the tick's tlog time: the reports' ages are measured to it
+        rate = st.link.clock.rate
+        snap = self._predict(st.link.telemetry(), int(stamp * 1e6), rate)
         members, joining = self._sort(snap, now)
         back = self._rejoin(snap, members, joining)
         values = self._readings(snap, members, now)
@@ -76,6 +106,7 @@ class Swarm:
         if len(ids):
             omega = np.concatenate([frame.omega, self._toward(snap, back, frame.centroid)])
             rejoining = np.arange(len(ids)) >= len(keep)
+            self.ticklog.write(stamp, t, now, rate, snap.ids[keep], snap.ids[back])
             self.turns.send(ids, omega, speeds=snap.speeds[np.concatenate([keep, back])],
                             t=now, rejoining=rejoining)
         period = 0.0 if self._last_t is None else t - self._last_t
