@@ -32,7 +32,8 @@ def test_a_disarmed_vehicle_and_one_in_a_failsafe_leave_the_swarm(tmp_path):
     for sysid, t in told.items():
         before = [c for c, m in turns if m.target_system == sysid and c < t]
         after = [c for c, m in turns if m.target_system == sysid and c > t + 0.5]
-        assert len(before) > 20 and after == [], (sysid, len(before), after[:3])
+        # paced (fleet.link.pacing): a held bank is refreshed every second, a new one sent at once
+        assert len(before) > 5 and after == [], (sysid, len(before), after[:3])
     seeking = run.manifest["summary"]["seeking"]
     assert seeking["3"] < seeking["1"] - 20 and seeking["4"] < seeking["1"] - 20, seeking
 
@@ -48,7 +49,8 @@ def test_a_vehicle_that_reports_it_has_landed_leaves_the_swarm(tmp_path):
     landed = min(t for t, m in packets(run, "EXTENDED_SYS_STATE")
                  if m.get_srcSystem() == 2 and m.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND)
     turns = [c for c, m in packets(run, "SET_ATTITUDE_TARGET") if m.target_system == 2]
-    assert len([c for c in turns if c < landed]) > 20, len(turns)
+    # Paced (fleet.link.pacing): a held bank is refreshed every second, a new one sent at once.
+    assert len([c for c in turns if c < landed]) > 5, len(turns)
     assert [c for c in turns if c > landed + 1.5] == []
     seeking = run.manifest["summary"]["seeking"]
     assert seeking["2"] < seeking["1"] - 20, seeking

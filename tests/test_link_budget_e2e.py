@@ -11,6 +11,8 @@ from e2e_util import MISSIONS, fleet_run, mission_copy
 from fakes_util import free_base_port
 from pymavlink import mavutil
 
+from fleet.link.ticklog import TICK_PAYLOAD
+
 pytestmark = pytest.mark.e2e
 ONE_FLIGHT = pytest.mark.xdist_group("default-run")  # conftest default_run, flown once
 
@@ -20,13 +22,15 @@ GCS = 255
 def traffic_per_vehicle_second(tlog) -> dict[int, tuple[float, float]]:
     """sysid -> (bytes/s from the aircraft, bytes/s to it), per second of the aircraft's own
     time (its GLOBAL_POSITION_INT time_boot_ms span). The station's heartbeat, which names no
-    target, is shared out evenly; a broadcast command (target 0) counts for every aircraft."""
+    target, is shared out evenly; a broadcast command (target 0) counts for every aircraft. The
+    station's tick records (fleet.link.ticklog) are in the tlog only, never on the wire."""
     conn = mavutil.mavlink_connection(str(tlog), dialect="ardupilotmega")
     up, down = defaultdict(int), defaultdict(int)
     shared = 0
     boot = defaultdict(list)
     while (msg := conn.recv_match()) is not None:
-        if msg.get_type() == "BAD_DATA":
+        if msg.get_type() == "BAD_DATA" or (msg.get_type() == "TUNNEL"
+                                            and msg.payload_type == TICK_PAYLOAD):
             continue
         size = len(msg.get_msgbuf())
         src = msg.get_srcSystem()
@@ -55,7 +59,10 @@ def test_the_default_mission_fits_1000_bytes_a_second_per_aircraft(default_run):
         # Today's default plan (positions at 20 Hz, ATTITUDE at 10 Hz, a command every tick)
         # costs about 1600 B/s; a 57600-baud radio moves about 5 kB/s shared by everything.
         assert up + down <= 1000.0, (sysid, up, down)
-        assert up > 200.0 and down > 100.0, (sysid, up, down)  # positions and commands flowed
+        # Positions and commands flowed: at least a held command refreshed every second and
+        # the station's heartbeat (51 + 21 B/s), paced (fleet.link.pacing) far below the 6.4
+        # commands a second the budget would carry.
+        assert up > 200.0 and 60.0 < down < 250.0, (sysid, up, down)
 
 
 @ONE_FLIGHT

@@ -47,17 +47,17 @@ def replayed(live, tmp_path_factory):
 
 def test_replay_matches_the_live_recording_tick_by_tick(live, replayed):
     proc, rec = replayed
-    mine, theirs = ticks(rec, f"{bp.COMMANDED}/recorded"), ticks(RrdRecording(live.folder /
-                                                                               "session.rrd"))
-    # Every tick that commanded vehicles sent one burst, so the k-th burst is the k-th such tick.
+    mine, theirs = ticks(rec), ticks(RrdRecording(live.folder / "session.rrd"))
+    # Every tick is recorded in the tlog (fleet.link.ticklog), so the k-th is the k-th tick.
     assert len(mine.times) == len(theirs.times) > 0.9 * live.manifest["summary"]["ticks"]
     for a, b, pa, pb in zip(mine.ids, theirs.ids, mine.positions, theirs.positions, strict=True):
         assert np.array_equal(a, b)
-        # The same packets through the same StateUpdater: equal up to the float32 of the .rrd.
+        # The same packets through the same StateUpdater, carried forward to the same tick
+        # stamp: equal up to the float32 of the .rrd.
         np.testing.assert_allclose(pa, pb, rtol=1e-6, atol=1e-3)
     assert np.array_equal(mine.slots, theirs.slots)
-    # Commands decoded from the sent bank angles (float32 quaternions) back into turn rates.
-    assert np.nanmax(np.abs(mine.omega - theirs.omega)) < 1e-4
+    # The law recomputed on those states gives the turn rates the station's law gave.
+    assert np.nanmax(np.abs(mine.omega - theirs.omega)) < 1e-6
     assert np.array_equal(np.isnan(mine.omega), np.isnan(theirs.omega))
     # Times: the station stamps each burst's time_boot_ms with its tick's time and t = 0 is the
     # first tick in both, so they agree to the millisecond resolution of time_boot_ms.
@@ -101,9 +101,11 @@ def test_recomputed_commands_equal_the_recorded_ones_with_the_same_mission(repla
 def test_a_halved_gain_halves_the_unsaturated_commands(live, replayed, tmp_path):
     proc = replay(live.folder / "session.tlog", tmp_path / "k.rrd", "--k-gamma", "0.25")
     assert proc.returncode == 0, proc.stderr
-    rec = RrdRecording(tmp_path / "k.rrd")
-    recorded = ticks(rec, f"{bp.COMMANDED}/recorded").omega
-    what_if = ticks(rec, f"{bp.COMMANDED}/recomputed").omega
+    # The law's turn rates (before the pacing holds some): the live run's, and the what-if's on
+    # the same carried states.
+    recorded = ticks(RrdRecording(live.folder / "session.rrd")).omega
+    what_if = ticks(RrdRecording(tmp_path / "k.rrd")).omega
+    assert recorded.shape == what_if.shape
     mission = load_mission(MISSION)
     limit = 9.80665 * math.tan(math.radians(mission.vehicles.roll_limit_deg)) / 15.0
     free = np.isfinite(recorded) & (np.abs(recorded) < limit - 1e-5)

@@ -11,6 +11,7 @@ from e2e_util import MISSIONS, fleet_run, fly_against_fakes, mission_copy
 from fakes_util import free_base_port
 from pymavlink import mavutil
 
+from fleet.link.pacing import REFRESH
 from fleet.link.turns import REJOINING_MARK
 from fleet.record.rrd import RrdRecording
 
@@ -64,9 +65,10 @@ def test_a_rebooted_vehicle_is_admitted_again_and_seeks_within_5_s(tmp_path):
     assert re.search(r"vehicle 3 (rebooted|stopped sending positions)", run.stderr)
     first, delay = back_in_the_swarm(run, 3, after=20.0)
     assert delay <= 5.0
-    # The control rate the link budget carries (6.4 Hz of the 10 asked at 1000 B/s).
-    rate = run.manifest["summary"]["link"]["tick_hz"]
-    assert command_rate(run, 3, first + delay, 10.0) >= 0.8 * rate
+    # Commanded again: paced (fleet.link.pacing), a held bank refreshed every second at least,
+    # at most the commands the link budget carries (6.4 Hz of the 10 asked at 1000 B/s).
+    rate = command_rate(run, 3, first + delay, 10.0)
+    assert 0.8 / REFRESH <= rate <= run.manifest["summary"]["link"]["command_hz"] * 1.1
     intervals = [t for t, m in packets(run, "COMMAND_LONG")
                  if m.target_system == 3 and m.command == 511 and t > first]
     assert intervals  # its streams were asked for again

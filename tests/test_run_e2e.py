@@ -79,11 +79,14 @@ def test_logged_positions_are_the_fakes_trajectories(default_run):
     rec = RrdRecording(default_run.folder / "session.rrd")
     _, positions = rec.points(bp.VEHICLES)
     _, ids = rec.class_ids(bp.VEHICLES)
+    # The recording holds where the law saw each vehicle: its last report carried forward to
+    # the tick (fleet.core.predict), within the prediction's own error of the reported track.
+    p95 = default_run.manifest["summary"]["link"]["prediction"]["p95_m"]
     for k in (1, 3, 5):
         logged = np.array([p[list(i).index(k)] for p, i in zip(positions, ids, strict=True)])
         track = tracks[k]
         gap = np.min(np.linalg.norm(logged[::25, None, :] - track[None, :, :], axis=2), axis=1)
-        assert gap.max() < 0.5  # metres: float32 storage and the degE7 grid
+        assert np.median(gap) < 0.5 and gap.max() < 2.0 + 2.0 * p95, (np.median(gap), gap.max())
     # And the fakes flew the swarm far from where they started.
     start = np.array([t[0] for t in tracks.values()])
     end = np.array([t[-1] for t in tracks.values()])

@@ -82,17 +82,17 @@ class TickLog:
     def __init__(self, link) -> None:
         self._mav = mavlink.MAVLink(None, srcSystem=GCS_SYSID, srcComponent=190)
         self._mav.robust_parsing = True
-        seen: dict[int, tuple[int, object]] = {}
-        for ep in link.endpoints:
+        seen: dict[int, tuple[int, int, object]] = {}
+        for ep in link.endpoints:  # a network's system ids are 1..max_sysid above its offset
             if ep.tlog is not None:
-                seen.setdefault(id(ep.tlog), (ep.id_offset, ep.tlog))
-        self._tlogs = sorted(seen.values(), key=lambda pair: pair[0])
+                seen.setdefault(id(ep.tlog), (ep.id_offset, ep.max_sysid, ep.tlog))
+        self._tlogs = sorted(seen.values(), key=lambda entry: entry[0])
 
     def write(self, stamp: float, t: float, now: float, rate: float, members: np.ndarray,
               back: np.ndarray) -> None:
         """Record the tick at tlog time `stamp` (s since the epoch) in every network's tlog."""
         members, back = np.asarray(members, dtype=int), np.asarray(back, dtype=int)
-        for offset, tlog in self._tlogs:
-            mine = members[(members > offset) & (members <= offset + 255)]
-            theirs = back[(back > offset) & (back <= offset + 255)]
+        for offset, size, tlog in self._tlogs:
+            mine = members[(members > offset) & (members <= offset + size)]
+            theirs = back[(back > offset) & (back <= offset + size)]
             tlog.write(encode(self._mav, t, now, rate, mine, theirs, offset), stamp)

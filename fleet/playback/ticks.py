@@ -17,7 +17,7 @@ from dataclasses import replace
 import numpy as np
 
 from fleet.core import formation
-from fleet.core.predict import carried
+from fleet.core.predict import PredictionError, carried
 from fleet.link import ticklog
 from fleet.link.network import MAX_FLEET_ID
 from fleet.link.protocol import STALE_AFTER
@@ -44,6 +44,7 @@ class RecordedTicks:
         self._stamp = 0  # its tlog stamp, microseconds
         self._commands: list = []  # (message, fleet id) sent in it
         self.omega = np.zeros(MAX_FLEET_ID)  # the turn rate each fleet id was last commanded
+        self.prediction = PredictionError(horizon=STALE_AFTER)  # as the station scores them
 
     @property
     def open(self) -> bool:
@@ -58,8 +59,8 @@ class RecordedTicks:
             self._tick, self._stamp = record, stamp
             return
         t = self._tick
-        self._tick = replace(t, members=np.concatenate([t.members, record.members]),
-                             back=np.concatenate([t.back, record.back]))
+        self._tick = replace(t, members=np.union1d(t.members, record.members),
+                             back=np.union1d(t.back, record.back))
 
     def command(self, msg, target: int) -> None:
         """A turn command sent to fleet id `target` in the open tick."""
@@ -80,6 +81,10 @@ class RecordedTicks:
         if not members and not back:
             return
         snap = telemetry(members + back, now)
+        t_reports = np.array([s.t_position for s in members + back], dtype=float)
+        _, errors, _ = self.prediction.update(snap.ids, t_reports, snap.positions,
+                                              snap.velocities, snap.headings,
+                                              self.omega[snap.ids])
         positions, headings = carried(snap.positions, snap.velocities, snap.headings,
                                       self.omega[snap.ids], snap.stamps, stamp, record.rate,
                                       STALE_AFTER)
@@ -104,6 +109,7 @@ class RecordedTicks:
         if rp.recompute is not None:
             frame = self._recompute(frame, snap, n, record.now)
         rp.recorder.log_frame(frame)
+        rp.recorder.log_prediction(record.t, errors)
         rp.recorder.log_commanded(record.t, snap.ids[part], self.omega[snap.ids[part]],
                                   label="recorded")
         rp.tick_links(now)

@@ -33,6 +33,7 @@ SPREAD = "map/spread"  # a circle of radius D = max |r_i - r_c| around the centr
 ALIVE = "series/links/alive"
 ALIVE_BY_NETWORK = "series/links/networks"  # aircraft alive on each network
 COMMANDED = "series/commanded"
+PREDICTION = "series/prediction_error"  # m, median and p90 of the tick's new reports
 EVENTS = "events"
 
 VEHICLE_TIME = "vehicle_time"
@@ -81,6 +82,7 @@ def default_blueprint(
         per_vehicle(OMEGA, OMEGA_BAND, "omega_i commanded (rad/s)"),
         series(ALIVE_BY_NETWORK, "aircraft alive per network") if networks
         else series(ALIVE, "link alive"),
+        series(PREDICTION, "prediction error of new reports (m): median, p90"),
     ]
     if with_commanded:
         plots.append(series(COMMANDED, "omega: recorded vs recomputed (rad/s)"))

@@ -121,6 +121,8 @@ def log_styles(s: rr.RecordingStream, networks=()) -> None:
                                                          colors=[(255, 255, 255)]), static=True)
         s.log(bp.SPREAD, rr.Ellipses2D.from_fields(colors=[(255, 255, 255)], line_radii=ui(1.0)),
               static=True)
+    s.log(bp.PREDICTION, rr.SeriesLines(names=["median", "p90"],
+                                        colors=[(255, 255, 255), (120, 120, 200)]), static=True)
     s.log(bp.VEHICLES, rr.Points2D.from_fields(radii=ui(5.0)), static=True)
     s.log(bp.TRAILS, rr.Points2D.from_fields(radii=ui(1.0), show_labels=False), static=True)
     s.log(bp.HEADINGS, rr.Arrows2D.from_fields(radii=ui(1.5), show_labels=False), static=True)

@@ -308,6 +308,7 @@ class Station:
         self._emit([e.at(e.t_vehicle + self._t0) for e in events])
         if self.recorder is not None:
             self.recorder.log_frame(frame)
+            self.recorder.log_prediction(t, self.swarm.tick_errors)
             if self.recorder.links_due(t):
                 states = [self.link.states[i] for i in self.link.ids(alive_only=False)]
                 self.recorder.log_links(link_frame(states, t))

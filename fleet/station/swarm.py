@@ -72,18 +72,24 @@ class Swarm:
         self.tick_errors = np.zeros(0)  # the last tick's
 
     def _predict(self, snap: Telemetry, stamp_us: int, rate: float) -> Telemetry:
-        """`snap` carried to the tick at tlog time `stamp_us`; scores the new reports."""
-        omega = self.turns.pacing.omega[snap.ids]
+        """`snap` carried to the tick at tlog time `stamp_us` (fleet.core.predict)."""
+        positions, headings = carried(snap.positions, snap.velocities, snap.headings,
+                                      self.turns.pacing.omega[snap.ids], snap.stamps, stamp_us,
+                                      rate, STALE_AFTER)
+        return replace(snap, positions=positions, headings=headings)
+
+    def _score(self, snap: Telemetry, flying: np.ndarray) -> None:
+        """How far the new reports of the vehicles `flying` (indices into the reported `snap`)
+        land from their predictions; a replay scores the same vehicles of each tick."""
+        ids = snap.ids[flying]
         states = self.station.link.states
-        t_reports = np.array([states[i].t_position for i in snap.ids.tolist()], dtype=float)
-        _, distance, _ = self.prediction.update(snap.ids, t_reports, snap.positions,
-                                                snap.velocities, snap.headings, omega)
+        t_reports = np.array([states[i].t_position for i in ids.tolist()], dtype=float)
+        _, distance, _ = self.prediction.update(
+            ids, t_reports, snap.positions[flying], snap.velocities[flying],
+            snap.headings[flying], self.turns.pacing.omega[ids])
         self.tick_errors = distance
         if len(distance):
             self.errors.append(distance.astype(np.float32))
-        positions, headings = carried(snap.positions, snap.velocities, snap.headings, omega,
-                                      snap.stamps, stamp_us, rate, STALE_AFTER)
-        return replace(snap, positions=positions, headings=headings)
 
     def tick(self, now: float, t: float, wall: float) -> tuple[ControlFrame, list[Event], float]:
         """The control tick at link-clock time `now`, mission time `t` and wall time `wall`
@@ -92,7 +98,8 @@ class Swarm:
         st = self.station
         stamp = time.time()  # the tick's tlog time: the reports' ages are measured to it
         rate = st.link.clock.rate
-        snap = self._predict(st.link.telemetry(), int(stamp * 1e6), rate)
+        reported = st.link.telemetry()
+        snap = self._predict(reported, int(stamp * 1e6), rate)
         members, joining = self._sort(snap, now)
         back = self._rejoin(snap, members, joining)
         values = self._readings(snap, members, now)
@@ -103,6 +110,7 @@ class Swarm:
             snap.altitudes[keep], values[usable])
         self._watch_lock(frame)
         ids = np.concatenate([snap.ids[keep], snap.ids[back]])
+        self._score(reported, np.concatenate([keep, back]))
         if len(ids):
             omega = np.concatenate([frame.omega, self._toward(snap, back, frame.centroid)])
             rejoining = np.arange(len(ids)) >= len(keep)
