@@ -209,14 +209,15 @@ def pin(fakes_pid: int) -> set[int]:
 
 
 def fly(n: int, seconds: float, recorder: bool, pinned: bool = False, signed: bool = False,
-        budget: float = 1000.0, network_size: int = 250) -> Figures:
+        budget: float = 1000.0, network_size: int = 250, rate: float = RATE_HZ) -> Figures:
     """Fly one mission with n fakes for `seconds` of vehicle time; measure it. `pinned` keeps
     the fakes and the station on different CPUs (see --pin); `signed` signs the link; `budget`
-    B/s per aircraft (0: none); `network_size` aircraft a MAVLink network."""
+    B/s per aircraft (0: none); `network_size` aircraft a MAVLink network; `rate` control
+    ticks a second."""
     base = free_base_port(n)
     key = os.urandom(32) if signed else None
     with tempfile.TemporaryDirectory(prefix="station-scale-") as tmp:
-        text = MISSION.format(n=n, seconds=seconds, rate=RATE_HZ, port=base,
+        text = MISSION.format(n=n, seconds=seconds, rate=rate, port=base,
                               radius=max(50.0, 10.0 * math.sqrt(n)), budget=budget,
                               network_size=network_size, step=min(2.0, 400.0 / n))
         if key is not None:
@@ -287,7 +288,7 @@ def median(flights: list[Figures]) -> Figures:
 
 
 def table(rows: list[Figures], spreads: list[tuple[float, float]], seconds: float, runs: int,
-          recorder: bool, pinned: bool, budget: float) -> str:
+          recorder: bool, pinned: bool, budget: float, rate: float = RATE_HZ) -> str:
     head = ("| N | budget B/s | control Hz | processing p50 / p99 ms | telemetry-to-command "
             "p50 / p99 ms | packets in /s | B/s up / down per aircraft | station CPU s/s "
             "| ms CPU per vehicle-s | bare pymavlink CPU s/s | ratio | ratio min-max "
@@ -301,8 +302,8 @@ def table(rows: list[Figures], spreads: list[tuple[float, float]], seconds: floa
             f"{r.bare:.3f} | {r.cpu / r.bare:.2f} | {lo:.2f}-{hi:.2f} | {r.load:.2f} |"
         )
     note = (f"\nMedians of {runs} flight(s) of {seconds:g} s vehicle time per size, fakes at "
-            f"speed-up 1 in one process per network, control asked at {RATE_HZ:g} Hz (the "
-            f"budget carries the rate in the column), tlog on, Rerun "
+            f"speed-up 1 in one process per network, control at {rate:g} Hz (on predicted "
+            f"states; the budget paces the turn commands), tlog on, Rerun "
             f"recorder {'on' if recorder else 'off'}; {os.cpu_count()} CPUs"
             f"{', fakes and station pinned to different CPUs' if pinned else ''}. Bare pymavlink = "
             "parse every received packet + encode the SET_ATTITUDE_TARGET and HEARTBEAT "
@@ -319,6 +320,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--network-size", type=int, default=250,
                     help="aircraft a MAVLink network (one fakes process each)")
     ap.add_argument("--seconds", type=float, default=20.0, help="flight, s of vehicle time")
+    ap.add_argument("--rate", type=float, default=RATE_HZ,
+                    help="control ticks a second (the default mission asks 10)")
     ap.add_argument("--runs", type=int, default=2, help="repetitions per size")
     ap.add_argument("--recorder", action="store_true", help="also log to a Rerun recording")
     ap.add_argument("--signed", action="store_true",
@@ -332,7 +335,7 @@ def main(argv: list[str] | None = None) -> int:
         flights = []
         for k in range(args.runs):
             f = fly(n, args.seconds, args.recorder, args.pin, args.signed, args.budget,
-                    args.network_size)
+                    args.network_size, args.rate)
             flights.append(f)
             print(f"N={n} run {k + 1}: {f.hz:.1f} Hz, processing p50/p99 {f.proc_p50:.2f}/"
                   f"{f.proc_p99:.2f} ms, telemetry-to-command {f.t2c_p50:.1f}/{f.t2c_p99:.1f} ms, "
@@ -346,7 +349,8 @@ def main(argv: list[str] | None = None) -> int:
         ratios = [f.cpu / f.bare for f in flights]
         spreads.append((min(ratios), max(ratios)))
     print()
-    print(table(rows, spreads, args.seconds, args.runs, args.recorder, args.pin, args.budget))
+    print(table(rows, spreads, args.seconds, args.runs, args.recorder, args.pin, args.budget,
+                args.rate))
     return 0
 
 
