@@ -1,0 +1,98 @@
+"""The distributed estimator (fleet.core.consensus): every robot's own m_d by consensus with the
+robots it hears, against the central law's on the same swarms. Pure math, no I/O."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fleet.core import seeking
+from fleet.core.consensus import CommsConfig, ConsensusEstimator, graph, parts
+
+SOURCE = np.array([600.0, 400.0])
+
+
+def swarms(s=6, n=20, spread=100.0, seed=3):
+    rng = np.random.default_rng(seed)
+    positions = rng.normal(0.0, spread, (s, n, 2))
+    values = np.exp(-np.sum((positions - SOURCE) ** 2, axis=-1) / (2 * 500.0 ** 2))
+    return positions, values, np.ones((s, n), dtype=bool)
+
+
+def central(positions, values, active=None):
+    l_hat = seeking.ascending_direction(positions, values, None if active is None else
+                                        active.astype(float))
+    return l_hat / np.linalg.norm(l_hat, axis=-1, keepdims=True)
+
+
+def worst_angle(m_d, reference, active):
+    cos = np.clip(np.einsum("sni,si->sn", m_d, reference), -1.0, 1.0)
+    return float(np.degrees(np.arccos(cos[active])).max())
+
+
+def test_everyone_hearing_everyone_agrees_with_the_central_law_at_once():
+    positions, values, active = swarms()
+    est = ConsensusEstimator(CommsConfig(model="all", rounds=50))
+    m_d = est.tick(positions, values, active)
+    assert worst_angle(m_d, central(positions, values), active) < 1.0
+    np.testing.assert_allclose(est.centroid, np.broadcast_to(
+        positions.mean(axis=1)[:, None, :], est.centroid.shape), atol=1e-6)
+
+
+def test_a_connected_range_graph_converges_over_the_ticks_with_warm_starts():
+    positions, values, active = swarms(n=30, spread=80.0)
+    cfg = CommsConfig(model="range", range=200.0, rounds=20)
+    assert (parts(graph(positions, active, cfg), active).max(axis=1) == 0).all()  # connected
+    est = ConsensusEstimator(cfg)
+    angles = []
+    for _ in range(15):
+        angles.append(worst_angle(est.tick(positions, values, active),
+                                  central(positions, values), active))
+    assert angles[-1] < 1.0 and angles[-1] < angles[0]
+
+
+def test_lost_messages_keep_the_average_and_still_converge():
+    positions, values, active = swarms(n=25, spread=60.0)
+    est = ConsensusEstimator(CommsConfig(model="knn", k=5, rounds=20, loss=0.2),
+                             np.random.default_rng(7))
+    for _ in range(30):
+        m_d = est.tick(positions, values, active)
+    # the centroid estimates average to the true centroid: a lost exchange is skipped both ways
+    np.testing.assert_allclose(est.centroid.mean(axis=1), positions.mean(axis=1), atol=1e-6)
+    assert worst_angle(m_d, central(positions, values), active) < 2.0
+
+
+def test_a_split_swarm_seeks_as_two_each_on_its_own_readings():
+    rng = np.random.default_rng(5)
+    left = rng.normal([-1000.0, 0.0], 40.0, (10, 2))
+    right = rng.normal([1000.0, 0.0], 40.0, (10, 2))
+    positions = np.concatenate([left, right])[None]
+    values = np.exp(-np.sum((positions - SOURCE) ** 2, axis=-1) / (2 * 800.0 ** 2))
+    active = np.ones((1, 20), dtype=bool)
+    cfg = CommsConfig(model="range", range=300.0, rounds=50)
+    labels = parts(graph(positions, active, cfg), active)
+    assert sorted(set(labels[0].tolist())) == [0, 1]
+    est = ConsensusEstimator(cfg)
+    for _ in range(5):
+        m_d = est.tick(positions, values, active)
+    for part in (0, 1):
+        mine = (labels == part)
+        ref = central(positions[:, mine[0]], values[:, mine[0]])
+        assert worst_angle(m_d[:, mine[0]], ref, np.ones((1, mine.sum()), dtype=bool)) < 1.0
+
+
+def test_an_inactive_robot_has_no_estimate_and_is_heard_by_no_one():
+    positions, values, active = swarms(s=1, n=10)
+    active[0, 3] = False
+    adjacency = graph(positions, active, CommsConfig())
+    assert not adjacency[0, 3].any() and not adjacency[0, :, 3].any()
+    m_d = ConsensusEstimator(CommsConfig(rounds=50)).tick(positions, values, active)
+    assert np.isnan(m_d[0, 3]).all()
+    assert worst_angle(m_d, central(positions, values, active), active) < 1.0
+
+
+@pytest.mark.parametrize("kwargs", [{"model": "mesh"}, {"range": 0.0}, {"rounds": 0},
+                                    {"loss": 1.0}, {"step": 1.5}])
+def test_bad_settings_are_refused_naming_them(kwargs):
+    with pytest.raises(ValueError, match="comms"):
+        CommsConfig(**kwargs)
