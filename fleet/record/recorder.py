@@ -327,12 +327,11 @@ class Recorder:
         self._maybe_flush()
 
     def log_prediction(self, t_vehicle: float, distances: np.ndarray) -> None:
-        """Log how far the tick's new position reports landed from their predictions
-        (fleet.core.predict), metres: their median and p90 under series/prediction_error."""
-        if not len(distances):
-            return
-        at = self._times(t_vehicle)
-        self._emit(at, bp.PREDICTION, (SCALARS,), np.percentile(distances, (50.0, 90.0)))
+        """The median and p90 (m) of how far the tick's new reports landed from their
+        predictions (fleet.core.predict), under series/prediction_error."""
+        if len(distances):
+            self._emit(self._times(t_vehicle), bp.PREDICTION, (SCALARS,),
+                       np.percentile(distances, (50.0, 90.0)))
 
     def log_commanded(
         self, t_vehicle: float, ids: np.ndarray, omega: np.ndarray, label: str = "recorded"
