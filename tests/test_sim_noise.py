@@ -93,7 +93,8 @@ def test_the_cli_takes_the_noise_and_writes_it_down(tmp_path):
     assert "reading noise std 0.01" in proc.stdout and "filter kalman" in proc.stdout
     summary = json.loads((tmp_path / "o" / "summary.json").read_text())
     assert summary["sampled"] == {"rate_hz": 10.0, "noise_std": 0.01, "heading_noise_deg": 5.0,
-                                  "filter": "kalman", "search": "square", "noise_seed": 0}
+                                  "filter": "kalman", "search": "square", "noise_seed": 0,
+                                  "estimation": "central", "comms": None}
     bad = fleet("sim", str(PAPER), "--noise-std", "-1", "--no-plots", cwd=tmp_path)
     assert bad.returncode != 0 and "--noise-std must be >= 0, got -1" in bad.stderr
     assert "Traceback" not in bad.stderr

@@ -61,7 +61,8 @@ def experiment_for(mission: Mission | None = None, *, swarms: int | None = None,
                    heading_noise_deg: float | None = None, filter: str | None = None,
                    search: str | None = None, sampled: bool | None = None,
                    integrator: str | None = None, rtol: float | None = None,
-                   gradient: str | None = None, out: Path | None = None) -> ex.Experiment:
+                   gradient: str | None = None, out: Path | None = None,
+                   comms=None) -> ex.Experiment:
     """The experiment of `mission`'s [field], [control], [run] and [sim] (default: the paper's
     Gaussian of std 10), each keyword overriding its value (k_gamma 1/s, speed m/s, duration
     and dt s, epsilons m, heading "wrapped" or "augmented", feed_forward "none", "estimate"
@@ -71,7 +72,8 @@ def experiment_for(mission: Mission | None = None, *, swarms: int | None = None,
     rtol, for the continuous law; gradient "paper" or "curvature", how L_hat is formed).
     `initial`: the swarms to fly, an .npz file (fleet.sim.initial: its field, when it has one,
     replaces the mission's) or (positions (S, N, 2) m, headings (S, N) rad); their count and
-    size replace swarms and [sim] robots. FleetError on a bad value."""
+    size replace swarms and [sim] robots. `comms` (a fleet.core.consensus.CommsConfig): each
+    unicycle its own m_d by consensus, on the sampled law. FleetError on a bad value."""
     mission = PAPER if mission is None else mission
     start, start_file = None, None
     if initial is not None:
@@ -89,7 +91,8 @@ def experiment_for(mission: Mission | None = None, *, swarms: int | None = None,
         _positive("--epsilon", e)
     rate = control.max_turn_rate
     stamp = time.strftime("%Y%m%d-%H%M%S")
-    law = _sampled_law(mission, noise_std, heading_noise_deg, filter, search, sampled, gradient)
+    law = _sampled_law(mission, noise_std, heading_noise_deg, filter, search,
+                       True if comms is not None else sampled, gradient, comms)
     _continuous_only(law, heading, feed, outages)
     method = _integrator(mission, integrator, feed)
     return ex.Experiment(
@@ -187,7 +190,7 @@ def _continuous_only(law, heading: str, feed: str, outages) -> None:
 
 
 def _sampled_law(mission: Mission, noise_std, heading_noise_deg, filter, search, sampled,
-                 gradient: str = "paper"):
+                 gradient: str = "paper", comms=None):
     """The sampled law (fleet.sim.sampled) of `mission` with the overrides, or None when the
     unicycles fly the continuous law (no noise, filter, search nor `sampled`). Its guidance is
     the station's (fleet.mission.layers.guidance_settings); the sampled law flies it at the
@@ -216,7 +219,12 @@ def _sampled_law(mission: Mission, noise_std, heading_noise_deg, filter, search,
     guidance = guidance_settings(mission, noise_std=float(noise),
                                  heading_noise=math.radians(turn), filter=kind, search=pattern,
                                  gradient=gradient)
-    return SampledLaw(tick=1.0 / control.rate_hz, guidance=guidance, seed=mission.sensor.seed)
+    if comms is not None and (kind != "none" or pattern != "none" or turn > 0
+                              or gradient != "paper"):
+        raise FleetError("estimation consensus flies each robot's own m_d: it takes no filter, "
+                         "search, heading noise or curvature gradient")
+    return SampledLaw(tick=1.0 / control.rate_hz, guidance=guidance, seed=mission.sensor.seed,
+                      comms=comms)
 
 
 def _with_initial(mission: Mission, initial) -> tuple[Mission, tuple, str | None]:

@@ -83,6 +83,21 @@ def _sensor_flags(parser: argparse.ArgumentParser) -> None:
                         "an expanding square (square)")
     parser.add_argument("--sampled", action="store_true", default=None,
                         help="the sampled law even without noise, filter or search")
+    parser.add_argument("--estimation", choices=("central", "consensus"), default="central",
+                        help="one m_d from every robot's reading (central, the paper's) or "
+                        "each robot its own by consensus with the robots it hears (consensus; "
+                        "the sampled law)")
+    parser.add_argument("--comms-model", choices=("all", "range", "knn"), default="all",
+                        help="who hears whom under consensus: everyone, within --comms-range, "
+                        "or the --k nearest")
+    parser.add_argument("--comms-range", type=float, default=float("inf"), metavar="M",
+                        help="metres a robot hears others within (--comms-model range)")
+    parser.add_argument("--k", type=int, default=6, help="neighbours each robot hears "
+                        "(--comms-model knn)")
+    parser.add_argument("--rounds", type=int, default=20,
+                        help="consensus rounds per control tick")
+    parser.add_argument("--comms-loss", type=float, default=0.0, metavar="P",
+                        help="the chance a message between two robots is lost, per round")
     parser.add_argument("--compare", action="store_true",
                         help="also fly the baselines of what this run adds: the same swarms "
                         "without the feed-forward, and at 0-2 times the noise with the raw and "
@@ -110,7 +125,22 @@ def experiment(args: argparse.Namespace):
         feed_forward=args.feed_forward, initial=args.initial, out=args.out,
         noise_std=args.noise_std, heading_noise_deg=args.heading_noise, filter=args.filter,
         search=args.search, sampled=args.sampled, integrator=args.integrator, rtol=args.rtol,
-        gradient=args.gradient)
+        gradient=args.gradient, comms=_comms(args))
+
+
+def _comms(args: argparse.Namespace):
+    """The consensus settings of the flags, or None for the central law; FleetError on a bad
+    value."""
+    if args.estimation == "central":
+        return None
+    from fleet.core.consensus import CommsConfig
+
+    try:
+        return CommsConfig(model=args.comms_model, range=args.comms_range, k=args.k,
+                           rounds=args.rounds, loss=args.comms_loss)
+    except ValueError as exc:
+        raise FleetError(f"{exc} (--comms-model, --comms-range, --k, --rounds, --comms-loss)"
+                         ) from None
 
 
 def handler(args: argparse.Namespace) -> int:

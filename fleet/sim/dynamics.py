@@ -97,6 +97,7 @@ class SimResult:
     positions: (R, T, N, 2) metres, every robot of the swarms in `record` (R of them).
     record: indices of the swarms in `positions`.
     final_positions (S, N, 2) metres, final_headings (S, N) radians (None for free dynamics).
+    worst_angle: (S,) rad, largest angle of an own m_d^i to the central m_d (consensus only).
     """
 
     stats: SwarmStats
@@ -106,6 +107,7 @@ class SimResult:
     record: np.ndarray
     final_positions: np.ndarray
     final_headings: np.ndarray | None
+    worst_angle: np.ndarray | None = None
 
 
 def _unicycle_rhs(field, dyn: UnicycleDynamics, pos, alpha, theta, bias=None, seen=None):

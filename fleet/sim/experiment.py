@@ -97,6 +97,11 @@ def run(exp: Experiment) -> tuple[dict, dict, np.ndarray, np.ndarray]:
         results[dyn] = res
         summaries[dyn] = summarize(res.stats, exp.speed if dyn == "unicycle" else None)
         summaries[dyn]["seconds"] = round(time.perf_counter() - started, 2)
+        if res.worst_angle is not None:
+            worst = np.degrees(res.worst_angle)
+            summaries[dyn]["consensus"] = {"worst_angle_deg": {
+                "median": float(np.median(worst)), "p90": float(np.percentile(worst, 90)),
+                "max": float(worst.max())}}
         if searching is not None:
             summaries[dyn]["searching"] = {"mean": float(searching.mean()),
                                            "median": float(np.median(searching))}
@@ -175,9 +180,23 @@ def integrator_text(exp: Experiment) -> str:
 def law_text(law: SampledLaw) -> str:
     """One phrase naming the sampled law: its rate, noise, filter and search."""
     g = law.guidance
+    c = law.comms
+    if c is not None:
+        heard = {"all": "everyone", "range": f"within {c.range:g} m",
+                 "knn": f"the {c.k} nearest"}[c.model]
+        return (f"unicycles sampled at {1 / law.tick:g} Hz, reading noise std {g.noise_std:g}, "
+                f"each its own m_d by consensus with {heard}, {c.rounds} rounds a tick, "
+                f"{c.loss:.0%} of messages lost, {'warm' if c.warm else 'cold'} starts")
     return (f"unicycles sampled at {1 / law.tick:g} Hz, reading noise std {g.noise_std:g}, "
             f"L_hat turned by up to {np.degrees(g.heading_noise):g} deg, filter {g.filter}, "
             f"search {g.search}")
+
+
+def _comms(comms) -> dict:
+    """The consensus settings for JSON (an unlimited range is null, as JSON has no infinity)."""
+    out = dict(vars(comms))
+    out["range"] = None if np.isinf(comms.range) else comms.range
+    return out
 
 
 def summary(exp: Experiment, summaries: dict, figures: list[Path],
@@ -210,7 +229,9 @@ def summary(exp: Experiment, summaries: dict, figures: list[Path],
             "rate_hz": 1 / exp.law.tick, "noise_std": exp.law.guidance.noise_std,
             "heading_noise_deg": float(np.degrees(exp.law.guidance.heading_noise)),
             "filter": exp.law.guidance.filter, "search": exp.law.guidance.search,
-            "noise_seed": exp.law.seed},
+            "noise_seed": exp.law.seed,
+            "estimation": "central" if exp.law.comms is None else "consensus",
+            "comms": None if exp.law.comms is None else _comms(exp.law.comms)},
         "dynamics": summaries,
         "figures": [p.name for p in figures],
         "per_swarm": {dyn: per_swarm(res.stats, None if dyn == "free" else exp.speed)

@@ -15,6 +15,11 @@ Here every tick of `tick` seconds, for S swarms at once:
 5. every unicycle flies the exact arc of its constant turn rate for the tick (no integration
    error: positions and headings are the closed form of eq. 2 under a constant omega).
 
+With `comms` (fleet.core.consensus) there is no central L_hat: steps 2-3 are each robot's own
+m_d^i by consensus with the robots it hears, and omega_i = -k_gamma delta_i steers toward it (no
+filter, search or feed-forward). The central m_d is still formed, to measure how far the robots'
+own directions are from it (`worst_angle`).
+
 The statistics are fleet.sim.stats', the same as `simulate`'s. Noise comes from a seeded
 generator, so a run is reproducible.
 """
@@ -27,7 +32,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fleet.angles import wrap_pi
 from fleet.core import feedforward, seeking
+from fleet.core.consensus import CommsConfig, ConsensusEstimator
 from fleet.core.guidance import Guidance, GuidanceConfig
 from fleet.sim.dynamics import SimResult, UnicycleDynamics, step_count, swarm_major
 from fleet.sim.stats import Tracker
@@ -37,11 +44,14 @@ from fleet.sim.stats import Tracker
 class SampledLaw:
     """The sensor and the law at each tick. tick: seconds between ticks. guidance: noise,
     filter and search (fleet.core.guidance; its speed and k_gamma are the dynamics'). seed:
-    of the noise."""
+    of the noise. comms: each robot its own m_d by consensus (fleet.core.consensus), or None
+    for the central law. settle: seconds after which `worst_angle` is measured."""
 
     tick: float = 0.1
     guidance: GuidanceConfig = GuidanceConfig()
     seed: int = 0
+    comms: CommsConfig | None = None
+    settle: float = 1.0
 
 
 def arc(pos: np.ndarray, alpha: np.ndarray, omega: np.ndarray, speed: float, h: float):
@@ -82,6 +92,10 @@ class _Law:
         self.m_d = np.tile([1.0, 0.0], (s, 1))
         self.first = True
         self.searching = np.zeros(s)  # ticks spent searching, per swarm
+        self.consensus = (None if law.comms is None else
+                          ConsensusEstimator(law.comms, np.random.default_rng(law.seed + 1)))
+        self.worst_angle = np.zeros(s)  # rad, largest angle of any m_d^i to the central m_d
+        self.ticks = 0
 
     def omega(self, pos: np.ndarray, alpha: np.ndarray) -> np.ndarray:
         """The turn rates (S, N) rad/s of this tick."""
@@ -89,6 +103,8 @@ class _Law:
         values = self.field.value(pos)
         if cfg.noise_std > 0:
             values = values + self.rng.normal(0.0, cfg.noise_std, values.shape)
+        if self.consensus is not None:
+            return self._distributed(pos, alpha, values)
         l_hat = _turned(seeking.ascending_direction(pos, values, gradient=cfg.gradient),
                         cfg.heading_noise, self.rng)
         if self.first:  # the first direction: no previous one to hold
@@ -104,6 +120,19 @@ class _Law:
             weight = feedforward.trust(g.l_hat, g.noise, g.valid)
             feed = self.turn.update(g.m_d, g.valid, self.h, weight)
         return seeking.turn_rate(delta, self.dyn.k_gamma, self.dyn.max_rate, feed)
+
+
+    def _distributed(self, pos: np.ndarray, alpha: np.ndarray, values: np.ndarray
+                     ) -> np.ndarray:
+        """Each robot's turn toward its own m_d^i (fleet.core.consensus)."""
+        self.ticks += 1
+        own = self.consensus.tick(pos, values, np.ones(values.shape, dtype=bool))
+        central, _ = seeking.guiding_direction(seeking.ascending_direction(pos, values))
+        if self.ticks * self.h > self.law.settle:
+            cos = np.clip(np.einsum("sni,si->sn", own, central), -1.0, 1.0)
+            self.worst_angle = np.fmax(self.worst_angle, np.arccos(cos).max(axis=-1))
+        delta = wrap_pi(alpha - np.arctan2(own[..., 1], own[..., 0]))
+        return seeking.turn_rate(np.nan_to_num(delta), self.dyn.k_gamma, self.dyn.max_rate)
 
 
 def simulate_sampled(field, positions: np.ndarray, headings: np.ndarray, dyn: UnicycleDynamics,
@@ -141,5 +170,6 @@ def simulate_sampled(field, positions: np.ndarray, headings: np.ndarray, dyn: Un
             robots.append(pos[rec])
     result = SimResult(stats=tracker.result(), times=np.array(times),
                        centroids=np.stack(cents, axis=1), positions=np.stack(robots, axis=1),
-                       record=rec, final_positions=pos, final_headings=alpha)
+                       record=rec, final_positions=pos, final_headings=alpha,
+                       worst_angle=None if control.consensus is None else control.worst_angle)
     return result, control.searching / steps
