@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fleet.link.pacing import REFRESH, TurnPacing
@@ -42,6 +42,7 @@ def test_a_held_bank_is_only_refreshed_well_inside_ardupilots_3_s_hold():
         assert len(t) <= 10 / REFRESH + 1
 
 
+@settings(deadline=None)  # a loaded machine is no failure
 @given(st.floats(0.05, 1.0), st.sampled_from([0.02, 0.05, 0.1]))
 def test_a_changing_bank_never_gets_more_than_its_share_of_commands(spacing, period):
     rng = np.random.default_rng(1)

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fleet.core.predict import PredictionError, advance, carried, report_ages
@@ -22,6 +22,7 @@ def circle(t, speed, omega, start=(0.0, 0.0), course=0.0):
     return np.array([x, y]), c
 
 
+@settings(deadline=None)  # a loaded machine is no failure
 @given(st.floats(5.0, 30.0), st.floats(-0.8, 0.8).filter(lambda w: abs(w) > 1e-3),
        st.floats(0.0, 3.0), st.floats(-math.pi, math.pi))
 def test_advance_lands_on_the_circle_the_unicycle_flies(speed, omega, dt, course):

@@ -4,6 +4,7 @@ issue 22): with everyone in range and enough rounds it is the central law; the f
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -11,6 +12,8 @@ from e2e_util import MISSIONS, fleet
 
 import fleet as api
 from fleet.core.consensus import CommsConfig
+from fleet.errors import MissionError
+from fleet.mission.check import parse_mission
 
 PAPER = MISSIONS / "paper-sim.toml"
 
@@ -51,3 +54,24 @@ def test_the_flags_reach_the_simulator_and_a_bad_one_is_one_line(tmp_path):
                 "--no-plots", cwd=tmp_path)
     assert bad.returncode == 2 and "comms loss 1.5" in bad.stderr
     assert len(bad.stderr.strip().splitlines()) == 1 and "Traceback" not in bad.stderr
+
+
+def test_a_mission_asks_for_consensus_with_its_comms_table_and_the_flags_override_it():
+    mission = api.load_mission(PAPER).replace(
+        {"control.estimation": "consensus", "comms.model": "range", "comms.range": 3.0,
+         "comms.rounds": 8, "sim.dynamics": "unicycle"})
+    run = api.simulate(mission, swarms=3, duration=5.0)
+    assert run.experiment.law.comms.model == "range" and run.experiment.law.comms.range == 3.0
+    assert "consensus" in run.summaries["unicycle"]
+    central = api.simulate(mission, swarms=3, duration=5.0, comms=False)
+    assert central.experiment.law is None or central.experiment.law.comms is None
+
+
+@pytest.mark.parametrize(("extra", "message"), [
+    ('[comms]\nmodel = "range"\n', "[comms] range: model 'range' needs the metres"),
+    ('[comms]\nloss = 1.0\n', "[comms] loss"),
+    ('[control]\nestimation = "consensus"\nfilter = "kalman"\n', "takes no filter or search"),
+])
+def test_a_bad_comms_table_is_one_line_naming_the_key(extra, message):
+    with pytest.raises(MissionError, match=re.escape(message)):
+        parse_mission('[field]\nkind = "gaussian"\nstd = 10.0\n' + extra)

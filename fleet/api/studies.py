@@ -73,7 +73,8 @@ def experiment_for(mission: Mission | None = None, *, swarms: int | None = None,
     `initial`: the swarms to fly, an .npz file (fleet.sim.initial: its field, when it has one,
     replaces the mission's) or (positions (S, N, 2) m, headings (S, N) rad); their count and
     size replace swarms and [sim] robots. `comms` (a fleet.core.consensus.CommsConfig): each
-    unicycle its own m_d by consensus, on the sampled law. FleetError on a bad value."""
+    unicycle its own m_d by consensus, on the sampled law; None: as [control] estimation says;
+    False: the central law. FleetError on a bad value."""
     mission = PAPER if mission is None else mission
     start, start_file = None, None
     if initial is not None:
@@ -91,8 +92,8 @@ def experiment_for(mission: Mission | None = None, *, swarms: int | None = None,
         _positive("--epsilon", e)
     rate = control.max_turn_rate
     stamp = time.strftime("%Y%m%d-%H%M%S")
-    law = _sampled_law(mission, noise_std, heading_noise_deg, filter, search,
-                       True if comms is not None else sampled, gradient, comms)
+    law = _sampled_law(mission, noise_std, heading_noise_deg, filter, search, sampled, gradient,
+                       comms)
     _continuous_only(law, heading, feed, outages)
     method = _integrator(mission, integrator, feed)
     return ex.Experiment(
@@ -197,8 +198,13 @@ def _sampled_law(mission: Mission, noise_std, heading_noise_deg, filter, search,
     experiment's own speed, gain and turn-rate limit."""
     from fleet.core import robust
     from fleet.core import search as searching
-    from fleet.mission.layers import guidance_settings
+    from fleet.mission.layers import comms_config, guidance_settings
     from fleet.sim.sampled import SampledLaw
+
+    if comms is None:
+        comms = comms_config(mission)  # [control] estimation = "consensus"
+    comms = comms or None  # False: the central law, whatever the mission says
+    sampled = True if comms is not None else sampled
 
     control, sim = mission.control, mission.sim
     noise = mission.sensor.noise_std if noise_std is None else noise_std

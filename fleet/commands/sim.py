@@ -83,20 +83,18 @@ def _sensor_flags(parser: argparse.ArgumentParser) -> None:
                         "an expanding square (square)")
     parser.add_argument("--sampled", action="store_true", default=None,
                         help="the sampled law even without noise, filter or search")
-    parser.add_argument("--estimation", choices=("central", "consensus"), default="central",
+    parser.add_argument("--estimation", choices=("central", "consensus"),
                         help="one m_d from every robot's reading (central, the paper's) or "
                         "each robot its own by consensus with the robots it hears (consensus; "
-                        "the sampled law)")
-    parser.add_argument("--comms-model", choices=("all", "range", "knn"), default="all",
+                        "the sampled law); default [control] estimation")
+    parser.add_argument("--comms-model", choices=("all", "range", "knn"),
                         help="who hears whom under consensus: everyone, within --comms-range, "
-                        "or the --k nearest")
-    parser.add_argument("--comms-range", type=float, default=float("inf"), metavar="M",
+                        "or the --k nearest (default [comms] model)")
+    parser.add_argument("--comms-range", type=float, metavar="M",
                         help="metres a robot hears others within (--comms-model range)")
-    parser.add_argument("--k", type=int, default=6, help="neighbours each robot hears "
-                        "(--comms-model knn)")
-    parser.add_argument("--rounds", type=int, default=20,
-                        help="consensus rounds per control tick")
-    parser.add_argument("--comms-loss", type=float, default=0.0, metavar="P",
+    parser.add_argument("--k", type=int, help="neighbours each robot hears (--comms-model knn)")
+    parser.add_argument("--rounds", type=int, help="consensus rounds per control tick")
+    parser.add_argument("--comms-loss", type=float, metavar="P",
                         help="the chance a message between two robots is lost, per round")
     parser.add_argument("--compare", action="store_true",
                         help="also fly the baselines of what this run adds: the same swarms "
@@ -125,19 +123,28 @@ def experiment(args: argparse.Namespace):
         feed_forward=args.feed_forward, initial=args.initial, out=args.out,
         noise_std=args.noise_std, heading_noise_deg=args.heading_noise, filter=args.filter,
         search=args.search, sampled=args.sampled, integrator=args.integrator, rtol=args.rtol,
-        gradient=args.gradient, comms=_comms(args))
+        gradient=args.gradient, comms=_comms(args, mission))
 
 
-def _comms(args: argparse.Namespace):
-    """The consensus settings of the flags, or None for the central law; FleetError on a bad
-    value."""
-    if args.estimation == "central":
-        return None
+def _comms(args: argparse.Namespace, mission):
+    """The consensus settings of the mission's [comms] and the flags over them; False for the
+    central law (--estimation central, or neither the mission nor the flags ask consensus);
+    FleetError on a bad value."""
+    from dataclasses import replace
+
     from fleet.core.consensus import CommsConfig
+    from fleet.mission.layers import comms_config
 
+    asked = (args.estimation or (mission.control.estimation if mission is not None
+                                 else "central"))
+    if asked == "central":
+        return False
+    base = (comms_config(mission.replace({"control.estimation": "consensus"}))
+            if mission is not None else CommsConfig())
+    given = {"model": args.comms_model, "range": args.comms_range, "k": args.k,
+             "rounds": args.rounds, "loss": args.comms_loss}
     try:
-        return CommsConfig(model=args.comms_model, range=args.comms_range, k=args.k,
-                           rounds=args.rounds, loss=args.comms_loss)
+        return replace(base, **{k: v for k, v in given.items() if v is not None})
     except ValueError as exc:
         raise FleetError(f"{exc} (--comms-model, --comms-range, --k, --rounds, --comms-loss)"
                          ) from None

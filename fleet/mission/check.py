@@ -14,7 +14,7 @@ from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
-from fleet.core import feedforward, robust, search, seeking
+from fleet.core import consensus, feedforward, robust, search, seeking
 from fleet.errors import LinkError, MissionError
 from fleet.link.budget import plan
 from fleet.link.endpoint import parse_endpoint
@@ -24,6 +24,7 @@ from fleet.mission.files import parse_toml, read_text, safe_name
 from fleet.mission.networks import read_networks
 from fleet.mission.ranges import MAX_TOP_LAYER, RANGES
 from fleet.mission.spec import (
+    CommsSpec,
     ControlSpec,
     LinkSpec,
     Mission,
@@ -43,6 +44,8 @@ _CHOICES = {
     ("control", "filter"): robust.FILTERS,
     ("control", "search"): search.MODES,
     ("control", "gradient"): seeking.GRADIENTS,
+    ("control", "estimation"): ("central", "consensus"),
+    ("comms", "model"): consensus.MODELS,
     ("run", "end"): ("loiter", "rtl"),
     ("vehicles", "kind"): ("fake", "endpoints"),
     ("sensor", "source"): ("model", "vehicle"),
@@ -51,6 +54,9 @@ _CHOICES = {
     ("sim", "integrator"): ("auto", "rk45", "rk4"),
 }
 
+SECTIONS = {"swarm": SwarmSpec, "control": ControlSpec, "run": RunSpec,
+            "vehicles": VehiclesSpec, "sensor": SensorSpec, "sim": SimSpec, "link": LinkSpec,
+            "comms": CommsSpec}  # the tables of a mission besides [field], by their name
 MAX_VEHICLES = 254  # MAVLink system ids 1..255, 255 being the ground station
 
 
@@ -188,7 +194,7 @@ def parse_mission(text: str, path: Path | None = None, read_key: bool = True) ->
     check = _Checker(where)
     data = parse_toml(text, where, MissionError)
     top = {"name", "description", "field", "swarm", "control", "run", "vehicles", "sensor", "sim",
-           "link"}
+           "link", "comms"}
     for key in data:
         if key not in top:
             raise check.fail(key, f"unknown key (expected one of: {', '.join(sorted(top))})")
@@ -201,20 +207,12 @@ def parse_mission(text: str, path: Path | None = None, read_key: bool = True) ->
     name = safe_name(name, "mission")  # it names the run folders
     if not isinstance(data.get("description", ""), str):
         raise check.fail("description", "expected a string")
+    sections = {name: check.section(cls, name, data.get(name, {}))
+                for name, cls in SECTIONS.items()}
     mission = Mission(
-        name=name,
-        path=path,
+        name=name, path=path,
         field=dict(data["field"]) if isinstance(data["field"], dict) else data["field"],
-        swarm=check.section(SwarmSpec, "swarm", data.get("swarm", {})),
-        control=check.section(ControlSpec, "control", data.get("control", {})),
-        run=check.section(RunSpec, "run", data.get("run", {})),
-        vehicles=check.section(VehiclesSpec, "vehicles", data.get("vehicles", {})),
-        sensor=check.section(SensorSpec, "sensor", data.get("sensor", {})),
-        sim=check.section(SimSpec, "sim", data.get("sim", {})),
-        link=check.section(LinkSpec, "link", data.get("link", {})),
-        text=text,
-        reader=parse_mission,
-    )
+        **sections, text=text, reader=parse_mission)
     _cross_check(mission, check)
     if read_key and mission.signing_key_path is not None:
         try:
@@ -225,8 +223,18 @@ def parse_mission(text: str, path: Path | None = None, read_key: bool = True) ->
     return mission
 
 
+def _check_comms(m: Mission, check: _Checker) -> None:
+    if m.comms.model == "range" and not m.comms.range > 0:
+        raise check.fail("[comms] range", "model 'range' needs the metres a vehicle hears within")
+    if m.control.estimation == "consensus" and (m.control.filter, m.control.search) != (
+            "none", "none"):
+        raise check.fail("[control] estimation", "'consensus' flies each vehicle's own m_d: "
+                         "it takes no filter or search")
+
+
 def _cross_check(m: Mission, check: _Checker) -> None:
     s = m.swarm
+    _check_comms(m, check)
     if m.control.gradient == "curvature" and min(s.count, m.sim.robots) < 4:
         which = "[swarm] count" if s.count < 4 else "[sim] robots"
         raise check.fail("[control] gradient", f"'curvature' fits four unknowns and needs four "

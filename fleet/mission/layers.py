@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fleet import angles
+from fleet.core.consensus import CommsConfig
 from fleet.core.controller import ControllerConfig, SwarmController
 from fleet.core.fields import describe, length_scale
 from fleet.core.guidance import GuidanceConfig
@@ -114,6 +115,15 @@ def controller(mission: Mission, k_gamma: float | None = None,
     """A fresh controller for `mission` (see controller_config), with its field for sigma at the
     centroid."""
     return SwarmController(controller_config(mission, k_gamma, profile), mission.field_model)
+
+
+def comms_config(mission: Mission) -> CommsConfig | None:
+    """The consensus settings of [comms] under [control] estimation = "consensus", else None."""
+    if mission.control.estimation != "consensus":
+        return None
+    c = mission.comms
+    return CommsConfig(model=c.model, range=c.range or math.inf, k=c.k, rounds=c.rounds,
+                       loss=c.loss, step=c.step, warm=c.warm)
 
 
 def sensor(mission: Mission) -> Sensor:

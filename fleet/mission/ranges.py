@@ -52,6 +52,11 @@ RANGES: dict[tuple[str, str], tuple[float, float, str]] = {
     ("sim", "heading_noise_deg"): (0.0, 90.0, "degrees"),
     ("link", "budget"): (0.0, 1e7, "bytes per second per aircraft (0: no budget)"),
     ("sim", "rtol"): (1e-13, 1e-3, "a relative tolerance"),
+    ("comms", "range"): (0.0, 1e6, "metres (0: not set)"),
+    ("comms", "k"): (1, 1000, "neighbours"),
+    ("comms", "rounds"): (1, 10000, "consensus rounds a control tick"),
+    ("comms", "loss"): (0.0, 0.99, "a probability a message is lost"),
+    ("comms", "step"): (0.0, 0.99, "a consensus step (0: Metropolis weights)"),
 }
 
 MAX_TOP_LAYER = 20000.0  # m above home: altitude + (count - 1) * altitude_step at the most

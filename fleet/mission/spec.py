@@ -60,6 +60,8 @@ class ControlSpec:
     gradient: how L_hat is formed from the readings: "paper" (eq. 4) or "curvature" (eq. 4
     less its curvature term, so the swarm closes on the source itself rather than where its
     formation's L_hat vanishes; four vehicles or more; fleet.core.seeking.reading_weights).
+    estimation: "central" (one m_d from every reading, the paper's) or "consensus" (each
+    vehicle its own, by consensus with those [comms] lets it hear; fleet.core.consensus).
     """
 
     k_gamma: float = 1.0
@@ -75,6 +77,26 @@ class ControlSpec:
     search_after: float = 0.0
     search_spacing: float = 0.0
     gradient: str = "paper"
+    estimation: str = "central"
+
+
+@dataclass(frozen=True)
+class CommsSpec:
+    """Who hears whom under [control] estimation = "consensus" (fleet.core.consensus).
+
+    model: "all", "range" (within `range` metres) or "knn" (the `k` nearest, either way round).
+    rounds: consensus rounds per control tick. loss: the chance a message between two vehicles
+    is lost in a round. step: a constant consensus step (0: Metropolis weights). warm: each
+    tick starts from the last tick's estimates.
+    """
+
+    model: str = "all"
+    range: float = 0.0
+    k: int = 6
+    rounds: int = 20
+    loss: float = 0.0
+    step: float = 0.0
+    warm: bool = True
 
 
 @dataclass(frozen=True)
@@ -294,6 +316,7 @@ class Mission:
     sensor: SensorSpec = SensorSpec()
     sim: SimSpec = SimSpec()
     link: LinkSpec = LinkSpec()
+    comms: CommsSpec = CommsSpec()
     text: str = field(default="", repr=False)
     # fleet.mission.check.parse_mission, which built it: a variant is checked as a file is,
     # and this module, imported by the checker, need not import it back
