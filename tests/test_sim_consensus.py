@@ -36,7 +36,8 @@ def test_everyone_in_range_at_50_rounds_flies_the_central_law(paper):
     assert abs(reached(own) - reached(central)) <= 0.01 + 1e-9
     worst = own.summaries["unicycle"]["consensus"]["worst_angle_deg"]["max"]
     assert worst < 1.0
-    np.testing.assert_array_less(np.degrees(own.results["unicycle"].worst_angle), 1.0)
+    np.testing.assert_array_less(np.degrees(own.results["unicycle"].consensus["worst_angle"]), 1.0)
+    assert own.summaries["unicycle"]["consensus"]["split"]["swarms"] == 0.0  # everyone hears all
 
 
 def test_the_flags_reach_the_simulator_and_a_bad_one_is_one_line(tmp_path):

@@ -99,20 +99,32 @@ def graph(positions: np.ndarray, active: np.ndarray, config: CommsConfig) -> np.
     return heard | np.swapaxes(heard, -1, -2)
 
 
-def parts(adjacency: np.ndarray, active: np.ndarray) -> np.ndarray:
-    """(S, N) int: the connected part of each active robot (0, 1, ... per swarm; -1 inactive),
-    by label propagation (each robot takes the smallest label it hears, until none changes)."""
+def _roots(adjacency: np.ndarray, active: np.ndarray) -> np.ndarray:
+    """(S, N) the smallest index in each active robot's part (N for inactive ones): label
+    propagation, each robot taking the smallest label it hears until none changes."""
     s, n = active.shape
     label = np.where(active, np.arange(n)[None, :], n).astype(np.int64)
     reach = adjacency | np.eye(n, dtype=bool)[None]
     for _ in range(n):
-        heard = np.where(reach, label[:, None, :], n).min(axis=-1)
-        new = np.where(active, heard, n)
+        new = np.where(active, np.where(reach, label[:, None, :], n).min(axis=-1), n)
         if np.array_equal(new, label):
             break
         label = new
-    out = np.full((s, n), -1, dtype=np.int64)
-    for i in range(s):  # renumber 0, 1, ... (S small loops over swarms, not robots)
+    return label
+
+
+def part_count(adjacency: np.ndarray, active: np.ndarray) -> np.ndarray:
+    """(S,) how many connected parts each swarm's graph has (0 with no active robot)."""
+    n = active.shape[-1]
+    return (_roots(adjacency, active) == np.arange(n)[None, :]).sum(axis=-1)
+
+
+def parts(adjacency: np.ndarray, active: np.ndarray) -> np.ndarray:
+    """(S, N) int: the connected part of each active robot (0, 1, ... per swarm; -1 inactive)."""
+    s = active.shape[0]
+    label = _roots(adjacency, active)
+    out = np.full(active.shape, -1, dtype=np.int64)
+    for i in range(s):  # renumber 0, 1, ... (a loop over swarms, not robots)
         _, out[i, active[i]] = np.unique(label[i, active[i]], return_inverse=True)
     return out
 

@@ -97,7 +97,7 @@ class SimResult:
     positions: (R, T, N, 2) metres, every robot of the swarms in `record` (R of them).
     record: indices of the swarms in `positions`.
     final_positions (S, N, 2) metres, final_headings (S, N) radians (None for free dynamics).
-    worst_angle: (S,) rad, largest angle of an own m_d^i to the central m_d (consensus only).
+    consensus: the sampled law by consensus's (S,) "worst_angle" and "split" (fleet.sim.sampled).
     """
 
     stats: SwarmStats
@@ -107,7 +107,7 @@ class SimResult:
     record: np.ndarray
     final_positions: np.ndarray
     final_headings: np.ndarray | None
-    worst_angle: np.ndarray | None = None
+    consensus: dict | None = None
 
 
 def _unicycle_rhs(field, dyn: UnicycleDynamics, pos, alpha, theta, bias=None, seen=None):

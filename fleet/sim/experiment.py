@@ -97,11 +97,12 @@ def run(exp: Experiment) -> tuple[dict, dict, np.ndarray, np.ndarray]:
         results[dyn] = res
         summaries[dyn] = summarize(res.stats, exp.speed if dyn == "unicycle" else None)
         summaries[dyn]["seconds"] = round(time.perf_counter() - started, 2)
-        if res.worst_angle is not None:
-            worst = np.degrees(res.worst_angle)
+        if res.consensus is not None:
+            worst, split = np.degrees(res.consensus["worst_angle"]), res.consensus["split"]
             summaries[dyn]["consensus"] = {"worst_angle_deg": {
                 "median": float(np.median(worst)), "p90": float(np.percentile(worst, 90)),
-                "max": float(worst.max())}}
+                "max": float(worst.max())},
+                "split": {"swarms": float(np.mean(split > 0)), "mean_time": float(np.mean(split))}}
         if searching is not None:
             summaries[dyn]["searching"] = {"mean": float(searching.mean()),
                                            "median": float(np.median(searching))}

@@ -18,7 +18,9 @@ Here every tick of `tick` seconds, for S swarms at once:
 With `comms` (fleet.core.consensus) there is no central L_hat: steps 2-3 are each robot's own
 m_d^i by consensus with the robots it hears, and omega_i = -k_gamma delta_i steers toward it (no
 filter, search or feed-forward). The central m_d is still formed, to measure how far the robots'
-own directions are from it (`worst_angle`).
+own directions are from it: the result's consensus["worst_angle"] (S,) rad, the largest angle of
+any robot's m_d^i to it after `settle` s, and consensus["split"] (S,), the fraction of the ticks
+the swarm's comms graph was in parts.
 
 The statistics are fleet.sim.stats', the same as `simulate`'s. Noise comes from a seeded
 generator, so a run is reproducible.
@@ -34,7 +36,7 @@ import numpy as np
 
 from fleet.angles import wrap_pi
 from fleet.core import feedforward, seeking
-from fleet.core.consensus import CommsConfig, ConsensusEstimator
+from fleet.core.consensus import CommsConfig, ConsensusEstimator, graph, part_count
 from fleet.core.guidance import Guidance, GuidanceConfig
 from fleet.sim.dynamics import SimResult, UnicycleDynamics, step_count, swarm_major
 from fleet.sim.stats import Tracker
@@ -95,6 +97,7 @@ class _Law:
         self.consensus = (None if law.comms is None else
                           ConsensusEstimator(law.comms, np.random.default_rng(law.seed + 1)))
         self.worst_angle = np.zeros(s)  # rad, largest angle of any m_d^i to the central m_d
+        self.split = np.zeros(s)  # ticks each swarm's graph was in parts
         self.ticks = 0
 
     def omega(self, pos: np.ndarray, alpha: np.ndarray) -> np.ndarray:
@@ -126,7 +129,10 @@ class _Law:
                      ) -> np.ndarray:
         """Each robot's turn toward its own m_d^i (fleet.core.consensus)."""
         self.ticks += 1
-        own = self.consensus.tick(pos, values, np.ones(values.shape, dtype=bool))
+        active = np.ones(values.shape, dtype=bool)
+        heard = graph(pos, active, self.law.comms)
+        self.split += part_count(heard, active) > 1
+        own = self.consensus.tick(pos, values, active, heard)
         central, _ = seeking.guiding_direction(seeking.ascending_direction(pos, values))
         if self.ticks * self.h > self.law.settle:
             cos = np.clip(np.einsum("sni,si->sn", own, central), -1.0, 1.0)
@@ -171,5 +177,6 @@ def simulate_sampled(field, positions: np.ndarray, headings: np.ndarray, dyn: Un
     result = SimResult(stats=tracker.result(), times=np.array(times),
                        centroids=np.stack(cents, axis=1), positions=np.stack(robots, axis=1),
                        record=rec, final_positions=pos, final_headings=alpha,
-                       worst_angle=None if control.consensus is None else control.worst_angle)
+                       consensus=None if control.consensus is None else {
+                           "worst_angle": control.worst_angle, "split": control.split / steps})
     return result, control.searching / steps
