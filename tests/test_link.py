@@ -420,3 +420,25 @@ def test_speed_for_turn_planning_falls_back_from_airspeed_to_ground_speeds_then_
               VehicleState(4)]
     assert best_speeds(states).tolist() == [15.0, 12.0, 5.0, 0.0]
     assert telemetry(states, 0.0).speeds.tolist() == [15.0, 12.0, 5.0, 0.0]
+
+
+def test_snapshot_carries_each_state_field_in_its_column_with_its_type():
+    from fleet.link.state import VehicleState, telemetry
+
+    a = VehicleState(7, east=1.0, north=2.0, altitude=30.0, yaw=0.0, v_east=3.0, v_north=4.0,
+                     field_value=0.5, seen_position=9.0, seen=9.5, seen_field=8.0, alive=True,
+                     armed=True, custom_mode=15, landed_state=2, system_status=4,
+                     wall_position=123.25, stamp_position=1_766_380_000_123_456)
+    b = VehicleState(9)
+    snap = telemetry([a, b], 10.0)
+    assert snap.ids.tolist() == [7, 9] and snap.ids.dtype.kind == "i"
+    assert snap.positions[0].tolist() == [1.0, 2.0] and snap.velocities[0].tolist() == [3.0, 4.0]
+    assert snap.altitudes[0] == 30.0 and snap.headings[0] == pytest.approx(math.pi / 2)
+    assert snap.values[0] == 0.5 and snap.age[0] == 1.0 and snap.heard[0] == 9.5
+    assert snap.read_at[0] == 8.0 and snap.walls[0] == 123.25
+    assert snap.stamps.tolist() == [1_766_380_000_123_456, 0] and snap.stamps.dtype == np.int64
+    assert snap.alive.tolist() == [True, False] and snap.armed.tolist() == [True, False]
+    assert snap.modes.tolist() == [15, -1] and snap.landed.tolist() == [2, 0]
+    assert snap.status.tolist() == [4, -1]
+    assert np.isnan(snap.positions[1]).all() and np.isnan(snap.age[1])
+    assert telemetry([], 1.0).positions.shape == (0, 2)

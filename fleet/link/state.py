@@ -6,7 +6,10 @@ reads each control tick, as numpy arrays over the vehicles asked for.
 
 from __future__ import annotations
 
+import functools
 import math
+import struct
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -124,6 +127,11 @@ class Telemetry:
             (fleet.link.protocol.PlaneMode; -1 before the first heartbeat).
         velocities: (N, 2) m/s ENU over ground.  stamps: (N,) int64 tlog microseconds of the
             positions' arrival (VehicleState.stamp_position).
+        heard: (N,) mission-clock seconds of the last packet of any kind (VehicleState.seen).
+        armed: (N,) bool.  landed: (N,) int MAV_LANDED_STATE (VehicleState.landed_state).
+        status: (N,) int MAV_STATE of the last heartbeat (-1 before the first).
+        walls: (N,) monotonic wall seconds the positions arrived (VehicleState.wall_position).
+        read_at: (N,) mission-clock seconds the FIELD readings arrived (VehicleState.seen_field).
     """
 
     t: float
@@ -138,6 +146,12 @@ class Telemetry:
     modes: np.ndarray
     velocities: np.ndarray | None = None
     stamps: np.ndarray | None = None
+    heard: np.ndarray | None = None
+    armed: np.ndarray | None = None
+    landed: np.ndarray | None = None
+    status: np.ndarray | None = None
+    walls: np.ndarray | None = None
+    read_at: np.ndarray | None = None
 
 
 def speed_estimate(airspeed, groundspeed, v_east, v_north) -> np.ndarray:
@@ -149,35 +163,76 @@ def speed_estimate(airspeed, groundspeed, v_east, v_north) -> np.ndarray:
                     np.where(groundspeed > 0, groundspeed, np.where(ground > 0, ground, 0.0)))
 
 
+@functools.lru_cache(maxsize=64)
+def _doubles(count: int) -> Callable[..., bytes]:
+    """struct's packer of `count` float64s: it turns Python numbers into one buffer several
+    times faster than numpy's conversion of a list (which checks every item's type first)."""
+    return struct.Struct(f"{count}d").pack
+
+
+def _table(rows: list, n: int, width: int) -> np.ndarray:
+    """(n, width) float64 of the flat list `rows` (numbers, bools as 0/1)."""
+    return np.frombuffer(_doubles(n * width)(*rows), dtype=float).reshape(n, width)
+
+
 def best_speeds(states: list[VehicleState]) -> np.ndarray:
     """(N,) speed_estimate of each state, m/s."""
-    a = np.array([(s.airspeed, s.groundspeed, s.v_east, s.v_north) for s in states],
-                 dtype=float).reshape(len(states), 4)
+    rows: list = []
+    add = rows.extend
+    for s in states:
+        add((s.airspeed, s.groundspeed, s.v_east, s.v_north))
+    a = _table(rows, len(states), 4)
     return speed_estimate(a[:, 0], a[:, 1], a[:, 2], a[:, 3])
+
+
+# The columns `telemetry` reads of each state, in this order (one flat pass, one conversion).
+_COLUMNS = ("sysid", "east", "north", "altitude", "yaw", "airspeed", "groundspeed", "v_east",
+            "v_north", "field_value", "seen_position", "alive", "custom_mode", "stamp_position",
+            "seen", "armed", "landed_state", "system_status", "wall_position", "seen_field")
+_C = {name: i for i, name in enumerate(_COLUMNS)}
+_WIDTH = len(_COLUMNS)
 
 
 def telemetry(states: list[VehicleState], t: float) -> Telemetry:
     """Gather `states` into a `Telemetry` snapshot at mission time `t` (seconds)."""
-    # One pass over the states into one array, then columns: this runs every control tick
-    # over every vehicle.
+    # This runs every control tick over every vehicle: one pass reads the attributes into one
+    # flat list (3.11 reads a dataclass attribute in a few ns), struct converts it in one call,
+    # the rest is numpy over columns. stamp_position goes through float64 exactly: tlog
+    # microseconds since the epoch stay below 2**53 until the year 2255.
     n = len(states)
-    a = np.array([(s.sysid, s.east, s.north, s.altitude, s.yaw, s.airspeed, s.groundspeed,
-                   s.v_east, s.v_north, s.field_value, s.seen_position, s.alive, s.custom_mode)
-                  for s in states], dtype=float).reshape(n, 13)
-    stamps = np.array([s.stamp_position for s in states], dtype=np.int64)
+    rows: list = []
+    add = rows.extend
+    for s in states:  # the order of _COLUMNS
+        add((s.sysid, s.east, s.north, s.altitude, s.yaw, s.airspeed, s.groundspeed, s.v_east,
+             s.v_north, s.field_value, s.seen_position, s.alive, s.custom_mode, s.stamp_position,
+             s.seen, s.armed, s.landed_state, s.system_status, s.wall_position, s.seen_field))
+    a = _table(rows, n, _WIDTH).T  # columns contiguous
+    c = _C
+    ints = a[[c["sysid"], c["custom_mode"], c["landed_state"], c["system_status"]]].astype(int)
+    positions = np.empty((n, 2))
+    positions[:, 0], positions[:, 1] = a[c["east"]], a[c["north"]]
+    velocities = np.empty((n, 2))
+    velocities[:, 0], velocities[:, 1] = a[c["v_east"]], a[c["v_north"]]
     return Telemetry(
         t=t,
-        ids=a[:, 0].astype(int),
-        positions=a[:, 1:3].copy(),
-        altitudes=a[:, 3].copy(),
-        headings=geo.yaw_to_alpha(a[:, 4]),
-        speeds=speed_estimate(a[:, 5], a[:, 6], a[:, 7], a[:, 8]),
-        values=a[:, 9].copy(),
-        age=t - a[:, 10],
-        alive=a[:, 11].astype(bool),
-        modes=a[:, 12].astype(int),
-        velocities=a[:, 7:9].copy(),
-        stamps=stamps,
+        ids=ints[0],
+        positions=positions,
+        altitudes=a[c["altitude"]].copy(),
+        headings=geo.yaw_to_alpha(a[c["yaw"]]),
+        speeds=speed_estimate(a[c["airspeed"]], a[c["groundspeed"]], a[c["v_east"]],
+                              a[c["v_north"]]),
+        values=a[c["field_value"]].copy(),
+        age=t - a[c["seen_position"]],
+        alive=a[c["alive"]] != 0,
+        modes=ints[1],
+        velocities=velocities,
+        stamps=a[c["stamp_position"]].astype(np.int64),
+        heard=a[c["seen"]].copy(),
+        armed=a[c["armed"]] != 0,
+        landed=ints[2],
+        status=ints[3],
+        walls=a[c["wall_position"]].copy(),
+        read_at=a[c["seen_field"]].copy(),
     )
 
 
