@@ -119,3 +119,31 @@ endpoints = ["udpin:0.0.0.0:14650"]
 '''
     config = recorder_config(parse_mission(text))
     assert config.networks == (("north", 0, 254), ("south", 255, 254))
+
+
+def test_a_live_tick_of_a_large_swarm_is_a_few_rerun_calls_and_every_row_reaches_the_file(
+    tmp_path, monkeypatch
+):
+    path = tmp_path / "live.rrd"
+    with Recorder(path, RecorderConfig(vehicles=N, networks=NETWORKS),
+                  recording_name="live") as rec:
+        rec.log_frame(frame(0))  # the first frame also names the vehicles' series
+        calls = []
+        stream = rec._stream
+        for name in ("log", "send_columns"):
+            method = getattr(stream, name)
+            monkeypatch.setattr(stream, name, lambda *a, _m=method, _n=name, **k: (
+                calls.append(_n), _m(*a, **k))[1])
+        for k in range(1, 41):
+            before = len(calls)
+            rec.log_frame(frame(k))
+            # the map's seven entities at once, and one plot's held rows in turn
+            assert calls[before:].count("log") <= 7
+            assert calls[before:].count("send_columns") <= 1
+    got = RrdRecording(path)
+    for entity in (bp.DISTANCE, bp.DELTA, bp.OMEGA, bp.DELTA_BAND, bp.VEHICLES):
+        component = "Points2D:positions" if entity == bp.VEHICLES else "Scalars:scalars"
+        times, rows = got.component(entity, component, bp.VEHICLE_TIME)
+        assert len(times) == 41, entity
+    times, _ = got.component(bp.DISTANCE, "Scalars:scalars", bp.VEHICLE_TIME)
+    np.testing.assert_allclose(np.sort(times), 0.1 * np.arange(41), atol=1e-9)

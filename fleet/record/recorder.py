@@ -10,11 +10,15 @@ Per-vehicle time series (delta, omega, link state) are one `rr.Scalars` batch pe
 series per vehicle. Rerun matches series by their index in the batch, so each system id keeps
 a stable slot for the whole recording and absent vehicles are NaN in theirs.
 
-Two ways to send the same rows: live (default), one `rr.log` per entity as each frame comes, for
-a viewer that shows it at once; batched (`batch=True`, for replay as fast as possible), rows held
-per entity and sent with `rr.send_columns` every `batch_frames` frames, every second of wall time
-and on flush/close. Both build each row with the same code (`Rows`), so the `.rrd` holds the
-same entities, rows, times and values either way; only the chunking differs.
+Two ways to send the same rows: live (default), for a viewer that shows the flight as it comes,
+and batched (`batch=True`, for replay as fast as possible). Live, the map entities and the events
+are one `rr.log` each as each frame comes; the plots' series (the `rr.Scalars` entities) are held
+and sent column-wise, one entity's rows per frame in turn (`SERIES_FRAMES`), so a tick of a large
+swarm costs a few Rerun calls, not one per entity, and never all of them at once. Batched, every
+row is held per entity and sent with `rr.send_columns` every `batch_frames` frames. Either way
+rows held a second of wall time go out with the periodic flush, and all of them on flush/close;
+both build each row with the same code (`Rows`), so the `.rrd` holds the same entities, rows,
+times and values either way; only the chunking differs.
 """
 
 from __future__ import annotations
@@ -58,6 +62,9 @@ log = logging.getLogger(__name__)
 
 FLUSH_INTERVAL = 1.0  # wall seconds between flushes: a crash loses at most this much
 BATCH_FRAMES = 256  # frames held per send in batched mode (about 26 s of a 10 Hz run)
+# Live, one series entity's held rows go out per frame in turn: with the dozen series of a
+# large swarm each plot is about a dozen frames (0.6 s at 20 Hz) behind the map.
+SERIES_FRAMES = 1
 
 MAX_FLEET_ID = 1 << 16  # fleet ids (fleet.link.network) are drawn as uint16 class ids
 
@@ -65,6 +72,7 @@ _LEVELS = {"info": rr.TextLogLevel.INFO, "warn": rr.TextLogLevel.WARN,
            "error": rr.TextLogLevel.ERROR}  # fmt: skip
 
 
+_SERIES = (SCALARS,)  # the components of a plot's series: held and sent column-wise, live too
 _M_D_COLORS = {True: 0xFFFFFFFF, False: 0x969696FF}  # RGBA; grey: m_d is the held previous one
 
 
@@ -109,6 +117,7 @@ class Recorder:
         self._batch_frames = max(1, int(batch_frames))
         self._pending: dict[tuple[str, tuple[Component, ...]], Rows] = {}
         self._pending_frames = 0
+        self._turn = 0  # live: the held series entity whose rows go out next
         self._arrow_of: dict[tuple[int, Callable], tuple[np.ndarray, pa.Array]] = {}
         self.extent = config.map_extent
         try:  # fail in one line before Rerun starts, not in its sink
@@ -183,8 +192,8 @@ class Recorder:
         components: tuple[Component, ...],
         *values: np.ndarray,
     ) -> None:
-        """One row of `entity`: logged now (live) or held for the next batch."""
-        if not self.batch:
+        """One row of `entity`: logged now (live, but for a series) or held for the next send."""
+        if not self.batch and components != _SERIES:
             batches = [self._described(c, v) for c, v in zip(components, values, strict=True)]
             self._stream.log(entity, batches)
             return
@@ -297,7 +306,16 @@ class Recorder:
         emit(at, bp.DELTA, (SCALARS,), self._per_slot(slots, frame.delta))
         emit(at, bp.OMEGA, (SCALARS,), self._per_slot(slots, frame.omega))
         self._pending_frames += 1
+        if not self.batch:
+            self._send_turn()
         self._maybe_flush()
+
+    def _send_turn(self) -> None:
+        """Live: send the held rows of the next SERIES_FRAMES series entities in turn."""
+        held = list(self._pending.values())
+        for _ in range(min(SERIES_FRAMES, len(held))):
+            self._turn = (self._turn + 1) % len(held)
+            held[self._turn].send(self._stream)
 
     def links_due(self, t_vehicle: float) -> bool:
         """Whether the periodic link-state record is due at `t_vehicle` seconds (one every
@@ -358,14 +376,23 @@ class Recorder:
         )
 
     def _maybe_flush(self) -> None:
-        full = self.batch and self._pending_frames >= self._batch_frames
-        if full or time.monotonic() - self._last_flush >= FLUSH_INTERVAL:
+        now = time.monotonic()
+        if self.batch and self._pending_frames >= self._batch_frames:
             self.flush(wait=False)
+        elif now - self._last_flush >= FLUSH_INTERVAL:
+            # Live, only the rows held a second go (a slow tick rate's): the turns keep the
+            # others fresher, and sending them all at once would make this tick the slowest.
+            self._send_pending(None if self.batch else now - FLUSH_INTERVAL)
+            self._stream.flush(timeout_sec=0.0)
+            self._last_flush = now
 
-    def _send_pending(self) -> None:
+    def _send_pending(self, held_before: float | None = None) -> None:
+        """Send the held rows (only those held since before monotonic `held_before`)."""
         for rows in self._pending.values():
-            rows.send(self._stream)
-        self._pending_frames = 0
+            if held_before is None or rows.held_since <= held_before:
+                rows.send(self._stream)
+        if held_before is None:
+            self._pending_frames = 0
 
     def flush(self, *, wait: bool = True) -> None:
         """Write everything logged so far to the file; with wait=False only start doing so.

@@ -8,6 +8,8 @@ converters would cost more than the data at 200 vehicles and 20 Hz.
 
 from __future__ import annotations
 
+import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -84,7 +86,7 @@ def nanos(seconds: list[float]) -> np.ndarray:
 class Rows:
     """Rows of one entity (one set of components) held for one `send_columns` call."""
 
-    __slots__ = ("entity", "components", "t_vehicle", "t_wall", "values")
+    __slots__ = ("entity", "components", "t_vehicle", "t_wall", "values", "held_since")
 
     def __init__(self, entity: str, components: tuple[Component, ...]) -> None:
         self.entity = entity
@@ -92,8 +94,11 @@ class Rows:
         self.t_vehicle: list[float] = []
         self.t_wall: list[float] = []
         self.values: list[list[np.ndarray]] = [[] for _ in components]
+        self.held_since = math.inf  # monotonic wall seconds the oldest row held was added
 
     def add(self, t_vehicle: float, t_wall: float, values: tuple[np.ndarray, ...]) -> None:
+        if not self.t_vehicle:
+            self.held_since = time.monotonic()
         self.t_vehicle.append(t_vehicle)
         self.t_wall.append(t_wall)
         for column, v in zip(self.values, values, strict=True):
@@ -112,3 +117,4 @@ class Rows:
         )
         self.t_vehicle, self.t_wall = [], []
         self.values = [[] for _ in self.components]
+        self.held_since = math.inf

@@ -17,6 +17,7 @@ from fleet.record.config import RecorderConfig
 from fleet.record.heatmap import heatmap
 
 BAND_QUANTILES = (10.0, 50.0, 90.0)
+_QUANTILES = np.array(BAND_QUANTILES) / 100.0
 FLIP = np.array([1.0, -1.0])  # ENU (east, north) -> Rerun 2D (east, -north), and back
 
 # Tableau-10: distinct on the dark viewer background; vehicle colour = PALETTE[(id - 1) % 10].
@@ -80,12 +81,19 @@ def log_static_map(s: rr.RecordingStream, config: RecorderConfig) -> None:
 
 
 def band(values) -> np.ndarray:
-    """(3,) float64: p10, median and p90 of `values` (NaN ignored; all NaN when none is)."""
-    v = np.asarray(values, dtype=float)
-    v = v[np.isfinite(v)]
+    """(3,) float64: p10, median and p90 of `values` (NaN ignored; all NaN when none is), as
+    np.percentile's default (linear) method gives them, from one sort: np.percentile's own
+    bookkeeping costs several times the sort of a thousand values."""
+    v = np.asarray(values, dtype=float).ravel()
+    v = np.sort(v[np.isfinite(v)])
     if not len(v):
         return np.full(3, np.nan)
-    return np.percentile(v, BAND_QUANTILES)
+    at = _QUANTILES * (len(v) - 1)
+    lo = np.floor(at).astype(np.intp)
+    t = at - lo
+    a, b = v[lo], v[np.minimum(lo + 1, len(v) - 1)]
+    diff = b - a
+    return np.where(t >= 0.5, b - diff * (1 - t), a + diff * t)  # numpy's own lerp
 
 
 def spread(positions, centroid) -> float:
@@ -94,7 +102,8 @@ def spread(positions, centroid) -> float:
     p = np.asarray(positions, dtype=float).reshape(-1, 2)
     if not len(p):
         return math.nan
-    return float(np.max(np.hypot(*(p - np.asarray(centroid, dtype=float)).T)))
+    x = p - np.asarray(centroid, dtype=float)
+    return float(np.sqrt(np.max(np.einsum("ni,ni->n", x, x))))
 
 
 def alive_per_network(ids, alive, networks) -> np.ndarray:
