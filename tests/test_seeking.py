@@ -1,6 +1,7 @@
 """The paper's facts about the ascending direction, checked on random cases."""
 
 import numpy as np
+import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
@@ -117,3 +118,18 @@ def test_weak_field_far_from_the_source_still_steers():
     l_hat = seeking.ascending_direction(far, values)
     m_d, valid = seeking.guiding_direction(l_hat, scale=seeking.reading_scale(far, values))
     assert valid and m_d[0] < -0.5  # an ascending direction: toward the source at the origin
+
+
+@pytest.mark.parametrize("gradient", seeking.GRADIENTS)
+def test_swarm_step_is_the_centroid_degeneracy_and_step_command_of_the_same_robots(gradient):
+    rng = np.random.default_rng(5)
+    for n in (1, 2, 3, 7, 200):
+        positions = rng.normal(size=(n, 2)) * 50 + 1000
+        headings, values = rng.uniform(-np.pi, np.pi, n), rng.normal(size=n)
+        got = seeking.swarm_step(positions, headings, values, 0.5, 0.6, np.array([0.0, 1.0]),
+                                 gradient)
+        want = (seeking.centroid(positions), seeking.degeneracy(positions),
+                *seeking.step_command(positions, headings, values, 0.5, 0.6,
+                                      np.array([0.0, 1.0]), gradient))
+        for a, b in zip(got, want, strict=True):
+            assert np.array_equal(a, b)

@@ -169,11 +169,10 @@ class SwarmController:
         if n == 0:
             m_d = self._m_d if self._m_d is not None else np.array([1.0, 0.0])
             return np.full(2, np.nan), np.zeros(2), m_d, False, np.zeros(0), np.zeros(0), 0.0
-        centroid = seeking.centroid(positions)
-        degen = float(seeking.degeneracy(positions))
-        l_hat, m_d, valid, delta, omega = seeking.step_command(
+        centroid, degen, l_hat, m_d, valid, delta, omega = seeking.swarm_step(
             positions, headings, values, cfg.k_gamma, cfg.max_rate, self._m_d, cfg.gradient
         )
+        degen = float(degen)
         valid = bool(valid) and n >= 3
         if n < 3 and self._m_d is not None:
             m_d = self._m_d

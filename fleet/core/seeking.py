@@ -41,7 +41,12 @@ def _offsets(positions: np.ndarray, weights: np.ndarray | None = None
     A spread below 1e-9 of the coordinates' magnitude is rounding noise, not a geometry: D is
     set to 0 there, so the swarm counts as collapsed to a point.
     """
-    rc = centroid(positions, weights)
+    return _offsets_about(positions, centroid(positions, weights), weights)
+
+
+def _offsets_about(positions: np.ndarray, rc: np.ndarray, weights: np.ndarray | None = None
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """`_offsets` about the centroid `rc` (..., 2) already worked out."""
     x = positions - rc[..., None, :]
     if weights is not None:
         x = np.where(weights[..., None] > 0, np.nan_to_num(x), 0.0)
@@ -82,12 +87,12 @@ def ascending_and_scale(positions: np.ndarray, values: np.ndarray,
             _spread(vectors, factor, values))
 
 
-def _basis(positions, weights, gradient: str) -> tuple[np.ndarray, np.ndarray]:
+def _basis(positions, weights, gradient: str, offsets=None) -> tuple[np.ndarray, np.ndarray]:
     """(vectors (..., N, 2), factor (...)) with L_hat = factor sum_i sigma(r_i) vectors_i:
     the offsets x_i and 1/(N D^2) for eq. 4; the weights a_i (`reading_weights`) and 1 for
-    the curvature term taken out."""
+    the curvature term taken out. `offsets`: `_offsets(positions, weights)` if known."""
     positions = np.asarray(positions, dtype=float)
-    x, d = _offsets(positions, weights)
+    x, d = _offsets(positions, weights) if offsets is None else offsets
     n = positions.shape[-2] if weights is None else np.sum(weights, axis=-1)
     if gradient == "paper":
         return x, _scale(n, d)
@@ -110,8 +115,8 @@ def _along(vectors, factor, values, weights) -> np.ndarray:
 
 def _spread(vectors, factor, values) -> np.ndarray:
     """factor sum_i |sigma(r_i)| |vectors_i| (...): reading_scale."""
-    s = np.einsum("...n,...n->...", np.abs(np.asarray(values, dtype=float)),
-                  np.linalg.norm(vectors, axis=-1))
+    norms = np.sqrt(np.einsum("...i,...i->...", vectors, vectors))  # np.linalg.norm's sum
+    s = np.einsum("...n,...n->...", np.abs(np.asarray(values, dtype=float)), norms)
     return s * factor
 
 
@@ -199,8 +204,11 @@ def degeneracy(positions: np.ndarray) -> np.ndarray:
     robots evenly spaced on a circle give 1/sqrt(2). Returns (...).
     """
     positions = np.asarray(positions, dtype=float)
-    n = positions.shape[-2]
-    x, d = _offsets(positions)
+    return _degeneracy(*_offsets(positions), positions.shape[-2])
+
+
+def _degeneracy(x: np.ndarray, d: np.ndarray, n: int) -> np.ndarray:
+    """`degeneracy` of the offsets x (..., N, 2) and their D (...)."""
     if n < 2:
         return np.zeros(d.shape)
     # Smallest eigenvalue of the 2x2 Gram matrix X^T X, in closed form (no per-swarm SVD loop).
@@ -232,6 +240,32 @@ def step_command(
     m_d, valid = guiding_direction(l_hat, previous_m_d, scale=scale)
     delta = heading_error(headings, m_d)
     return l_hat, m_d, valid, delta, turn_rate(delta, k_gamma, max_rate)
+
+
+def swarm_step(
+    positions: np.ndarray,
+    headings: np.ndarray,
+    values: np.ndarray,
+    k_gamma: float,
+    max_rate: float | None = None,
+    previous_m_d: np.ndarray | None = None,
+    gradient: str = "paper",
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """`step_command` with the centroid and the `degeneracy` of the same robots, their offsets
+    worked out once for all three (what a tick of the station's controller needs), the same
+    numbers as the three calls.
+
+    Returns (centroid (..., 2), degeneracy (...), l_hat, m_d, valid, delta, omega).
+    """
+    positions = np.asarray(positions, dtype=float)
+    rc = centroid(positions)
+    offsets = _offsets_about(positions, rc)
+    degen = _degeneracy(*offsets, positions.shape[-2])
+    vectors, factor = _basis(positions, None, gradient, offsets)
+    l_hat, scale = _along(vectors, factor, values, None), _spread(vectors, factor, values)
+    m_d, valid = guiding_direction(l_hat, previous_m_d, scale=scale)
+    delta = heading_error(headings, m_d)
+    return rc, degen, l_hat, m_d, valid, delta, turn_rate(delta, k_gamma, max_rate)
 
 
 def reading_weights(positions: np.ndarray, weights: np.ndarray | None = None,
