@@ -20,8 +20,11 @@ mission's controller and a real Rerun recorder writing to a temporary `.rrd`, th
   the commands go on the wire.
 
 Figures are milliseconds of wall time per call, median and p99 over the repetitions, and the
-median's ratio to the N = 200 one (linear scaling reads 2.5 at 500 and 5 at 1000). Garbage
-collection runs as in the station unless --freeze (gc.freeze() after set-up) is given.
+median's ratio to the N = 200 one (linear scaling reads 2.5 at 500 and 5 at 1000); beside them
+the same of this thread's CPU time (time.thread_time), which a loaded machine's preemption does
+not inflate (its caches it still does). Garbage collection runs as in the station unless
+--freeze (gc.freeze() after set-up) is given; the collector's passes during the timed calls are
+counted per generation, with the longest.
 
     .venv/bin/python bench/tick_cost.py [--sizes 200 500 1000] [--reps 400] [--only PIECE ...]
         [--freeze] [--json FILE]
@@ -126,6 +129,35 @@ class Station:
         raise AssertionError(f"the bench's swarm should raise no event: {args}")
 
 
+class GcWatch:
+    """The garbage collector's passes while it is installed: per generation, how many and the
+    longest, in milliseconds (gc.callbacks)."""
+
+    def __init__(self) -> None:
+        self.counts = [0, 0, 0]
+        self.longest = [0.0, 0.0, 0.0]
+        self._start = 0.0
+
+    def __call__(self, phase: str, info: dict) -> None:
+        if phase == "start":
+            self._start = time.perf_counter()
+            return
+        g = info["generation"]
+        self.counts[g] += 1
+        self.longest[g] = max(self.longest[g], 1e3 * (time.perf_counter() - self._start))
+
+    def __enter__(self) -> GcWatch:
+        gc.callbacks.append(self)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        gc.callbacks.remove(self)
+
+    def line(self) -> str:
+        return ", ".join(f"gen{g} x{c} (longest {m:.2f} ms)"
+                         for g, (c, m) in enumerate(zip(self.counts, self.longest, strict=True)))
+
+
 class World:
     """N aircraft flying the mission's start, as the link and the station hold them."""
 
@@ -178,12 +210,12 @@ class World:
         self.recorder.close()
 
 
-def timed(world: World, piece: str, reps: int) -> np.ndarray:
-    """Milliseconds of wall time of each of `reps` calls of `piece`, the world moving on a tick
-    between calls (outside the timing)."""
+def timed(world: World, piece: str, reps: int) -> tuple[np.ndarray, np.ndarray]:
+    """Milliseconds of wall time and of this thread's CPU time of each of `reps` calls of
+    `piece`, the world moving on a tick between calls (outside the timing)."""
     swarm, rec, link = world.swarm, world.recorder, world.link
-    out = np.empty(reps)
-    clock = time.perf_counter
+    out, cpu = np.empty(reps), np.empty(reps)
+    clock, cpu_clock = time.perf_counter, time.thread_time
     for k in range(reps):
         world.move()
         t = world.t
@@ -191,38 +223,39 @@ def timed(world: World, piece: str, reps: int) -> np.ndarray:
         members, _ = swarm._sort(snap, t)
         keep = np.flatnonzero(members)
         if piece == "telemetry":
-            t0 = clock()
+            t0, c0 = clock(), cpu_clock()
             link.telemetry()
         elif piece == "sort":
-            t0 = clock()
+            t0, c0 = clock(), cpu_clock()
             swarm._sort(snap, t)
         elif piece == "readings":
-            t0 = clock()
+            t0, c0 = clock(), cpu_clock()
             swarm._readings(snap, members, t)
         elif piece == "controller":
             values = swarm._readings(snap, members, t)
             args = (snap.ids[keep], snap.positions[keep], snap.headings[keep],
                     snap.altitudes[keep], values)
-            t0 = clock()
+            t0, c0 = clock(), cpu_clock()
             world.controller.tick(t, t, *args)
         elif piece == "log_frame":
             values = swarm._readings(snap, members, t)
             frame, _ = world.controller.tick(t, t, snap.ids[keep], snap.positions[keep],
                                              snap.headings[keep], snap.altitudes[keep], values)
-            t0 = clock()
+            t0, c0 = clock(), cpu_clock()
             rec.log_frame(frame)
         elif piece == "links":
-            t0 = clock()
+            t0, c0 = clock(), cpu_clock()
             states = [link.states[i] for i in link.ids(alive_only=False)]
             rec.log_links(link_frame(states, t))
         elif piece == "tick":
-            t0 = clock()
+            t0, c0 = clock(), cpu_clock()
             frame, _, _ = swarm.tick(t, t, t)
             rec.log_frame(frame)
         else:
             raise ValueError(piece)
         out[k] = 1e3 * (clock() - t0)
-    return out
+        cpu[k] = 1e3 * (cpu_clock() - c0)
+    return out, cpu
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -233,7 +266,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--freeze", action="store_true", help="gc.freeze() after the set-up")
     ap.add_argument("--json", type=Path, help="also write the figures to this file")
     args = ap.parse_args(argv)
-    rows: dict[str, dict[int, tuple[float, float]]] = {p: {} for p in args.only}
+    rows: dict[str, dict[int, tuple[float, float, float, float]]] = {p: {} for p in args.only}
+    collections: dict[int, GcWatch] = {}
     with tempfile.TemporaryDirectory(prefix="tick-cost-") as tmp:
         for n in args.sizes:
             world = World(n, Path(tmp))
@@ -243,19 +277,24 @@ def main(argv: list[str] | None = None) -> int:
                     gc.collect()
                     if args.freeze:
                         gc.freeze()
-                    ms = timed(world, piece, args.reps)
+                    with collections.setdefault(n, GcWatch()):
+                        ms, cpu = timed(world, piece, args.reps)
                     if args.freeze:
                         gc.unfreeze()
-                    rows[piece][n] = (float(np.median(ms)), float(np.percentile(ms, 99)))
+                    rows[piece][n] = (float(np.median(ms)), float(np.percentile(ms, 99)),
+                                      float(np.median(cpu)), float(np.percentile(cpu, 99)))
             finally:
                 world.close()
     first = args.sizes[0]
-    print(f"| piece | N | median ms | p99 ms | median / N={first} |")
-    print("|---|---:|---:|---:|---:|")
+    print(f"| piece | N | median ms | p99 ms | median / N={first} | CPU median ms | CPU p99 ms |")
+    print("|---|---:|---:|---:|---:|---:|---:|")
     for piece, by_n in rows.items():
-        for n, (med, p99) in by_n.items():
+        for n, (med, p99, cpu_med, cpu_p99) in by_n.items():
             ratio = med / by_n[first][0] if by_n[first][0] > 0 else math.nan
-            print(f"| {piece} | {n} | {med:.3f} | {p99:.3f} | {ratio:.2f} |")
+            print(f"| {piece} | {n} | {med:.3f} | {p99:.3f} | {ratio:.2f} | {cpu_med:.3f} | "
+                  f"{cpu_p99:.3f} |")
+    for n, watch in collections.items():
+        print(f"garbage collector at N = {n}, all pieces: {watch.line()}")
     if args.json is not None:
         args.json.write_text(json.dumps({p: {str(n): v for n, v in by.items()}
                                          for p, by in rows.items()}, indent=1))
