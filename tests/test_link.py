@@ -435,6 +435,7 @@ def test_snapshot_carries_each_state_field_in_its_column_with_its_type():
     assert snap.positions[0].tolist() == [1.0, 2.0] and snap.velocities[0].tolist() == [3.0, 4.0]
     assert snap.altitudes[0] == 30.0 and snap.headings[0] == pytest.approx(math.pi / 2)
     assert snap.values[0] == 0.5 and snap.age[0] == 1.0 and snap.heard[0] == 9.5
+    assert snap.silence[0] == 0.5 and np.isnan(snap.silence[1])
     assert snap.read_at[0] == 8.0 and snap.walls[0] == 123.25
     assert snap.stamps.tolist() == [1_766_380_000_123_456, 0] and snap.stamps.dtype == np.int64
     assert snap.alive.tolist() == [True, False] and snap.armed.tolist() == [True, False]

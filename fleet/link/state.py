@@ -128,6 +128,8 @@ class Telemetry:
         velocities: (N, 2) m/s ENU over ground.  stamps: (N,) int64 tlog microseconds of the
             positions' arrival (VehicleState.stamp_position).
         heard: (N,) mission-clock seconds of the last packet of any kind (VehicleState.seen).
+        silence: (N,) heard less the position's arrival, seconds (NaN before a position): how
+            long the vehicle has been heard without a position.
         armed: (N,) bool.  landed: (N,) int MAV_LANDED_STATE (VehicleState.landed_state).
         status: (N,) int MAV_STATE of the last heartbeat (-1 before the first).
         walls: (N,) monotonic wall seconds the positions arrived (VehicleState.wall_position).
@@ -147,6 +149,7 @@ class Telemetry:
     velocities: np.ndarray | None = None
     stamps: np.ndarray | None = None
     heard: np.ndarray | None = None
+    silence: np.ndarray | None = None
     armed: np.ndarray | None = None
     landed: np.ndarray | None = None
     status: np.ndarray | None = None
@@ -228,6 +231,7 @@ def telemetry(states: list[VehicleState], t: float) -> Telemetry:
         velocities=velocities,
         stamps=a[c["stamp_position"]].astype(np.int64),
         heard=a[c["seen"]].copy(),
+        silence=a[c["seen"]] - a[c["seen_position"]],
         armed=a[c["armed"]] != 0,
         landed=ints[2],
         status=ints[3],

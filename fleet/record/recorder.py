@@ -60,7 +60,7 @@ from fleet.records import LINK_PERIOD, ControlFrame, Event, LinkFrame
 
 log = logging.getLogger(__name__)
 
-FLUSH_INTERVAL = 1.0  # wall seconds between flushes: a crash loses at most this much
+FLUSH_INTERVAL = 1.0  # wall seconds rows are held at most: a crash loses at most about this much
 BATCH_FRAMES = 256  # frames held per send in batched mode (about 26 s of a 10 Hz run)
 # Live, one series entity's held rows go out per frame in turn: with the dozen series of a
 # large swarm each plot is about a dozen frames (0.6 s at 20 Hz) behind the map.
@@ -81,8 +81,9 @@ class Recorder:
 
     Timelines: "vehicle_time" (seconds of vehicle/simulation time since the mission started) and
     "wall_time" (seconds of wall-clock time since the mission started). Use as a context manager
-    or call `close()`; data is flushed to the file about every second and on close, so a crash
-    or Ctrl-C loses at most the last second (batched or not).
+    or call `close()`; rows are held a second at most, Rerun's batcher writes what it was sent
+    within 0.2 s, and everything is flushed on close, so a crash or Ctrl-C loses at most about
+    the last second (batched or not).
     """
 
     def __init__(
@@ -376,14 +377,18 @@ class Recorder:
         )
 
     def _maybe_flush(self) -> None:
+        # Rerun's batcher thread hands what was sent to the file sink every RERUN_FLUSH_TICK
+        # (0.2 s) on its own; an explicit stream flush, even one not waited for, makes this
+        # thread wait for that one: 10 to 15 ms of a loaded two-core machine's wall time at
+        # N = 1000 (bench/tick_cost.py), once a second. So the loop only sends held rows.
         now = time.monotonic()
         if self.batch and self._pending_frames >= self._batch_frames:
-            self.flush(wait=False)
+            self._send_pending()
+            self._last_flush = now
         elif now - self._last_flush >= FLUSH_INTERVAL:
             # Live, only the rows held a second go (a slow tick rate's): the turns keep the
             # others fresher, and sending them all at once would make this tick the slowest.
             self._send_pending(None if self.batch else now - FLUSH_INTERVAL)
-            self._stream.flush(timeout_sec=0.0)
             self._last_flush = now
 
     def _send_pending(self, held_before: float | None = None) -> None:
@@ -395,11 +400,9 @@ class Recorder:
             self._pending_frames = 0
 
     def flush(self, *, wait: bool = True) -> None:
-        """Write everything logged so far to the file; with wait=False only start doing so.
-
-        The periodic flush does not wait, so the control loop never stalls on the disk; the
-        writer thread finishes it within milliseconds. Batched rows are sent first.
-        """
+        """Write everything logged so far to the file; with wait=False only start doing so
+        (which still waits for Rerun's batcher thread: the control loop does not call it).
+        Held rows are sent first."""
         self._send_pending()
         self._stream.flush(timeout_sec=1e38 if wait else 0.0)
         self._last_flush = time.monotonic()

@@ -10,6 +10,7 @@ close (the fakes still flying, the tlog flushed).
 from __future__ import annotations
 
 import contextlib
+import gc
 import signal
 import threading
 import time
@@ -146,9 +147,15 @@ class Flight:
     def fly(self) -> Summary:
         """Fly the mission (Station.run) and put its summary in the manifest."""
         self._t0 = time.monotonic()
+        # What is alive now (the modules, the set-up) lives as long as the flight: frozen, the
+        # collector's full passes leave it out. A pass over all of it takes tens of ms (60 to
+        # 110 at N = 1000, bench/tick_cost.py), in the middle of whichever tick it falls on.
+        gc.collect()
+        gc.freeze()
         try:
             summary = self.station.run()
         finally:
+            gc.unfreeze()
             self.manifest["wall_seconds"] = round(time.monotonic() - self._t0, 3)
             self.manifest["packets"] = {"tlog": sum(w.packets for w in self.tlogs.values())}
         self.manifest["status"] = "finished"
