@@ -188,56 +188,28 @@ def best_speeds(states: list[VehicleState]) -> np.ndarray:
     return speed_estimate(a[:, 0], a[:, 1], a[:, 2], a[:, 3])
 
 
-# The columns `telemetry` reads of each state, in this order (one flat pass, one conversion).
-_COLUMNS = ("sysid", "east", "north", "altitude", "yaw", "airspeed", "groundspeed", "v_east",
-            "v_north", "field_value", "seen_position", "alive", "custom_mode", "stamp_position",
-            "seen", "armed", "landed_state", "system_status", "wall_position", "seen_field")
-_C = {name: i for i, name in enumerate(_COLUMNS)}
-_WIDTH = len(_COLUMNS)
-
-
 def telemetry(states: list[VehicleState], t: float) -> Telemetry:
     """Gather `states` into a `Telemetry` snapshot at mission time `t` (seconds)."""
     # This runs every control tick over every vehicle: one pass reads the attributes into one
-    # flat list (3.11 reads a dataclass attribute in a few ns), struct converts it in one call,
-    # the rest is numpy over columns. stamp_position goes through float64 exactly: tlog
-    # microseconds since the epoch stay below 2**53 until the year 2255.
-    n = len(states)
+    # flat list, struct converts it in one call, the rest is numpy over columns. The stamps go
+    # through float64 exactly: tlog microseconds stay below 2**53 until the year 2255.
     rows: list = []
     add = rows.extend
-    for s in states:  # the order of _COLUMNS
+    for s in states:
         add((s.sysid, s.east, s.north, s.altitude, s.yaw, s.airspeed, s.groundspeed, s.v_east,
              s.v_north, s.field_value, s.seen_position, s.alive, s.custom_mode, s.stamp_position,
              s.seen, s.armed, s.landed_state, s.system_status, s.wall_position, s.seen_field))
-    a = _table(rows, n, _WIDTH).T  # columns contiguous
-    c = _C
-    ints = a[[c["sysid"], c["custom_mode"], c["landed_state"], c["system_status"]]].astype(int)
-    positions = np.empty((n, 2))
-    positions[:, 0], positions[:, 1] = a[c["east"]], a[c["north"]]
-    velocities = np.empty((n, 2))
-    velocities[:, 0], velocities[:, 1] = a[c["v_east"]], a[c["v_north"]]
+    (sysid, east, north, altitude, yaw, airspeed, groundspeed, v_east, v_north, value, seen_at,
+     alive, mode, stamp, heard, armed, landed, status, wall, read_at
+     ) = _table(rows, len(states), 20).T.copy()  # one contiguous row per column
     return Telemetry(
-        t=t,
-        ids=ints[0],
-        positions=positions,
-        altitudes=a[c["altitude"]].copy(),
-        headings=geo.yaw_to_alpha(a[c["yaw"]]),
-        speeds=speed_estimate(a[c["airspeed"]], a[c["groundspeed"]], a[c["v_east"]],
-                              a[c["v_north"]]),
-        values=a[c["field_value"]].copy(),
-        age=t - a[c["seen_position"]],
-        alive=a[c["alive"]] != 0,
-        modes=ints[1],
-        velocities=velocities,
-        stamps=a[c["stamp_position"]].astype(np.int64),
-        heard=a[c["seen"]].copy(),
-        silence=a[c["seen"]] - a[c["seen_position"]],
-        armed=a[c["armed"]] != 0,
-        landed=ints[2],
-        status=ints[3],
-        walls=a[c["wall_position"]].copy(),
-        read_at=a[c["seen_field"]].copy(),
-    )
+        t=t, ids=sysid.astype(int), positions=np.stack((east, north), axis=-1),
+        altitudes=altitude, headings=geo.yaw_to_alpha(yaw),
+        speeds=speed_estimate(airspeed, groundspeed, v_east, v_north), values=value,
+        age=t - seen_at, alive=alive != 0, modes=mode.astype(int),
+        velocities=np.stack((v_east, v_north), axis=-1), stamps=stamp.astype(np.int64),
+        heard=heard, silence=heard - seen_at, armed=armed != 0, landed=landed.astype(int),
+        status=status.astype(int), walls=wall, read_at=read_at)
 
 
 def link_frame(states: list[VehicleState], t: float) -> LinkFrame:

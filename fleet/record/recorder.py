@@ -11,14 +11,12 @@ series per vehicle. Rerun matches series by their index in the batch, so each sy
 a stable slot for the whole recording and absent vehicles are NaN in theirs.
 
 Two ways to send the same rows: live (default), for a viewer that shows the flight as it comes,
-and batched (`batch=True`, for replay as fast as possible). Live, the map entities and the events
-are one `rr.log` each as each frame comes; the plots' series (the `rr.Scalars` entities) are held
-and sent column-wise, one entity's rows per frame in turn (`SERIES_FRAMES`), so a tick of a large
-swarm costs a few Rerun calls, not one per entity, and never all of them at once. Batched, every
-row is held per entity and sent with `rr.send_columns` every `batch_frames` frames. Either way
-rows held a second of wall time go out with the periodic flush, and all of them on flush/close;
-both build each row with the same code (`Rows`), so the `.rrd` holds the same entities, rows,
-times and values either way; only the chunking differs.
+and batched (`batch=True`, replay as fast as possible). Live, the map entities and the events are
+one `rr.log` each per frame, the plots' series (`rr.Scalars`) are held and sent column-wise, one
+entity's rows per frame in turn: a tick of a large swarm is a few Rerun calls, never one per
+entity. Batched, every row is held and sent with `rr.send_columns` every `batch_frames` frames.
+Rows held a second go out at the next record, all on flush/close; both ways build each row with
+the same code (`Rows`), so the `.rrd` holds the same rows, times and values; only chunks differ.
 """
 
 from __future__ import annotations
@@ -52,7 +50,7 @@ from fleet.record.rows import (
     VECTORS,
     ArrowBatch,
     Component,
-    Rows,
+    Held,
     row,
 )
 from fleet.record.viewer import free_port, spawn_live_viewer
@@ -116,9 +114,7 @@ class Recorder:
         self.config = config = RecorderConfig() if config is None else config
         self.batch = batch
         self._batch_frames = max(1, int(batch_frames))
-        self._pending: dict[tuple[str, tuple[Component, ...]], Rows] = {}
-        self._pending_frames = 0
-        self._turn = 0  # live: the held series entity whose rows go out next
+        self._held = Held()
         self._arrow_of: dict[tuple[int, Callable], tuple[np.ndarray, pa.Array]] = {}
         self.extent = config.map_extent
         try:  # fail in one line before Rerun starts, not in its sink
@@ -198,10 +194,7 @@ class Recorder:
             batches = [self._described(c, v) for c, v in zip(components, values, strict=True)]
             self._stream.log(entity, batches)
             return
-        rows = self._pending.get((entity, components))
-        if rows is None:
-            rows = self._pending[(entity, components)] = Rows(entity, components)
-        rows.add(*times, values)
+        self._held.add(entity, components, times, values)
 
     def _described(self, component: Component, values: np.ndarray) -> rr.DescribedComponentBatch:
         """`values` as a component batch, converted once per record however many entities
@@ -306,17 +299,10 @@ class Recorder:
             emit(at, entity, (SCALARS,), row(SCALARS, [value]))
         emit(at, bp.DELTA, (SCALARS,), self._per_slot(slots, frame.delta))
         emit(at, bp.OMEGA, (SCALARS,), self._per_slot(slots, frame.omega))
-        self._pending_frames += 1
+        self._held.frames += 1
         if not self.batch:
-            self._send_turn()
+            self._held.send_turn(self._stream, SERIES_FRAMES)
         self._maybe_flush()
-
-    def _send_turn(self) -> None:
-        """Live: send the held rows of the next SERIES_FRAMES series entities in turn."""
-        held = list(self._pending.values())
-        for _ in range(min(SERIES_FRAMES, len(held))):
-            self._turn = (self._turn + 1) % len(held)
-            held[self._turn].send(self._stream)
 
     def links_due(self, t_vehicle: float) -> bool:
         """Whether the periodic link-state record is due at `t_vehicle` seconds (one every
@@ -377,33 +363,21 @@ class Recorder:
         )
 
     def _maybe_flush(self) -> None:
-        # Rerun's batcher thread hands what was sent to the file sink every RERUN_FLUSH_TICK
-        # (0.2 s) on its own; an explicit stream flush, even one not waited for, makes this
-        # thread wait for that one: 10 to 15 ms of a loaded two-core machine's wall time at
-        # N = 1000 (bench/tick_cost.py), once a second. So the loop only sends held rows.
+        # Rerun's batcher thread hands what it was sent to the file every 0.2 s on its own; a
+        # stream flush from here, even one not waited for, waits for that thread: 10-15 ms of
+        # wall time once a second at N = 1000 on a loaded machine (bench/tick_cost.py). Live,
+        # only rows held a second go (a slow tick rate's): all at once would make a slow tick.
         now = time.monotonic()
-        if self.batch and self._pending_frames >= self._batch_frames:
-            self._send_pending()
+        full = self.batch and self._held.frames >= self._batch_frames
+        if full or now - self._last_flush >= FLUSH_INTERVAL:
+            self._held.send(self._stream, None if full or self.batch else now - FLUSH_INTERVAL)
             self._last_flush = now
-        elif now - self._last_flush >= FLUSH_INTERVAL:
-            # Live, only the rows held a second go (a slow tick rate's): the turns keep the
-            # others fresher, and sending them all at once would make this tick the slowest.
-            self._send_pending(None if self.batch else now - FLUSH_INTERVAL)
-            self._last_flush = now
-
-    def _send_pending(self, held_before: float | None = None) -> None:
-        """Send the held rows (only those held since before monotonic `held_before`)."""
-        for rows in self._pending.values():
-            if held_before is None or rows.held_since <= held_before:
-                rows.send(self._stream)
-        if held_before is None:
-            self._pending_frames = 0
 
     def flush(self, *, wait: bool = True) -> None:
         """Write everything logged so far to the file; with wait=False only start doing so
         (which still waits for Rerun's batcher thread: the control loop does not call it).
         Held rows are sent first."""
-        self._send_pending()
+        self._held.send(self._stream)
         self._stream.flush(timeout_sec=1e38 if wait else 0.0)
         self._last_flush = time.monotonic()
 
@@ -412,7 +386,7 @@ class Recorder:
         if self._closed:
             return
         self._closed = True
-        self._send_pending()
+        self._held.send(self._stream)
         self._stream.flush()
         self._stream.disconnect()
 

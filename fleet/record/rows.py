@@ -118,3 +118,37 @@ class Rows:
         self.t_vehicle, self.t_wall = [], []
         self.values = [[] for _ in self.components]
         self.held_since = math.inf
+
+
+class Held:
+    """The rows a recorder holds, per (entity, components), until they are sent column-wise:
+    all at once, only those held since before a time, or one entity's in turn."""
+
+    __slots__ = ("rows", "frames", "_turn")
+
+    def __init__(self) -> None:
+        self.rows: dict[tuple[str, tuple[Component, ...]], Rows] = {}
+        self.frames = 0  # frames logged since the last send of everything
+        self._turn = 0  # the entity whose rows `send_turn` sends next
+
+    def add(self, entity: str, components: tuple[Component, ...], times: tuple[float, float],
+            values: tuple[np.ndarray, ...]) -> None:
+        rows = self.rows.get((entity, components))
+        if rows is None:
+            rows = self.rows[(entity, components)] = Rows(entity, components)
+        rows.add(*times, values)
+
+    def send(self, stream: rr.RecordingStream, held_before: float | None = None) -> None:
+        """Send every entity's rows (only those held since before monotonic `held_before`)."""
+        for rows in self.rows.values():
+            if held_before is None or rows.held_since <= held_before:
+                rows.send(stream)
+        if held_before is None:
+            self.frames = 0
+
+    def send_turn(self, stream: rr.RecordingStream, entities: int = 1) -> None:
+        """Send the rows of the next `entities` entities in turn."""
+        held = list(self.rows.values())
+        for _ in range(min(entities, len(held))):
+            self._turn = (self._turn + 1) % len(held)
+            held[self._turn].send(stream)
