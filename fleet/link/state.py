@@ -6,7 +6,10 @@ reads each control tick, as numpy arrays over the vehicles asked for.
 
 from __future__ import annotations
 
+import functools
 import math
+import struct
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -124,6 +127,13 @@ class Telemetry:
             (fleet.link.protocol.PlaneMode; -1 before the first heartbeat).
         velocities: (N, 2) m/s ENU over ground.  stamps: (N,) int64 tlog microseconds of the
             positions' arrival (VehicleState.stamp_position).
+        heard: (N,) mission-clock seconds of the last packet of any kind (VehicleState.seen).
+        silence: (N,) heard less the position's arrival, seconds (NaN before a position): how
+            long the vehicle has been heard without a position.
+        armed: (N,) bool.  landed: (N,) int MAV_LANDED_STATE (VehicleState.landed_state).
+        status: (N,) int MAV_STATE of the last heartbeat (-1 before the first).
+        walls: (N,) monotonic wall seconds the positions arrived (VehicleState.wall_position).
+        read_at: (N,) mission-clock seconds the FIELD readings arrived (VehicleState.seen_field).
     """
 
     t: float
@@ -138,6 +148,13 @@ class Telemetry:
     modes: np.ndarray
     velocities: np.ndarray | None = None
     stamps: np.ndarray | None = None
+    heard: np.ndarray | None = None
+    silence: np.ndarray | None = None
+    armed: np.ndarray | None = None
+    landed: np.ndarray | None = None
+    status: np.ndarray | None = None
+    walls: np.ndarray | None = None
+    read_at: np.ndarray | None = None
 
 
 def speed_estimate(airspeed, groundspeed, v_east, v_north) -> np.ndarray:
@@ -149,36 +166,50 @@ def speed_estimate(airspeed, groundspeed, v_east, v_north) -> np.ndarray:
                     np.where(groundspeed > 0, groundspeed, np.where(ground > 0, ground, 0.0)))
 
 
+@functools.lru_cache(maxsize=64)
+def _doubles(count: int) -> Callable[..., bytes]:
+    """struct's packer of `count` float64s: it turns Python numbers into one buffer several
+    times faster than numpy's conversion of a list (which checks every item's type first)."""
+    return struct.Struct(f"{count}d").pack
+
+
+def _table(rows: list, n: int, width: int) -> np.ndarray:
+    """(n, width) float64 of the flat list `rows` (numbers, bools as 0/1)."""
+    return np.frombuffer(_doubles(n * width)(*rows), dtype=float).reshape(n, width)
+
+
 def best_speeds(states: list[VehicleState]) -> np.ndarray:
     """(N,) speed_estimate of each state, m/s."""
-    a = np.array([(s.airspeed, s.groundspeed, s.v_east, s.v_north) for s in states],
-                 dtype=float).reshape(len(states), 4)
+    rows: list = []
+    add = rows.extend
+    for s in states:
+        add((s.airspeed, s.groundspeed, s.v_east, s.v_north))
+    a = _table(rows, len(states), 4)
     return speed_estimate(a[:, 0], a[:, 1], a[:, 2], a[:, 3])
 
 
 def telemetry(states: list[VehicleState], t: float) -> Telemetry:
     """Gather `states` into a `Telemetry` snapshot at mission time `t` (seconds)."""
-    # One pass over the states into one array, then columns: this runs every control tick
-    # over every vehicle.
-    n = len(states)
-    a = np.array([(s.sysid, s.east, s.north, s.altitude, s.yaw, s.airspeed, s.groundspeed,
-                   s.v_east, s.v_north, s.field_value, s.seen_position, s.alive, s.custom_mode)
-                  for s in states], dtype=float).reshape(n, 13)
-    stamps = np.array([s.stamp_position for s in states], dtype=np.int64)
+    # This runs every control tick over every vehicle: one pass reads the attributes into one
+    # flat list, struct converts it in one call, the rest is numpy over columns. The stamps go
+    # through float64 exactly: tlog microseconds stay below 2**53 until the year 2255.
+    rows: list = []
+    add = rows.extend
+    for s in states:
+        add((s.sysid, s.east, s.north, s.altitude, s.yaw, s.airspeed, s.groundspeed, s.v_east,
+             s.v_north, s.field_value, s.seen_position, s.alive, s.custom_mode, s.stamp_position,
+             s.seen, s.armed, s.landed_state, s.system_status, s.wall_position, s.seen_field))
+    (sysid, east, north, altitude, yaw, airspeed, groundspeed, v_east, v_north, value, seen_at,
+     alive, mode, stamp, heard, armed, landed, status, wall, read_at
+     ) = _table(rows, len(states), 20).T.copy()  # one contiguous row per column
     return Telemetry(
-        t=t,
-        ids=a[:, 0].astype(int),
-        positions=a[:, 1:3].copy(),
-        altitudes=a[:, 3].copy(),
-        headings=geo.yaw_to_alpha(a[:, 4]),
-        speeds=speed_estimate(a[:, 5], a[:, 6], a[:, 7], a[:, 8]),
-        values=a[:, 9].copy(),
-        age=t - a[:, 10],
-        alive=a[:, 11].astype(bool),
-        modes=a[:, 12].astype(int),
-        velocities=a[:, 7:9].copy(),
-        stamps=stamps,
-    )
+        t=t, ids=sysid.astype(int), positions=np.stack((east, north), axis=-1),
+        altitudes=altitude, headings=geo.yaw_to_alpha(yaw),
+        speeds=speed_estimate(airspeed, groundspeed, v_east, v_north), values=value,
+        age=t - seen_at, alive=alive != 0, modes=mode.astype(int),
+        velocities=np.stack((v_east, v_north), axis=-1), stamps=stamp.astype(np.int64),
+        heard=heard, silence=heard - seen_at, armed=armed != 0, landed=landed.astype(int),
+        status=status.astype(int), walls=wall, read_at=read_at)
 
 
 def link_frame(states: list[VehicleState], t: float) -> LinkFrame:

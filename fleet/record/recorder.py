@@ -10,11 +10,13 @@ Per-vehicle time series (delta, omega, link state) are one `rr.Scalars` batch pe
 series per vehicle. Rerun matches series by their index in the batch, so each system id keeps
 a stable slot for the whole recording and absent vehicles are NaN in theirs.
 
-Two ways to send the same rows: live (default), one `rr.log` per entity as each frame comes, for
-a viewer that shows it at once; batched (`batch=True`, for replay as fast as possible), rows held
-per entity and sent with `rr.send_columns` every `batch_frames` frames, every second of wall time
-and on flush/close. Both build each row with the same code (`Rows`), so the `.rrd` holds the
-same entities, rows, times and values either way; only the chunking differs.
+Two ways to send the same rows: live (default), for a viewer that shows the flight as it comes,
+and batched (`batch=True`, replay as fast as possible). Live, the map entities and the events are
+one `rr.log` each per frame, the plots' series (`rr.Scalars`) are held and sent column-wise, one
+entity's rows per frame in turn: a tick of a large swarm is a few Rerun calls, never one per
+entity. Batched, every row is held and sent with `rr.send_columns` every `batch_frames` frames.
+Rows held a second go out at the next record, all on flush/close; both ways build each row with
+the same code (`Rows`), so the `.rrd` holds the same rows, times and values; only chunks differ.
 """
 
 from __future__ import annotations
@@ -48,7 +50,7 @@ from fleet.record.rows import (
     VECTORS,
     ArrowBatch,
     Component,
-    Rows,
+    Held,
     row,
 )
 from fleet.record.viewer import free_port, spawn_live_viewer
@@ -56,8 +58,11 @@ from fleet.records import LINK_PERIOD, ControlFrame, Event, LinkFrame
 
 log = logging.getLogger(__name__)
 
-FLUSH_INTERVAL = 1.0  # wall seconds between flushes: a crash loses at most this much
+FLUSH_INTERVAL = 1.0  # wall seconds rows are held at most: a crash loses at most about this much
 BATCH_FRAMES = 256  # frames held per send in batched mode (about 26 s of a 10 Hz run)
+# Live, one series entity's held rows go out per frame in turn: with the dozen series of a
+# large swarm each plot is about a dozen frames (0.6 s at 20 Hz) behind the map.
+SERIES_FRAMES = 1
 
 MAX_FLEET_ID = 1 << 16  # fleet ids (fleet.link.network) are drawn as uint16 class ids
 
@@ -65,6 +70,7 @@ _LEVELS = {"info": rr.TextLogLevel.INFO, "warn": rr.TextLogLevel.WARN,
            "error": rr.TextLogLevel.ERROR}  # fmt: skip
 
 
+_SERIES = (SCALARS,)  # the components of a plot's series: held and sent column-wise, live too
 _M_D_COLORS = {True: 0xFFFFFFFF, False: 0x969696FF}  # RGBA; grey: m_d is the held previous one
 
 
@@ -73,8 +79,9 @@ class Recorder:
 
     Timelines: "vehicle_time" (seconds of vehicle/simulation time since the mission started) and
     "wall_time" (seconds of wall-clock time since the mission started). Use as a context manager
-    or call `close()`; data is flushed to the file about every second and on close, so a crash
-    or Ctrl-C loses at most the last second (batched or not).
+    or call `close()`; rows are held a second at most, Rerun's batcher writes what it was sent
+    within 0.2 s, and everything is flushed on close, so a crash or Ctrl-C loses at most about
+    the last second (batched or not).
     """
 
     def __init__(
@@ -107,8 +114,7 @@ class Recorder:
         self.config = config = RecorderConfig() if config is None else config
         self.batch = batch
         self._batch_frames = max(1, int(batch_frames))
-        self._pending: dict[tuple[str, tuple[Component, ...]], Rows] = {}
-        self._pending_frames = 0
+        self._held = Held()
         self._arrow_of: dict[tuple[int, Callable], tuple[np.ndarray, pa.Array]] = {}
         self.extent = config.map_extent
         try:  # fail in one line before Rerun starts, not in its sink
@@ -183,15 +189,12 @@ class Recorder:
         components: tuple[Component, ...],
         *values: np.ndarray,
     ) -> None:
-        """One row of `entity`: logged now (live) or held for the next batch."""
-        if not self.batch:
+        """One row of `entity`: logged now (live, but for a series) or held for the next send."""
+        if not self.batch and components != _SERIES:
             batches = [self._described(c, v) for c, v in zip(components, values, strict=True)]
             self._stream.log(entity, batches)
             return
-        rows = self._pending.get((entity, components))
-        if rows is None:
-            rows = self._pending[(entity, components)] = Rows(entity, components)
-        rows.add(*times, values)
+        self._held.add(entity, components, times, values)
 
     def _described(self, component: Component, values: np.ndarray) -> rr.DescribedComponentBatch:
         """`values` as a component batch, converted once per record however many entities
@@ -296,7 +299,9 @@ class Recorder:
             emit(at, entity, (SCALARS,), row(SCALARS, [value]))
         emit(at, bp.DELTA, (SCALARS,), self._per_slot(slots, frame.delta))
         emit(at, bp.OMEGA, (SCALARS,), self._per_slot(slots, frame.omega))
-        self._pending_frames += 1
+        self._held.frames += 1
+        if not self.batch:
+            self._held.send_turn(self._stream, SERIES_FRAMES)
         self._maybe_flush()
 
     def links_due(self, t_vehicle: float) -> bool:
@@ -365,22 +370,21 @@ class Recorder:
         )
 
     def _maybe_flush(self) -> None:
-        full = self.batch and self._pending_frames >= self._batch_frames
-        if full or time.monotonic() - self._last_flush >= FLUSH_INTERVAL:
-            self.flush(wait=False)
-
-    def _send_pending(self) -> None:
-        for rows in self._pending.values():
-            rows.send(self._stream)
-        self._pending_frames = 0
+        # Rerun's batcher thread hands what it was sent to the file every 0.2 s on its own; a
+        # stream flush from here, even one not waited for, waits for that thread: 10-15 ms of
+        # wall time once a second at N = 1000 on a loaded machine (bench/tick_cost.py). Live,
+        # only rows held a second go (a slow tick rate's): all at once would make a slow tick.
+        now = time.monotonic()
+        full = self.batch and self._held.frames >= self._batch_frames
+        if full or now - self._last_flush >= FLUSH_INTERVAL:
+            self._held.send(self._stream, None if full or self.batch else now - FLUSH_INTERVAL)
+            self._last_flush = now
 
     def flush(self, *, wait: bool = True) -> None:
-        """Write everything logged so far to the file; with wait=False only start doing so.
-
-        The periodic flush does not wait, so the control loop never stalls on the disk; the
-        writer thread finishes it within milliseconds. Batched rows are sent first.
-        """
-        self._send_pending()
+        """Write everything logged so far to the file; with wait=False only start doing so
+        (which still waits for Rerun's batcher thread: the control loop does not call it).
+        Held rows are sent first."""
+        self._held.send(self._stream)
         self._stream.flush(timeout_sec=1e38 if wait else 0.0)
         self._last_flush = time.monotonic()
 
@@ -389,7 +393,7 @@ class Recorder:
         if self._closed:
             return
         self._closed = True
-        self._send_pending()
+        self._held.send(self._stream)
         self._stream.flush()
         self._stream.disconnect()
 

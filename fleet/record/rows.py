@@ -8,6 +8,8 @@ converters would cost more than the data at 200 vehicles and 20 Hz.
 
 from __future__ import annotations
 
+import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -84,7 +86,7 @@ def nanos(seconds: list[float]) -> np.ndarray:
 class Rows:
     """Rows of one entity (one set of components) held for one `send_columns` call."""
 
-    __slots__ = ("entity", "components", "t_vehicle", "t_wall", "values")
+    __slots__ = ("entity", "components", "t_vehicle", "t_wall", "values", "held_since")
 
     def __init__(self, entity: str, components: tuple[Component, ...]) -> None:
         self.entity = entity
@@ -92,8 +94,11 @@ class Rows:
         self.t_vehicle: list[float] = []
         self.t_wall: list[float] = []
         self.values: list[list[np.ndarray]] = [[] for _ in components]
+        self.held_since = math.inf  # monotonic wall seconds the oldest row held was added
 
     def add(self, t_vehicle: float, t_wall: float, values: tuple[np.ndarray, ...]) -> None:
+        if not self.t_vehicle:
+            self.held_since = time.monotonic()
         self.t_vehicle.append(t_vehicle)
         self.t_wall.append(t_wall)
         for column, v in zip(self.values, values, strict=True):
@@ -112,3 +117,38 @@ class Rows:
         )
         self.t_vehicle, self.t_wall = [], []
         self.values = [[] for _ in self.components]
+        self.held_since = math.inf
+
+
+class Held:
+    """The rows a recorder holds, per (entity, components), until they are sent column-wise:
+    all at once, only those held since before a time, or one entity's in turn."""
+
+    __slots__ = ("rows", "frames", "_turn")
+
+    def __init__(self) -> None:
+        self.rows: dict[tuple[str, tuple[Component, ...]], Rows] = {}
+        self.frames = 0  # frames logged since the last send of everything
+        self._turn = 0  # the entity whose rows `send_turn` sends next
+
+    def add(self, entity: str, components: tuple[Component, ...], times: tuple[float, float],
+            values: tuple[np.ndarray, ...]) -> None:
+        rows = self.rows.get((entity, components))
+        if rows is None:
+            rows = self.rows[(entity, components)] = Rows(entity, components)
+        rows.add(*times, values)
+
+    def send(self, stream: rr.RecordingStream, held_before: float | None = None) -> None:
+        """Send every entity's rows (only those held since before monotonic `held_before`)."""
+        for rows in self.rows.values():
+            if held_before is None or rows.held_since <= held_before:
+                rows.send(stream)
+        if held_before is None:
+            self.frames = 0
+
+    def send_turn(self, stream: rr.RecordingStream, entities: int = 1) -> None:
+        """Send the rows of the next `entities` entities in turn."""
+        held = list(self.rows.values())
+        for _ in range(min(entities, len(held))):
+            self._turn = (self._turn + 1) % len(held)
+            held[self._turn].send(stream)
