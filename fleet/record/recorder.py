@@ -245,7 +245,7 @@ class Recorder:
             bp.ALIVE, rr.SeriesLines.from_fields(interpolation_mode="StepAfter"), static=True
         )
         for label in self._commanded_labels:
-            self._log_commanded_names(label)
+            scene.log_commanded_names(self._stream, label, self._slot_ids)
 
     def _per_slot(self, slots: np.ndarray, values: np.ndarray) -> np.ndarray:
         out = np.full(len(self._slot_ids), np.nan)
@@ -357,17 +357,10 @@ class Recorder:
         slots = self._slots(ids)
         if label not in self._commanded_labels:
             self._commanded_labels.add(label)
-            self._log_commanded_names(label)
+            scene.log_commanded_names(self._stream, label, self._slot_ids)
         values = self._per_slot(slots, np.asarray(omega, dtype=float))
         self._emit(at, f"{bp.COMMANDED}/{label}", (SCALARS,), values)
         self._maybe_flush()
-
-    def _log_commanded_names(self, label: str) -> None:
-        names = [f"v{i} {label}" for i in self._slot_ids]
-        colors = scene.vehicle_colors(np.array(self._slot_ids))
-        self._stream.log(
-            f"{bp.COMMANDED}/{label}", rr.SeriesLines(names=names, colors=colors), static=True
-        )
 
     def _maybe_flush(self) -> None:
         # Rerun's batcher thread hands what it was sent to the file every 0.2 s on its own; a

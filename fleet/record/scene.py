@@ -141,3 +141,10 @@ def log_styles(s: rr.RecordingStream, networks=()) -> None:
         static=True,
     )
     s.log(bp.M_D, rr.Arrows2D.from_fields(radii=ui(2.0)), static=True)
+
+
+def log_commanded_names(s: rr.RecordingStream, label: str, slot_ids) -> None:
+    """Name and colour the per-vehicle lines of series/commanded/<label> (static)."""
+    names = [f"v{i} {label}" for i in slot_ids]
+    colors = vehicle_colors(np.array(slot_ids))
+    s.log(f"{bp.COMMANDED}/{label}", rr.SeriesLines(names=names, colors=colors), static=True)
