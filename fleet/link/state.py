@@ -134,6 +134,7 @@ class Telemetry:
         status: (N,) int MAV_STATE of the last heartbeat (-1 before the first).
         walls: (N,) monotonic wall seconds the positions arrived (VehicleState.wall_position).
         read_at: (N,) mission-clock seconds the FIELD readings arrived (VehicleState.seen_field).
+        reported: (N,) the positions' own times, the vehicle's clock (VehicleState.t_position).
     """
 
     t: float
@@ -155,6 +156,7 @@ class Telemetry:
     status: np.ndarray | None = None
     walls: np.ndarray | None = None
     read_at: np.ndarray | None = None
+    reported: np.ndarray | None = None
 
 
 def speed_estimate(airspeed, groundspeed, v_east, v_north) -> np.ndarray:
@@ -198,10 +200,11 @@ def telemetry(states: list[VehicleState], t: float) -> Telemetry:
     for s in states:
         add((s.sysid, s.east, s.north, s.altitude, s.yaw, s.airspeed, s.groundspeed, s.v_east,
              s.v_north, s.field_value, s.seen_position, s.alive, s.custom_mode, s.stamp_position,
-             s.seen, s.armed, s.landed_state, s.system_status, s.wall_position, s.seen_field))
+             s.seen, s.armed, s.landed_state, s.system_status, s.wall_position, s.seen_field,
+             s.t_position))
     (sysid, east, north, altitude, yaw, airspeed, groundspeed, v_east, v_north, value, seen_at,
-     alive, mode, stamp, heard, armed, landed, status, wall, read_at
-     ) = _table(rows, len(states), 20).T.copy()  # one contiguous row per column
+     alive, mode, stamp, heard, armed, landed, status, wall, read_at, reported
+     ) = _table(rows, len(states), 21).T.copy()  # one contiguous row per column
     return Telemetry(
         t=t, ids=sysid.astype(int), positions=np.stack((east, north), axis=-1),
         altitudes=altitude, headings=geo.yaw_to_alpha(yaw),
@@ -209,7 +212,7 @@ def telemetry(states: list[VehicleState], t: float) -> Telemetry:
         age=t - seen_at, alive=alive != 0, modes=mode.astype(int),
         velocities=np.stack((v_east, v_north), axis=-1), stamps=stamp.astype(np.int64),
         heard=heard, silence=heard - seen_at, armed=armed != 0, landed=landed.astype(int),
-        status=status.astype(int), walls=wall, read_at=read_at)
+        status=status.astype(int), walls=wall, read_at=read_at, reported=reported)
 
 
 def link_frame(states: list[VehicleState], t: float) -> LinkFrame:

@@ -81,8 +81,7 @@ class RecordedTicks:
         if not members and not back:
             return
         snap = telemetry(members + back, now)
-        t_reports = np.array([s.t_position for s in members + back], dtype=float)
-        _, errors, _ = self.prediction.update(snap.ids, t_reports, snap.positions,
+        _, errors, _ = self.prediction.update(snap.ids, snap.reported, snap.positions,
                                               snap.velocities, snap.headings,
                                               self.omega[snap.ids])
         positions, headings = carried(snap.positions, snap.velocities, snap.headings,

@@ -35,6 +35,10 @@ from fleet.records import ControlFrame, Event, EventKind
 from fleet.station.vehicle import FLYING, Phase
 
 WATCHED = frozenset({Phase.REJOINING, Phase.SEEKING, Phase.RELEASED})  # may go stale
+_CODE = {p: i for i, p in enumerate(Phase)}  # phases as integers, for masks over the snapshot
+_WATCHED = np.array([_CODE[p] for p in WATCHED])
+_UNSETTLED = np.array([_CODE[Phase.JOINED], _CODE[Phase.RELEASED]])
+_FAILSAFE = np.array(sorted(FAILSAFE))
 # A vehicle heard for READMIT_AFTER s of vehicle time after its last position lost its streams
 # (a reboot, a lost request): it goes through admission again. Measured against its own
 # traffic, so neither a silence of the vehicle (that is a loss) nor a stall of the station (or
@@ -82,10 +86,8 @@ class Swarm:
         """How far the new reports of the vehicles `flying` (indices into the reported `snap`)
         land from their predictions; a replay scores the same vehicles of each tick."""
         ids = snap.ids[flying]
-        states = self.station.link.states
-        t_reports = np.array([states[i].t_position for i in ids.tolist()], dtype=float)
         _, distance, _ = self.prediction.update(
-            ids, t_reports, snap.positions[flying], snap.velocities[flying],
+            ids, snap.reported[flying], snap.positions[flying], snap.velocities[flying],
             snap.headings[flying], self.turns.pacing.omega[ids])
         self.tick_errors = distance
         if len(distance):
@@ -121,38 +123,49 @@ class Swarm:
         self._last_t = t
         for sysid in snap.ids[keep].tolist():
             st.vehicles[sysid].seeking_time += period
-        newest = max((st.link.states[int(i)].wall_position for i in ids), default=math.nan)
+        flown = np.concatenate([keep, back])
+        newest = float(np.max(snap.walls[flown])) if len(flown) else math.nan
         return frame, events, newest
 
     def _sort(self, snap: Telemetry, now: float) -> tuple[np.ndarray, np.ndarray]:
         """(members, joining): masks over the snapshot of the SEEKING and REJOINING vehicles
-        that fly this tick (alive, in GUIDED, fresh positions and headings)."""
+        that fly this tick (alive, in GUIDED, fresh positions and headings). Only the vehicles
+        whose lifecycle may change this tick are looked at one by one (`_sort_one`): a vehicle
+        settled in GUIDED, fit, and not silent while watched, stays as it is."""
         st = self.station
         guided = snap.modes == PlaneMode.GUIDED
         fresh = (snap.age < STALE_AFTER) & np.all(np.isfinite(snap.positions), axis=1)
         fresh &= np.isfinite(snap.headings)
-        states = st.link.states
-        phases = []
-        for sysid, ok in zip(snap.ids.tolist(), guided.tolist(), strict=True):
-            v = st.vehicle(sysid)
-            s = states[sysid]
-            silent = not s.seen - s.seen_position < READMIT_AFTER  # NaN: no position yet
-            unfit = unfit_reason(s)
-            if v.phase is Phase.JOINED:  # heard before it could be admitted: admit it now
-                st.admission.begin(v, now, "joined")
-            elif v.phase in WATCHED and silent and now - v.admitted_at >= READMIT_HOLD:
-                st.admission.begin(v, now, "stopped sending positions")
-            elif ok and unfit is None:
-                v.in_guided()
-            elif v.phase in FLYING and v.guided and not v.steps:
-                v.release()
-                why = unfit or f"left GUIDED (now {s.mode})"
-                st.note(EventKind.RELEASED, "warn", f"vehicle {sysid} {why}: out of the swarm",
-                        sysid)
-            phases.append(v.phase)
-        phases = np.array([p.value for p in phases], dtype=object)
+        vehicles = [st.vehicle(sysid) for sysid in snap.ids.tolist()]
+        phases = np.array([_CODE[v.phase] for v in vehicles], dtype=int)
+        settled = np.array([v.guided for v in vehicles], dtype=bool) & ~np.isin(phases, _UNSETTLED)
+        fit = snap.armed & (snap.landed != ON_GROUND) & ~np.isin(snap.status, _FAILSAFE)
+        silent = ~(snap.silence < READMIT_AFTER)  # NaN: no position yet
+        changing = ~(settled & guided & fit) | (silent & np.isin(phases, _WATCHED))
+        for i in np.flatnonzero(changing).tolist():
+            self._sort_one(vehicles[i], bool(guided[i]), bool(silent[i]), now)
+            phases[i] = _CODE[vehicles[i].phase]
         flying = guided & fresh & snap.alive
-        return flying & (phases == Phase.SEEKING.value), flying & (phases == Phase.REJOINING.value)
+        return (flying & (phases == _CODE[Phase.SEEKING]),
+                flying & (phases == _CODE[Phase.REJOINING]))
+
+    def _sort_one(self, v, ok: bool, silent: bool, now: float) -> None:
+        """One vehicle's lifecycle at this tick: admitted when first heard, re-admitted when
+        silent, back in GUIDED, or released from the swarm."""
+        st = self.station
+        s = st.link.states[v.sysid]
+        unfit = unfit_reason(s)
+        if v.phase is Phase.JOINED:  # heard before it could be admitted: admit it now
+            st.admission.begin(v, now, "joined")
+        elif v.phase in WATCHED and silent and now - v.admitted_at >= READMIT_HOLD:
+            st.admission.begin(v, now, "stopped sending positions")
+        elif ok and unfit is None:
+            v.in_guided()
+        elif v.phase in FLYING and v.guided and not v.steps:
+            v.release()
+            why = unfit or f"left GUIDED (now {s.mode})"
+            st.note(EventKind.RELEASED, "warn", f"vehicle {v.sysid} {why}: out of the swarm",
+                    v.sysid)
 
     def _rejoin(self, snap: Telemetry, members: np.ndarray, joining: np.ndarray) -> np.ndarray:
         """Let the joining vehicles inside the formation into the sums (`members`, a mask,
@@ -214,7 +227,7 @@ class Swarm:
         vehicle reading older than STALE_AFTER, or a position outside a grid field's extent."""
         st = self.station
         if st.config.vehicle_sensor:
-            seen = np.array([st.link.states[int(i)].seen_field for i in snap.ids[keep]])
+            seen = snap.read_at[keep]
             values = snap.values[keep].copy()
             values[~(now - seen < STALE_AFTER)] = np.nan
             return values
