@@ -37,6 +37,11 @@ class Clock(Protocol):
         """Record that `source` reported `vehicle_time` (s) at monotonic `wall_time` (s)."""
         ...
 
+    def observe_many(self, reports: list[tuple[int, float]], wall_time: float) -> None:
+        """`observe` each (source, vehicle time s) of `reports`, in order, all received at
+        monotonic `wall_time` (s)."""
+        ...
+
 
 class WallClock:
     """Vehicle time is wall time (rate 1): real aircraft, or tests that want the plain clock."""
@@ -55,6 +60,9 @@ class WallClock:
         return vehicle_seconds
 
     def observe(self, source: int, vehicle_time: float, wall_time: float) -> None:
+        """Ignored: a wall clock needs no samples."""
+
+    def observe_many(self, reports: list[tuple[int, float]], wall_time: float) -> None:
         """Ignored: a wall clock needs no samples."""
 
 
@@ -117,27 +125,39 @@ class VehicleClock:
 
     def observe(self, source: int, vehicle_time: float, wall_time: float) -> None:
         """Record that `source` reported `vehicle_time` (s) at monotonic `wall_time` (s)."""
-        # Runs for every position report (N = 200 vehicles at 40 Hz): one lookup per call.
-        src = self._sources.get(source)
-        if src is None or vehicle_time < src.last - 1.0:  # new source, or a reboot
-            src = self._sources[source] = _Source(
-                self._extrapolate(wall_time) - vehicle_time, self._window)
-        src.last = vehicle_time
-        mission = vehicle_time + src.offset
-        ahead = mission - (self._anchor_time + self.rate * (wall_time - self._anchor_wall))
-        if mission > self._freshest:
-            self._freshest = mission
-            # Behind by more than network jitter: the clock ran ahead (a stalled simulator or
-            # an overestimated rate). Re-anchor lower; now() holds until the vehicles catch up.
-            if ahead < -LATE_TOLERANCE * self.rate:
-                self._anchor_time, self._anchor_wall = mission, wall_time
-        if ahead > 0:
-            self._anchor_time, self._anchor_wall = mission, wall_time
-        # At a high speed-up telemetry arrives hundreds of times a wall second; thinning it
-        # lets the window span enough wall time for a fit.
-        if wall_time - src.sampled >= self._spacing:
-            src.samples.append((wall_time, vehicle_time))
-            src.sampled = wall_time
+        self.observe_many(((source, vehicle_time),), wall_time)
+
+    def observe_many(self, reports, wall_time: float) -> None:
+        """`observe` each (source, vehicle time s) of `reports`, in order, all received at
+        monotonic `wall_time` (s)."""
+        # Runs for every position report (N = 200 vehicles at 40 Hz), a link's read round in
+        # one call: the anchor in locals, one lookup per report.
+        sources, rate, spacing = self._sources, self.rate, self._spacing
+        anchor_time, anchor_wall, freshest = self._anchor_time, self._anchor_wall, self._freshest
+        late = -LATE_TOLERANCE * rate
+        for source, vehicle_time in reports:
+            src = sources.get(source)
+            if src is None or vehicle_time < src.last - 1.0:  # new source, or a reboot
+                src = sources[source] = _Source(
+                    anchor_time + rate * (wall_time - anchor_wall) - vehicle_time, self._window)
+            src.last = vehicle_time
+            mission = vehicle_time + src.offset
+            ahead = mission - (anchor_time + rate * (wall_time - anchor_wall))
+            if mission > freshest:
+                freshest = mission
+                # Behind by more than network jitter: the clock ran ahead (a stalled simulator
+                # or an overestimated rate). Re-anchor lower; now() holds until the vehicles
+                # catch up.
+                if ahead < late:
+                    anchor_time, anchor_wall = mission, wall_time
+            if ahead > 0:
+                anchor_time, anchor_wall = mission, wall_time
+            # At a high speed-up telemetry arrives hundreds of times a wall second; thinning
+            # it lets the window span enough wall time for a fit.
+            if wall_time - src.sampled >= spacing:
+                src.samples.append((wall_time, vehicle_time))
+                src.sampled = wall_time
+        self._anchor_time, self._anchor_wall, self._freshest = anchor_time, anchor_wall, freshest
         if wall_time >= self._next_fit:
             self._next_fit = wall_time + self._refit_interval
             self._refit(wall_time)

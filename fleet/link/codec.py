@@ -40,6 +40,9 @@ PYMAVLINK_MESSAGES = (
 _FAST = {cls.id: (cls.unpacker, cls.crc_extra) for cls in FAST_MESSAGES}
 _UNREAD = {cls.id: (cls.unpacker, cls.crc_extra) for cls in mavlink.mavlink_map.values()
            if cls.id not in _FAST and cls not in PYMAVLINK_MESSAGES}
+# msgid -> (unpacker, CRC extra, whether it is decoded): both in one lookup
+_JUDGED = {**{k: (*v, False) for k, v in _UNREAD.items()},
+           **{k: (*v, True) for k, v in _FAST.items()}}
 
 
 _EXTRA = [bytes((k,)) for k in range(256)]
@@ -77,28 +80,31 @@ def decode_fast(data: bytes) -> Packet | None:
     """`data` as a Packet if it is exactly one unsigned MAVLink 2 packet with a good CRC of a
     message the link decodes itself (FAST_MESSAGES) or does not read; else None (pymavlink then
     judges it)."""
+    # Runs for every datagram (N vehicles x 80 Hz): every check is inline, the payload unpacked
+    # from the datagram itself unless MAVLink 2 trimmed its trailing zeros.
     size = len(data)
     if size < 13 or data[0] != _STX_V2 or data[2] != 0 or size != data[1] + 12:
         return None
     msgid = data[7] | data[8] << 8 | data[9] << 16
-    fast = _FAST.get(msgid)
-    decode = fast is not None
-    if not decode:
-        fast = _UNREAD.get(msgid)
-        if fast is None:
-            return None
-    unpacker, crc_extra = fast
+    fast = _JUDGED.get(msgid)
+    if fast is None:
+        return None
+    unpacker, crc_extra, decode = fast
     end = size - 2
-    if end - 10 > unpacker.size or crc16(data[1:end], crc_extra) != (
-        data[end] | data[end + 1] << 8
-    ):
+    if end - 10 > unpacker.size:
+        return None
+    if _MCRF4XX is not None:
+        crc = _MCRF4XX(_EXTRA[crc_extra], _MCRF4XX(data[1:end], 0xFFFF))
+    else:
+        crc = crc16(data[1:end], crc_extra)
+    if crc != data[end] | data[end + 1] << 8:
         return None
     # tuple.__new__ builds the Packet at half the cost of its keyword-checking constructor.
     if not decode:
         return _new(Packet, (msgid, data[5], data[6], None, data))
-    payload = data[10:end]
-    if len(payload) < unpacker.size:  # MAVLink 2 trims trailing zero bytes
-        payload += bytes(unpacker.size - len(payload))
+    if end - 10 == unpacker.size:
+        return _new(Packet, (msgid, data[5], data[6], unpacker.unpack_from(data, 10), data))
+    payload = data[10:end] + bytes(unpacker.size - (end - 10))
     return _new(Packet, (msgid, data[5], data[6], unpacker.unpack(payload), data))
 
 

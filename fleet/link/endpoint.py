@@ -125,15 +125,27 @@ class Endpoint:
         the good messages (pymavlink messages, or Packets from the fast path) with their source
         address."""
         good: list[tuple[mavlink.MAVLink_message | Packet, Address]] = []
+        if self.stream:  # a TCP chunk need not start at a packet: all of it is pymavlink's
+            for _ in range(self._reads):
+                try:
+                    data = self.sock.recv(65536)
+                except (BlockingIOError, InterruptedError):
+                    break
+                except ConnectionRefusedError:
+                    continue
+                except OSError:
+                    self.closed = True
+                    break
+                if not data:
+                    self.closed = True
+                    break
+                self._parse(data, self.peer, good)
+            return good
+        recv, fast, parsers = self.sock.recvfrom, self._fast, self._parsers
+        track = self.peer is None  # its sources are known_sources (udpout: only the peer)
         for _ in range(self._reads):
             try:
-                if self.stream:
-                    data, addr = self.sock.recv(65536), self.peer
-                    if not data:
-                        self.closed = True
-                        break
-                else:
-                    data, addr = self.sock.recvfrom(65536)
+                data, addr = recv(65536)
             except (BlockingIOError, InterruptedError):
                 break
             except ConnectionRefusedError:
@@ -142,18 +154,19 @@ class Endpoint:
             except OSError:
                 self.closed = True
                 break
-            self._parse(data, addr, good)
+            # The fast path inline (N vehicles x 80 Hz): a datagram of one good unsigned packet.
+            packet = decode_fast(data) if fast else None
+            if packet is None:
+                self._parse(data, addr, good)
+                continue
+            if track and addr not in parsers:  # a new source
+                parsers[addr] = new_parser(self.signing)
+            good.append((packet, addr))
+            self.packets_in += 1
         return good
 
     def _parse(self, data: bytes, addr: Address, good: list) -> None:
-        if self._fast and not self.stream:  # a TCP chunk need not start at a packet
-            packet = decode_fast(data)
-            if packet is not None:
-                if addr not in self._parsers:  # a new source (see known_sources)
-                    self._parsers[addr] = new_parser(self.signing)
-                good.append((packet, addr))
-                self.packets_in += 1
-                return
+        """pymavlink's judgement of `data` from `addr`: what the fast path does not take."""
         parser = self._parsers.get(addr)
         if parser is None:
             parser = self._parsers[addr] = new_parser(self.signing)

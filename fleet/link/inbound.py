@@ -35,56 +35,84 @@ class Inbound:
         self.traffic, self.commands = link.traffic, link.commands
         self.events = link._events
         self.report = report
+        self.reports: list[tuple[int, float]] = []  # the round's (fleet id, vehicle time s)
 
-    def apply(self, ep: Endpoint, msgs: list, wall: float, seen: float, stamp: float) -> None:
-        """The packets `msgs` [(packet or pymavlink message, source address)] read from `ep`
-        at the round's times: `wall`, `seen` (mission) and `stamp` (tlog)."""
-        tlog, count, offset = ep.tlog, self.traffic.received, ep.id_offset
-        self.updater.stamp = int(stamp * 1e6)  # as the tlog stamps them (fleet.link.tlog)
-        for msg, addr in msgs:
-            if type(msg) is Packet:
-                count(msg.sysid + offset, len(msg.raw), seen)
-                if tlog is not None:
-                    tlog.write(msg.raw, stamp)
-                self.fast(ep, addr, msg, seen, wall)
+    def read(self, ready: list[Endpoint], wall: float, seen: float, stamp: float
+             ) -> tuple[bool, list[Endpoint]]:
+        """Read and apply what the endpoints `ready` have, at the round's times: `wall`,
+        `seen` (mission) and `stamp` (tlog). Returns whether anything was read and the stream
+        endpoints their peer closed.
+
+        It is long because it runs for every packet, N vehicles x 80 Hz: the fast path's
+        handling is inline, in one loop over the round, where each tlog gets the round's
+        packets in one write and the clock its reports in one call, both in arrival order."""
+        got, closed = False, []
+        up, first = self.traffic.up, self.traffic.first
+        states, routes, updater, reports = self.states, self.routes, self.updater, self.reports
+        updater.stamp = int(stamp * 1e6)  # as the tlog stamps them (fleet.link.tlog)
+        tlog, raws = None, []
+        for ep in ready:
+            msgs = ep.receive()
+            if ep.closed and ep.stream:
+                closed.append(ep)
+            if not msgs:
                 continue
-            raw = bytes(msg.get_msgbuf())
-            count(msg.get_srcSystem() + offset, len(raw), seen)
-            if tlog is not None:
-                tlog.write(raw, stamp)
-            self.handle(ep, addr, msg, seen, wall)
-
-    def fast(self, ep: Endpoint, addr: Address, p: Packet, seen: float, wall: float) -> None:
-        """A fast-path packet (values None: only counted); the same as _handle does."""
-        msgid, sysid = p.msgid, p.sysid + ep.id_offset  # the fleet id from here on
-        # Above its network's system ids a packet would claim another network's fleet id: only
-        # a ground station's heartbeat (system 255) is heard out, to be named and refused.
-        if p.sysid > ep.max_sysid and not (msgid == _HEARTBEAT and p.sysid == GCS_SYSID):
-            self.roster.stray(sysid)
-            return
-        if msgid == _HEARTBEAT:
-            self.heartbeat(ep, addr, sysid, p.compid, p.values, seen)
-            return
-        s = self.states.get(sysid)  # the roster's speaker, inline: 40 Hz x N
-        if s is None or s.component != p.compid:
-            if s is None:
-                self.roster.stray(sysid)
-            return
-        route = self.routes.get(sysid)  # pinned here: the usual case, inline
-        if (route is None or route[0] is not ep or route[1] != addr) and not self.pins.accepts(
-                s, sysid, ep, addr, seen, self.events):
-            return
-        s.packets += 1
-        s.seen = seen  # liveness from all traffic
-        if not s.alive:
-            self.events.append(self.roster.back(seen, s))
-        if p.values is not None:
-            up = self.updater
-            reported = up.apply_fields(s, msgid, p.values, seen, wall)
-            if reported is None or up.rejections or s.rebooted:
-                self.applied(s, reported, seen, wall)
-            else:  # the usual case, inline: the clock's sample
-                self.clock.observe(sysid, reported, wall)
+            got = True
+            if ep.tlog is not tlog:
+                if tlog is not None:
+                    tlog.write_many(raws, stamp)
+                tlog, raws = ep.tlog, []
+            offset, top = ep.id_offset, ep.max_sysid
+            for msg, addr in msgs:
+                if type(msg) is not Packet:
+                    raw = bytes(msg.get_msgbuf())
+                    self.traffic.received(msg.get_srcSystem() + offset, len(raw), seen)
+                    raws.append(raw)
+                    if tlog is not None:  # in order with what handling it may send
+                        tlog.write_many(raws, stamp)
+                    raws = []
+                    self.handle(ep, addr, msg, seen, wall)
+                    continue
+                msgid, sysid, compid, values, raw = msg
+                fid = sysid + offset  # the fleet id from here on
+                up[fid] += len(raw)
+                if fid not in first:
+                    first[fid] = seen
+                raws.append(raw)
+                # Above its network's system ids a packet would claim another network's fleet
+                # id: only a ground station's heartbeat (system 255) is heard out, to be named
+                # and refused.
+                if sysid > top and not (msgid == _HEARTBEAT and sysid == GCS_SYSID):
+                    self.roster.stray(fid)
+                    continue
+                if msgid == _HEARTBEAT:
+                    self.heartbeat(ep, addr, fid, compid, values, seen)
+                    continue
+                s = states.get(fid)  # the roster's speaker, inline
+                if s is None or s.component != compid:
+                    if s is None:
+                        self.roster.stray(fid)
+                    continue
+                route = routes.get(fid)  # pinned here: the usual case, inline
+                if (route is None or route[0] is not ep or route[1] != addr) and not \
+                        self.pins.accepts(s, fid, ep, addr, seen, self.events):
+                    continue
+                s.packets += 1
+                s.seen = seen  # liveness from all traffic
+                if not s.alive:
+                    self.events.append(self.roster.back(seen, s))
+                if values is not None:
+                    reported = updater.apply_fields(s, msgid, values, seen, wall)
+                    if reported is None or updater.rejections or s.rebooted:
+                        self.applied(s, reported, seen, wall)
+                    else:  # the usual case, inline: the clock's sample
+                        reports.append((fid, reported))
+        if tlog is not None and raws:
+            tlog.write_many(raws, stamp)
+        if reports:
+            self.clock.observe_many(reports, wall)
+            reports.clear()
+        return got, closed
 
     def applied(self, s: VehicleState, reported: float | None, seen: float, wall: float
                  ) -> None:
@@ -93,7 +121,7 @@ class Inbound:
         if self.updater.rejections:
             self.events.extend(self.bad.report(self.updater.rejections, seen))
         if reported is not None:
-            self.clock.observe(s.sysid, reported, wall)
+            self.reports.append((s.sysid, reported))  # the clock's, at the end of the round
             if s.rebooted:
                 self.events.append(self.roster.rebooted(seen, s))
 

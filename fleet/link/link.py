@@ -180,8 +180,10 @@ class Link:
                     break
                 # Clocks read once per round: per datagram they would cost as much as decoding.
                 seen, stamp = self.clock.now(), time.time()
-                for ep in ready:
-                    got |= self._receive(ep, now, seen, stamp)
+                read, closed = self._inbound.read(ready, now, seen, stamp)
+                got |= read
+                for ep in closed:
+                    self._closed(ep)
                 ready = self._readiness.ready(0.0)
                 now = time.monotonic()
             if now >= self._next_housekeeping:
@@ -189,16 +191,10 @@ class Link:
             if got or now >= deadline:
                 return
 
-    def _receive(self, ep: Endpoint, wall: float, seen: float, stamp: float) -> bool:
-        """Read what `ep` has at the round's times: `wall`, `seen` (mission) and `stamp` (tlog)."""
-        msgs = ep.receive()
-        if ep.closed and ep.stream:
-            self._readiness.unregister(ep)
-            self._event(EventKind.ENDPOINT, "error", f"endpoint {ep.spec} closed by the vehicle")
-        if not msgs:
-            return False
-        self._inbound.apply(ep, msgs, wall, seen, stamp)
-        return True
+    def _closed(self, ep: Endpoint) -> None:
+        """A stream endpoint's peer closed it: stop watching it."""
+        self._readiness.unregister(ep)
+        self._event(EventKind.ENDPOINT, "error", f"endpoint {ep.spec} closed by the vehicle")
 
     def _housekeeping(self, wall: float) -> None:
         self._next_housekeeping = wall + min(

@@ -40,7 +40,8 @@ class TlogWriter:
         self._next_flush = time.monotonic() + flush_interval
         # Records wait in a list and go to the file in one write per flush: the link writes
         # every packet it receives or sends, N = 200 vehicles x 80 Hz.
-        self._chunks: list[bytes] = []  # whole records (stamp + packet)
+        self._chunks: list[bytes] = []  # whole records (stamp + packet), one or many a chunk
+        self._held = 0  # records in _chunks
         self._stamp_of = math.nan  # the last timestamp packed, and its bytes
         self._stamp = b""
 
@@ -50,10 +51,26 @@ class TlogWriter:
             timestamp = time.time()
         if timestamp != self._stamp_of:  # packets read together share their stamp
             self._stamp_of, self._stamp = timestamp, _STAMP.pack(int(timestamp * 1e6))
-        chunks = self._chunks
-        chunks.append(self._stamp + packet)  # one append: an interrupt never splits a record
+        self._chunks.append(self._stamp + packet)  # one append: an interrupt never splits one
         self.packets += 1
-        if len(chunks) >= _MAX_RECORDS:
+        self._held += 1
+        if self._held >= _MAX_RECORDS:
+            self.flush()
+        else:
+            self.maybe_flush()
+
+    def write_many(self, packets: list[bytes], timestamp: float) -> None:
+        """Log raw packets that share one `timestamp` (seconds since the epoch), in order: the
+        link's read of a round, one join for all of them."""
+        if not packets:
+            return
+        if timestamp != self._stamp_of:
+            self._stamp_of, self._stamp = timestamp, _STAMP.pack(int(timestamp * 1e6))
+        stamp = self._stamp
+        self._chunks.append(stamp + stamp.join(packets))  # whole records, in one append
+        self.packets += len(packets)
+        self._held += len(packets)
+        if self._held >= _MAX_RECORDS:
             self.flush()
         else:
             self.maybe_flush()
@@ -66,6 +83,7 @@ class TlogWriter:
     def flush(self) -> None:
         """Write buffered packets to the file and flush it to the operating system now."""
         chunks, self._chunks = self._chunks, []  # taken first: an interrupt never repeats them
+        self._held = 0
         if chunks:
             self._file.write(b"".join(chunks))
         self._file.flush()
