@@ -40,22 +40,27 @@ PYMAVLINK_MESSAGES = (
 _FAST = {cls.id: (cls.unpacker, cls.crc_extra) for cls in FAST_MESSAGES}
 _UNREAD = {cls.id: (cls.unpacker, cls.crc_extra) for cls in mavlink.mavlink_map.values()
            if cls.id not in _FAST and cls not in PYMAVLINK_MESSAGES}
-# msgid -> (unpacker, CRC extra, whether it is decoded): both in one lookup
-_JUDGED = {**{k: (*v, False) for k, v in _UNREAD.items()},
-           **{k: (*v, True) for k, v in _FAST.items()}}
-
-
 _EXTRA = [bytes((k,)) for k in range(256)]
+# msgid -> (unpacker, its payload size, CRC extra byte, whether it is decoded): both in one
+# lookup
+_JUDGED = {**{k: (u, u.size, _EXTRA[x], False) for k, (u, x) in _UNREAD.items()},
+           **{k: (u, u.size, _EXTRA[x], True) for k, (u, x) in _FAST.items()}}
+
+
+def _mcrf4xx_python(data: bytes, crc: int) -> int:
+    x25 = mavlink.x25crc()
+    x25.crc = crc
+    x25.accumulate(data)
+    return x25.crc
+
+
+_MCRF = _MCRF4XX if _MCRF4XX is not None else _mcrf4xx_python  # (data, crc in) -> crc out
 
 
 def crc16(data: bytes, crc_extra: int) -> int:
     """MAVLink's CRC-16/MCRF4XX (X.25) of `data` then the message's CRC extra byte, as
     pymavlink computes it."""
-    if _MCRF4XX is not None:
-        return _MCRF4XX(_EXTRA[crc_extra], _MCRF4XX(data, 0xFFFF))
-    crc = mavlink.x25crc(data)
-    crc.accumulate(_EXTRA[crc_extra])
-    return crc.crc
+    return _MCRF(_EXTRA[crc_extra], _MCRF(data, 0xFFFF))
 
 
 class Packet(NamedTuple):
@@ -80,32 +85,31 @@ def decode_fast(data: bytes) -> Packet | None:
     """`data` as a Packet if it is exactly one unsigned MAVLink 2 packet with a good CRC of a
     message the link decodes itself (FAST_MESSAGES) or does not read; else None (pymavlink then
     judges it)."""
-    # Runs for every datagram (N vehicles x 80 Hz): every check is inline, the payload unpacked
-    # from the datagram itself unless MAVLink 2 trimmed its trailing zeros.
+    # Runs for every datagram (N vehicles x 80 Hz): the header in one unpack, every check
+    # inline, the payload unpacked from the datagram itself unless MAVLink 2 trimmed its
+    # trailing zeros.
     size = len(data)
-    if size < 13 or data[0] != _STX_V2 or data[2] != 0 or size != data[1] + 12:
+    if size < 13:
         return None
-    msgid = data[7] | data[8] << 8 | data[9] << 16
-    fast = _JUDGED.get(msgid)
-    if fast is None:
+    stx, length, incompat, _, _, sysid, compid, low, high = _HEADER.unpack_from(data)
+    if stx != _STX_V2 or incompat or size != length + 12:
         return None
-    unpacker, crc_extra, decode = fast
+    msgid = low | high << 16
+    judged = _JUDGED.get(msgid)
+    if judged is None:
+        return None
+    unpacker, full, extra, decode = judged
     end = size - 2
-    if end - 10 > unpacker.size:
-        return None
-    if _MCRF4XX is not None:
-        crc = _MCRF4XX(_EXTRA[crc_extra], _MCRF4XX(data[1:end], 0xFFFF))
-    else:
-        crc = crc16(data[1:end], crc_extra)
-    if crc != data[end] | data[end + 1] << 8:
+    if length > full or _MCRF(extra, _MCRF(data[1:end], 0xFFFF)) != (
+            data[end] | data[end + 1] << 8):
         return None
     # tuple.__new__ builds the Packet at half the cost of its keyword-checking constructor.
     if not decode:
-        return _new(Packet, (msgid, data[5], data[6], None, data))
-    if end - 10 == unpacker.size:
-        return _new(Packet, (msgid, data[5], data[6], unpacker.unpack_from(data, 10), data))
-    payload = data[10:end] + bytes(unpacker.size - (end - 10))
-    return _new(Packet, (msgid, data[5], data[6], unpacker.unpack(payload), data))
+        return _new(Packet, (msgid, sysid, compid, None, data))
+    if length == full:
+        return _new(Packet, (msgid, sysid, compid, unpacker.unpack_from(data, 10), data))
+    payload = data[10:end] + bytes(full - length)
+    return _new(Packet, (msgid, sysid, compid, unpacker.unpack(payload), data))
 
 
 def new_parser(signing: Signing | None = None) -> mavlink.MAVLink:
@@ -128,4 +132,4 @@ def frame(cls: type[mavlink.MAVLink_message], payload: bytes, packer: mavlink.MA
     head = _HEADER.pack(_STX_V2, len(body), 0, 0, packer.seq, packer.srcSystem,
                         packer.srcComponent, cls.id & 0xFFFF, cls.id >> 16)
     framed = head + body
-    return framed + _CRC.pack(crc16(framed[1:], cls.crc_extra))
+    return framed + _CRC.pack(_MCRF(_EXTRA[cls.crc_extra], _MCRF(framed[1:], 0xFFFF)))

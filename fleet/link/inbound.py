@@ -21,6 +21,8 @@ from fleet.link.protocol import GCS_SYSID, is_vehicle
 from fleet.link.state import VehicleState
 
 _HEARTBEAT = mavlink.MAVLINK_MSG_ID_HEARTBEAT
+_GPI = mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
+_ATTITUDE = mavlink.MAVLINK_MSG_ID_ATTITUDE
 
 
 class Inbound:
@@ -101,12 +103,23 @@ class Inbound:
                 s.seen = seen  # liveness from all traffic
                 if not s.alive:
                     self.events.append(self.roster.back(seen, s))
-                if values is not None:
+                if values is None:
+                    continue
+                # The two messages that stream fastest, dispatched inline; the usual outcome
+                # (nothing dropped, no reboot) is handled here too.
+                if msgid == _GPI:
+                    reported = updater.position_fields(s, values, seen, wall)
+                    if reported is not None and not updater.rejections and not s.rebooted:
+                        reports.append((fid, reported))  # the clock's sample
+                        continue
+                elif msgid == _ATTITUDE:
+                    updater.attitude_fields(s, values, seen)
+                    if not updater.rejections:
+                        continue
+                    reported = None
+                else:
                     reported = updater.apply_fields(s, msgid, values, seen, wall)
-                    if reported is None or updater.rejections or s.rebooted:
-                        self.applied(s, reported, seen, wall)
-                    else:  # the usual case, inline: the clock's sample
-                        reports.append((fid, reported))
+                self.applied(s, reported, seen, wall)
         if tlog is not None and raws:
             tlog.write_many(raws, stamp)
         if reports:

@@ -274,12 +274,13 @@ class Link:
         """Send one packed packet along `route` and log it to the tlog (at `stamp`, seconds
         since the epoch, default now), counted as bytes to `sysid` if given; False if it could
         not be sent."""
-        if not route.endpoint.send(data, route.address):
+        ep = route.endpoint
+        if not ep.send(data, route.address):
             return False
         if sysid is not None:
-            self.traffic.sent(sysid, len(data))
-        if route.endpoint.tlog is not None:
-            route.endpoint.tlog.write(data, stamp)
+            self.traffic.down[sysid] += len(data)  # Traffic.sent, inline: every turn command
+        if ep.tlog is not None:
+            ep.tlog.write(data, stamp)
         return True
 
     def _wall_timeout(self) -> float:

@@ -16,6 +16,7 @@ from fleet.link import geo, sanity
 from fleet.records import LinkFrame
 
 NAN = float("nan")
+_radians = math.radians
 _GPI = mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
 _ATTITUDE = mavlink.MAVLINK_MSG_ID_ATTITUDE
 _VFR_HUD = mavlink.MAVLINK_MSG_ID_VFR_HUD
@@ -281,25 +282,25 @@ class StateUpdater:
         t_ms, lat, lon, _, relative_alt, vx, vy, _, hdg = values
         t = t_ms * 1e-3
         lat, lon = lat * 1e-7, lon * 1e-7
-        why = sanity.leap(t, s.t_position, seen, s.seen_position)
+        last_t = s.t_position
+        why = sanity.leap(t, last_t, seen, s.seen_position)
         if why is None:
             east, north = self.frame.to_enu(lat, lon) if abs(lat) <= 90 else (NAN, NAN)
-            v_east, v_north = vy * 1e-2, vx * 1e-2
-            why = (sanity.position(lat, lon, east, north, relative_alt * 1e-3, v_east, v_north)
-                   or sanity.jump(east, north, s.east, s.north, t - s.t_position))
+            altitude, v_east, v_north = relative_alt * 1e-3, vy * 1e-2, vx * 1e-2
+            why = (sanity.position(lat, lon, east, north, altitude, v_east, v_north)
+                   or sanity.jump(east, north, s.east, s.north, t - last_t))
         if why is not None:
             self._reject(s, "GLOBAL_POSITION_INT", why)
             return None
-        s.east, s.north = east, north
-        s.altitude = relative_alt * 1e-3
+        s.east, s.north, s.altitude = east, north, altitude
         s.v_east, s.v_north = v_east, v_north
-        if t < s.t_position - 1.0:  # the vehicle rebooted: its clock restarted
+        if t < last_t - 1.0:  # the vehicle rebooted: its clock restarted
             s.t_heading = NAN
             s.rebooted = True
         s.t_position, s.seen_position, s.wall_position = t, seen, wall
         s.stamp_position = self.stamp
         if hdg != 65535 and not t < s.t_heading:
-            s.yaw = math.radians(hdg * 1e-2)
+            s.yaw = _radians(hdg * 1e-2)
             s.t_heading = t
         return t
 
