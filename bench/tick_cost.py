@@ -46,6 +46,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from fleet.link.pacing import TurnPacing
 from fleet.link.protocol import PlaneMode  # noqa: E402
 from fleet.link.state import VehicleState, link_frame, telemetry  # noqa: E402
 from fleet.mission import layers  # noqa: E402
@@ -86,6 +87,8 @@ altitude_step = 0.0
 class Clock:
     """The link's clock, stood in: mission seconds that the bench advances tick by tick."""
 
+    rate = 1.0
+
     def __init__(self) -> None:
         self.t = 0.0
 
@@ -99,6 +102,7 @@ class Link:
     def __init__(self, states: dict[int, VehicleState]) -> None:
         self.states = states
         self.clock = Clock()
+        self.endpoints: list = []  # no tlog: the tick records go nowhere
 
     def ids(self, alive_only: bool = True) -> list[int]:
         return sorted(i for i, s in self.states.items() if s.alive or not alive_only)
@@ -108,7 +112,11 @@ class Link:
 
 
 class Turns:
-    """Turn commands, stood in: the tick's call is kept, nothing is sent."""
+    """Turn commands, stood in: the tick's call is kept, nothing is sent (the pacing that the
+    prediction reads the commanded turns from stays at none)."""
+
+    def __init__(self) -> None:
+        self.pacing = TurnPacing()
 
     def send(self, ids, omega, speeds=None, t=None, rejoining=None, **_):
         return np.zeros(len(ids))
