@@ -46,7 +46,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from fleet.link.pacing import TurnPacing
+from fleet.link.pacing import TurnPacing  # noqa: E402
 from fleet.link.protocol import PlaneMode  # noqa: E402
 from fleet.link.state import VehicleState, link_frame, telemetry  # noqa: E402
 from fleet.mission import layers  # noqa: E402
