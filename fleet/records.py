@@ -40,6 +40,13 @@ class ControlFrame:
         degeneracy: smallest singular value of X over sqrt(N)*D; 0 means collinear.
         feed_forward: rad/s added to every omega (fleet.core.feedforward; 0 without).
         searching: m_d is a leg of the faint-plume search (fleet.core.search), not L_hat's.
+        own_m_d: (N, 2) under consensus (fleet.core.onboard), each vehicle's own m_d^i, which
+            its delta and omega are taken against (m_d is then the central one, for
+            comparison); None for the central law.
+        comms_edges: (E, 2) under consensus, indices into ids of the pairs that hear each
+            other; None for the central law.
+        comms_parts: under consensus, the connected parts of the comms graph (0: central).
+        worst_angle: rad, under consensus the largest angle of any m_d^i to the central m_d.
     """
 
     t_vehicle: float
@@ -60,6 +67,10 @@ class ControlFrame:
     degeneracy: float = float("nan")
     feed_forward: float = 0.0
     searching: bool = False
+    own_m_d: np.ndarray | None = None
+    comms_edges: np.ndarray | None = None
+    comms_parts: int = 0
+    worst_angle: float = float("nan")
 
 
 @dataclass(frozen=True)
@@ -106,6 +117,7 @@ class EventKind(enum.Enum):
     SWARM = "swarm"  # too few vehicles to seek, or enough again
     HELD = "held"  # |L_hat| ~ 0: the last guiding direction is kept
     SEARCH = "search"  # no gradient above the noise: a search began, or the gradient is found
+    COMMS = "comms"  # under consensus, the comms graph split into parts, or joined again
     DEGENERATE = "degenerate"  # the geometry became nearly degenerate, or not any more
     LOCK = "lock"  # a rigid orbit far from the source, broken
     ARRIVAL = "arrival"  # the centroid reached the source

@@ -71,7 +71,8 @@ def test_a_mission_asks_for_consensus_with_its_comms_table_and_the_flags_overrid
 @pytest.mark.parametrize(("extra", "message"), [
     ('[comms]\nmodel = "range"\n', "[comms] range: model 'range' needs the metres"),
     ('[comms]\nloss = 1.0\n', "[comms] loss"),
-    ('[control]\nestimation = "consensus"\nfilter = "kalman"\n', "takes no filter or search"),
+    ('[control]\nestimation = "consensus"\nfilter = "kalman"\n', "takes no filter, search"),
+    ('[control]\nestimation = "consensus"\nfeed_forward = "estimate"\n', "or feed_forward"),
 ])
 def test_a_bad_comms_table_is_one_line_naming_the_key(extra, message):
     with pytest.raises(MissionError, match=re.escape(message)):

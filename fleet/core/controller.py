@@ -9,12 +9,14 @@ replay feeds it recorded telemetry, and both get the same ControlFrame.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from fleet.core import feedforward, seeking
+from fleet.core.consensus import CommsConfig
 from fleet.core.guidance import Guidance, GuidanceConfig
+from fleet.core.onboard import OwnDirections, OwnStep
 from fleet.records import ControlFrame, Event, EventKind
 
 
@@ -26,7 +28,10 @@ class ControllerConfig:
     feed_forward, feed_tau, noise_std: the feed-forward of omega_d (fleet.core.feedforward).
     guidance: the noise-robust L_hat and the faint-plume search (fleet.core.guidance), None
     for the paper's law as it is. gradient: how L_hat is formed, "paper" (eq. 4) or
-    "curvature" (eq. 4 less its curvature term; fleet.core.seeking.reading_weights)."""
+    "curvature" (eq. 4 less its curvature term; fleet.core.seeking.reading_weights).
+    comms: each vehicle turns toward its own m_d^i, by consensus with those it hears
+    (fleet.core.onboard; the central m_d is then formed for comparison only), None for the
+    central law; comms_seed seeds its lost messages."""
 
     k_gamma: float
     max_rate: float = math.inf
@@ -39,6 +44,13 @@ class ControllerConfig:
     noise_std: float = 0.0  # the readings' noise std, for the estimate's fade
     guidance: GuidanceConfig | None = None
     gradient: str = "paper"
+    comms: CommsConfig | None = None
+    comms_seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.comms is not None and (self.guidance is not None or self.feed_forward != "none"):
+            raise ValueError("consensus flies each vehicle's own m_d: it takes no guidance "
+                             "(filter, search) and no feed-forward")
 
 
 class SwarmController:
@@ -65,6 +77,9 @@ class SwarmController:
         self._guided: tuple | None = None  # this tick's (L_hat, m_d, valid) from the guidance
         self._searching = False
         self._noise = None  # the std of the L_hat used, from the guidance (None: raw)
+        self._own = (None if config.comms is None
+                     else OwnDirections(config.comms, config.comms_seed))
+        self._parts = 1  # the comms graph's parts at the last tick under consensus
 
     def tick(
         self,
@@ -98,6 +113,11 @@ class SwarmController:
         feed = self._feed(t_vehicle, positions, l_hat, m_d, valid)
         if feed:
             omega = seeking.turn_rate(delta, cfg.k_gamma, cfg.max_rate, feed)
+        own = self._onboard(t_vehicle, ids, positions, headings, values, m_d if valid else None,
+                            events)
+        if own is not None:
+            delta = own.delta
+            omega = seeking.turn_rate(delta, cfg.k_gamma, cfg.max_rate)
         events += self._watch_geometry(t_vehicle, n, valid or self._searching, degen)
         distance = math.nan
         if cfg.source is not None and n > 0:
@@ -114,7 +134,31 @@ class SwarmController:
             distance_to_source=distance, degeneracy=degen, feed_forward=feed,
             searching=self._searching,
         )
+        if own is not None:
+            frame = replace(frame, own_m_d=own.m_d, comms_edges=own.edges,
+                            comms_parts=own.parts, worst_angle=own.worst_angle)
         return frame, events
+
+    def _onboard(self, t: float, ids, positions, headings, values, central,
+                 events: list[Event]) -> OwnStep | None:
+        """Under consensus, each vehicle's own m_d^i and heading error (fleet.core.onboard),
+        with an event when the comms graph splits or joins; None for the central law, and with
+        fewer than three vehicles, which hold the last direction as the central law does (the
+        estimates begin afresh when three fly again)."""
+        if self._own is None:
+            return None
+        if len(ids) < 3:
+            self._own.reset()
+            return None
+        own = self._own.step(ids, positions, headings, values, central)
+        split, was = own.parts > 1, self._parts > 1
+        if split != was or (split and own.parts != self._parts):
+            events.append(Event(
+                t, EventKind.COMMS, "warn" if split else "info",
+                f"comms graph in {own.parts} parts: each part seeks on its own" if split
+                else "comms graph connected again: one swarm seeking"))
+        self._parts = own.parts
+        return own
 
     def _feed(self, t: float, positions, l_hat, m_d, valid: bool) -> float:
         """The feed-forward A of this tick (rad/s; 0 without one): the estimate of omega_d

@@ -226,10 +226,10 @@ def parse_mission(text: str, path: Path | None = None, read_key: bool = True) ->
 def _check_comms(m: Mission, check: _Checker) -> None:
     if m.comms.model == "range" and not m.comms.range > 0:
         raise check.fail("[comms] range", "model 'range' needs the metres a vehicle hears within")
-    if m.control.estimation == "consensus" and (m.control.filter, m.control.search) != (
-            "none", "none"):
+    if m.control.estimation == "consensus" and (
+            m.control.filter, m.control.search, m.control.feed_forward) != ("none",) * 3:
         raise check.fail("[control] estimation", "'consensus' flies each vehicle's own m_d: "
-                         "it takes no filter or search")
+                         "it takes no filter, search or feed_forward")
 
 
 def _cross_check(m: Mission, check: _Checker) -> None:

@@ -76,7 +76,7 @@ def controller_config(mission: Mission, k_gamma: float | None = None,
         feed_tau=c.feed_tau or 2.0 / link_plan(mission).command_hz,
         noise_std=mission.sensor.noise_std,
         guidance=guidance_config(mission, k_gamma, max_turn_rate(mission, profile)),
-        gradient=c.gradient,
+        gradient=c.gradient, comms=comms_config(mission), comms_seed=mission.swarm.seed + 1,
     )
 
 
@@ -225,6 +225,7 @@ def recorder_config(mission: Mission, trail_seconds: float | None = None) -> Rec
         source=None if source is None else (float(source[0]), float(source[1])),
         epsilon=mission.run.epsilon, trail_seconds=trail_seconds, vehicles=count,
         networks=tuple((n.name, n.id_offset, n.size) for n in nets),
+        consensus=mission.control.estimation == "consensus",
     )
 
 

@@ -34,6 +34,12 @@ ALIVE = "series/links/alive"
 ALIVE_BY_NETWORK = "series/links/networks"  # aircraft alive on each network
 COMMANDED = "series/commanded"
 PREDICTION = "series/prediction_error"  # m, median and p90 of the tick's new reports
+# Under consensus (fleet.core.onboard): who hears whom, each aircraft's own m_d^i, and how far
+# the estimates are from the central m_d
+COMMS_GRAPH = "map/comms"
+OWN_M_D = "map/own_m_d"
+WORST_ANGLE = "series/consensus/worst_angle"  # degrees, the largest angle m_d^i to central m_d
+COMMS_PARTS = "series/consensus/parts"  # connected parts of the comms graph
 EVENTS = "events"
 
 VEHICLE_TIME = "vehicle_time"
@@ -47,6 +53,7 @@ def default_blueprint(
     with_commanded: bool = False,
     banded: bool = False,
     networks: bool = False,
+    consensus: bool = False,
 ) -> rrb.Blueprint:
     """Layout: the North-up map on the left, time series and the event log on the right.
 
@@ -57,8 +64,26 @@ def default_blueprint(
         banded: a large swarm: delta_i and omega_i as bands (median and p10-p90 over the
             vehicles), each vehicle's own series in a tab beside the band.
         networks: plot the aircraft alive on each MAVLink network.
+        consensus: plot the largest angle of any m_d^i to the central m_d and the comms
+            graph's parts (each vehicle its own m_d, fleet.core.onboard).
     """
     map_view = _map_view(extent, trail_seconds)
+    plots = _plots(with_commanded=with_commanded, banded=banded, networks=networks,
+                   consensus=consensus)
+    right = rrb.Vertical(
+        rrb.Grid(*plots, grid_columns=2),
+        rrb.TextLogView(origin=EVENTS, name="events"),
+        row_shares=[3, 1],
+    )
+    return rrb.Blueprint(
+        rrb.Horizontal(map_view, right, column_shares=[3, 2]),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+    )
+
+
+def _plots(*, with_commanded: bool, banded: bool, networks: bool, consensus: bool) -> list:
+    """The time-series views of default_blueprint, in the order they are laid out."""
     whole_run = rrb.TimeAxis(
         view_range=rrb.TimeRange(
             start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.infinite()
@@ -84,18 +109,12 @@ def default_blueprint(
         else series(ALIVE, "link alive"),
         series(PREDICTION, "prediction error of new reports (m): median, p90"),
     ]
+    if consensus:
+        plots += [series(WORST_ANGLE, "largest angle m_d^i to central m_d (deg)"),
+                  series(COMMS_PARTS, "comms graph: connected parts")]
     if with_commanded:
         plots.append(series(COMMANDED, "omega: recorded vs recomputed (rad/s)"))
-    right = rrb.Vertical(
-        rrb.Grid(*plots, grid_columns=2),
-        rrb.TextLogView(origin=EVENTS, name="events"),
-        row_shares=[3, 1],
-    )
-    return rrb.Blueprint(
-        rrb.Horizontal(map_view, right, column_shares=[3, 2]),
-        rrb.BlueprintPanel(state="collapsed"),
-        rrb.SelectionPanel(state="collapsed"),
-    )
+    return plots
 
 
 def _map_view(extent: tuple[float, float, float, float] | None, trail_seconds: float

@@ -24,6 +24,8 @@ class RecorderConfig:
         a tab beside them.
     networks: (name, id offset, aircraft) of each MAVLink network, for the alive count of each
         (fleet.link.network); empty: one network, no count.
+    consensus: each vehicle flies its own m_d (fleet.core.onboard): the layout plots the
+        largest angle of any m_d^i to the central m_d and the comms graph's parts.
     """
 
     field: ScalarField | None = None
@@ -33,6 +35,7 @@ class RecorderConfig:
     trail_seconds: float = 30.0
     vehicles: int = 0
     networks: tuple[tuple[str, int, int], ...] = ()
+    consensus: bool = False
 
     @property
     def banded(self) -> bool:

@@ -36,6 +36,7 @@ from fleet.errors import FleetError
 from fleet.record import blueprint as bp
 from fleet.record import scene
 from fleet.record.config import RecorderConfig
+from fleet.record.onboard import OnboardLog
 from fleet.record.rows import (
     ARROW_COLORS,
     ARROW_IDS,
@@ -68,8 +69,6 @@ MAX_FLEET_ID = 1 << 16  # fleet ids (fleet.link.network) are drawn as uint16 cla
 
 _LEVELS = {"info": rr.TextLogLevel.INFO, "warn": rr.TextLogLevel.WARN,
            "error": rr.TextLogLevel.ERROR}  # fmt: skip
-
-
 _SERIES = (SCALARS,)  # the components of a plot's series: held and sent column-wise, live too
 _M_D_COLORS = {True: 0xFFFFFFFF, False: 0x969696FF}  # RGBA; grey: m_d is the held previous one
 
@@ -137,15 +136,16 @@ class Recorder:
         self._arrow = scene.arrow_length(self.extent, config.vehicles)  # metres an arrow
         self._closed = False
         self._m_d_valid: bool | None = None
+        self._onboard = OnboardLog(2.0 * self._arrow)  # each vehicle's own m_d, if it has one
         scene.log_static_map(self._stream, config)
-        scene.log_styles(self._stream, config.networks if config.banded else ())
+        scene.log_styles(self._stream, config.networks if config.banded else (), config.consensus)
 
     def _layout(self, with_commanded: bool):
         """The default blueprint of this recording (see fleet.record.blueprint)."""
         cfg = self.config
         return bp.default_blueprint(self.extent, trail_seconds=cfg.trail_seconds,
                                     with_commanded=with_commanded, banded=cfg.banded,
-                                    networks=cfg.banded)
+                                    networks=cfg.banded, consensus=cfg.consensus)
 
     def _open_sinks(self, viewer: bool) -> None:
         """File sink always; with `viewer`, also a local gRPC server the viewer connects to.
@@ -299,6 +299,8 @@ class Recorder:
             emit(at, entity, (SCALARS,), row(SCALARS, [value]))
         emit(at, bp.DELTA, (SCALARS,), self._per_slot(slots, frame.delta))
         emit(at, bp.OMEGA, (SCALARS,), self._per_slot(slots, frame.omega))
+        if frame.own_m_d is not None:
+            self._onboard.log(emit, at, frame, p, class_ids)
         self._held.frames += 1
         if not self.batch:
             self._held.send_turn(self._stream, SERIES_FRAMES)

@@ -52,6 +52,16 @@ def _vec2(values: np.ndarray) -> pa.Array:
     return pa.FixedSizeListArray.from_arrays(pa.array(values.reshape(-1)), type=_VEC2)
 
 
+_STRIP = pa.list_(pa.field("item", _VEC2, nullable=False))
+
+
+def _segments(values: np.ndarray) -> pa.Array:
+    """(E, 2, 2) segments as E line strips of two points each."""
+    points = _vec2(np.asarray(values).reshape(-1, 2))
+    offsets = pa.array(np.arange(0, 2 * len(values) + 1, 2, dtype=np.int32))
+    return pa.ListArray.from_arrays(offsets, points, type=_STRIP)
+
+
 def _flat(values: np.ndarray) -> pa.Array:
     return pa.array(values)
 
@@ -68,6 +78,7 @@ ARROW_IDS = Component(rr.Arrows2D.descriptor_class_ids(), np.uint16, _flat)
 ARROW_COLORS = Component(rr.Arrows2D.descriptor_colors(), np.uint32, _flat)
 ELLIPSE_CENTERS = Component(rr.Ellipses2D.descriptor_centers(), np.float32, _vec2)
 ELLIPSE_HALF_SIZES = Component(rr.Ellipses2D.descriptor_half_sizes(), np.float32, _vec2)
+STRIPS = Component(rr.LineStrips2D.descriptor_strips(), np.float32, _segments)
 SCALARS = Component(rr.Scalars.descriptor_scalars(), np.float64, _flat)
 TEXT = Component(rr.TextLog.descriptor_text(), object, _text)
 LEVEL = Component(rr.TextLog.descriptor_level(), object, _text)

@@ -114,11 +114,17 @@ def alive_per_network(ids, alive, networks) -> np.ndarray:
                      for _, off, n in networks])
 
 
-def log_styles(s: rr.RecordingStream, networks=()) -> None:
+def log_styles(s: rr.RecordingStream, networks=(), consensus: bool = False) -> None:
     """Per-entity looks, logged once as static so each frame carries only data; `networks`
     ((name, offset, aircraft)) names the per-network alive counts and, when given, the band
-    series and the swarm's track and spread are styled too."""
+    series and the swarm's track and spread are styled too; with `consensus`, the comms graph
+    and each vehicle's own m_d^i (fleet.record.onboard)."""
     ui = rr.Radius.ui_points
+    if consensus:
+        s.log(bp.COMMS_GRAPH, rr.LineStrips2D.from_fields(radii=ui(0.5),
+                                                          colors=[(110, 110, 110)]), static=True)
+        s.log(bp.OWN_M_D, rr.Arrows2D.from_fields(radii=ui(1.0), show_labels=False),
+              static=True)
     if networks:
         s.log(bp.ALIVE_BY_NETWORK, rr.SeriesLines(names=[n for n, _, _ in networks]),
               static=True)

@@ -20,6 +20,7 @@ from collections.abc import Callable
 import numpy as np
 
 from fleet.core.controller import SwarmController
+from fleet.core.onboard import OnboardStats
 from fleet.core.sensor import Sensor
 from fleet.errors import CommandRejected, LinkError
 from fleet.link import traffic
@@ -93,6 +94,7 @@ class Station:
         self.ticks = 0
         self.tick_stats: list[TickStat] = []
         self.last_frame = None
+        self.onboard = OnboardStats()  # under consensus (fleet.core.onboard)
         self._first_distance: float | None = None
         self._unconfirmed: dict[int, str] = {}
 
@@ -305,6 +307,8 @@ class Station:
         self.last_frame = frame
         if self._first_distance is None and math.isfinite(frame.distance_to_source):
             self._first_distance = frame.distance_to_source
+        if frame.own_m_d is not None:  # each vehicle its own m_d: how far from the central
+            self.onboard.add(t, frame.worst_angle, frame.comms_parts)
         self._emit([e.at(e.t_vehicle + self._t0) for e in events])
         if self.recorder is not None:
             self.recorder.log_frame(frame)
@@ -341,7 +345,7 @@ class Station:
             bad_packets=sum(ep.bad_packets for ep in self.link.endpoints),
             bad_signatures=sum(ep.bad_signatures for ep in self.link.endpoints),
             unsigned_dropped=sum(ep.unsigned_dropped for ep in self.link.endpoints),
-            link=self.link_use(),
+            link=self.link_use(), consensus=self.onboard.as_dict(),
         )
 
     def link_use(self) -> dict:

@@ -48,7 +48,10 @@ class Summary:
     -> {"up", "down"} bytes/s of vehicle time measured, "median" the same over the aircraft
     (fleet.link.budget, fleet.link.traffic), "prediction" how far each new position report
     landed from the prediction from the one before: "median_m", "p95_m" and "reports"
-    (fleet.core.predict).
+    (fleet.core.predict). consensus: under [control] estimation = "consensus", "ticks",
+    "split_fraction" (of the ticks the comms graph was in parts) and "worst_angle_deg"
+    {"median", "p95", "max"}, each tick's largest angle of any vehicle's own m_d to the
+    central one after the first second (fleet.core.onboard.OnboardStats); {} otherwise.
     """
 
     mission: str
@@ -73,6 +76,7 @@ class Summary:
     bad_signatures: int = 0
     unsigned_dropped: int = 0
     link: dict = field(default_factory=dict)
+    consensus: dict = field(default_factory=dict)
 
     def lines(self) -> list[str]:
         """The summary as the few lines `fleet run` prints."""
@@ -122,6 +126,12 @@ class Summary:
             p = self.link["prediction"]
             out.append(f"prediction between reports: {p['median_m']:.2f} m median, "
                        f"{p['p95_m']:.2f} m p95 from each new report ({p['reports']} reports)")
+        if self.consensus:
+            c, a = self.consensus, self.consensus["worst_angle_deg"]
+            out.append(f"consensus: each vehicle its own m_d; the farthest from the central m_d "
+                       f"{a['median']:.2f} deg median over the ticks (p95 {a['p95']:.2f}, max "
+                       f"{a['max']:.2f}); graph in parts at {100 * c['split_fraction']:.0f} % "
+                       "of them")
         if self.unconfirmed:
             out.append(f"not confirmed in {self.end_mode}: "
                        + ", ".join(f"v{i} ({why})" for i, why in self.unconfirmed.items()))
