@@ -37,6 +37,20 @@ def test_hand_packed_attitude_target_is_what_pymavlink_packs(
     assert endpoint.encode(SAT, payload) == expected
 
 
+@settings(max_examples=200, deadline=None)
+@given(kind=st.integers(0, 255), autopilot=st.integers(0, 255), base=st.integers(0, 255),
+       custom=u32, status=st.integers(0, 255), seq=st.integers(0, 255))
+def test_a_heartbeat_framed_once_for_every_aircraft_is_what_pymavlink_packs(
+        endpoint, kind, autopilot, base, custom, status, seq):
+    from fleet.link import network
+
+    msg = mavlink.MAVLink_heartbeat_message(kind, autopilot, base, custom, status, 3)
+    endpoint.packer.seq = seq
+    expected = msg.pack(endpoint.packer)
+    assert network.pack(msg, endpoint) == expected
+    assert network.pack(msg, endpoint, network.payload(msg)) == expected
+
+
 def _fields(msg):
     return tuple(getattr(msg, name) for name in msg.ordered_fieldnames)
 

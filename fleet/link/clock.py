@@ -67,6 +67,7 @@ class WallClock:
 
 
 LATE_TOLERANCE = 0.05  # wall s: reports later than this mean the clock ran ahead
+FIT_SOURCES = 12  # sources the rate is fitted over, evenly chosen among those heard
 
 
 class VehicleClock:
@@ -95,7 +96,7 @@ class VehicleClock:
         initial_rate: float = 1.0,
         window: int = 40,
         min_span: float = 0.2,
-        refit_interval: float = 0.25,
+        refit_interval: float = 0.5,
         wall=time.monotonic,
     ) -> None:
         self.rate = float(initial_rate)
@@ -164,8 +165,9 @@ class VehicleClock:
 
     def _refit(self, wall: float) -> None:
         sources = list(self._sources.values())
-        # A few dozen sources pin the rate down; more only cost time with N = 200 vehicles.
-        chosen = [src.samples for src in sources[:: max(1, len(sources) // 24)]
+        # A dozen sources pin the rate down (its median over them); more only cost time, and
+        # with N = 200 vehicles the fit was a twentieth of the station's CPU.
+        chosen = [src.samples for src in sources[:: max(1, len(sources) // FIT_SOURCES)]
                   if len(src.samples) >= 3
                   and src.samples[-1][0] - src.samples[0][0] >= self._min_span]
         if not chosen:

@@ -264,8 +264,9 @@ class Link:
         else:
             return False
         sent = False
+        body = network.payload(msg) if msg.id in network.FRAMED else None
         for route in targets:
-            sent |= self.transmit(route, network.pack(msg, route.endpoint),
+            sent |= self.transmit(route, network.pack(msg, route.endpoint, body),
                                   sysid=sysid if sysid is not None else owners.get(route))
         return sent
 

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
 MAX_SYSID = 254  # 255 is the ground station's
 MAX_FLEET_ID = 1 << 16  # fleet ids, id_offset + system id, fit 16 bits
 NETWORK_SIZE = 250  # aircraft a network when a swarm is split, as Skybrush does
@@ -45,9 +47,23 @@ def split(count: int, size: int = NETWORK_SIZE) -> list[tuple[int, int]]:
     return [(start, min(size, count - start)) for start in range(0, count, size)]
 
 
-def pack(msg, endpoint) -> bytes:
+# Messages of plain numeric fields that go to every aircraft (the station's heartbeat, once a
+# second to each of a thousand): framed by the codec (fleet.link.codec.frame, byte for byte
+# pymavlink's pack) from a payload packed once, when the endpoint does not sign.
+FRAMED = frozenset({mavlink.MAVLINK_MSG_ID_HEARTBEAT})
+
+
+def payload(msg) -> bytes:
+    """The packed fields of `msg`, a pymavlink message of plain numeric fields (FRAMED)."""
+    return msg.unpacker.pack(*(getattr(msg, f) for f in msg.ordered_fieldnames))
+
+
+def pack(msg, endpoint, body: bytes | None = None) -> bytes:
     """`msg` (a pymavlink message) packed for `endpoint`, its target_system (a fleet id) turned
-    into the system id on the endpoint's network; a broadcast (target 0) stays one."""
+    into the system id on the endpoint's network; a broadcast (target 0) stays one. `body`: its
+    `payload`, when the caller packed it once for many endpoints."""
+    if msg.id in FRAMED and not endpoint.signs:
+        return endpoint.encode(type(msg), payload(msg) if body is None else body)
     offset = endpoint.id_offset
     target = getattr(msg, "target_system", 0)
     if not offset or not target:

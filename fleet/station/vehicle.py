@@ -48,6 +48,7 @@ class Phase(enum.Enum):
 ADMITTING = frozenset({Phase.PARAMS, Phase.GCS_ID, Phase.ENFORCE, Phase.STREAMS, Phase.TAKEOFF,
                        Phase.ARM,
                        Phase.CLIMB, Phase.MODE, Phase.LAYER})
+_ADMITTING_VALUES = frozenset(p.value for p in ADMITTING)
 FLYING = frozenset({Phase.LAYER, Phase.REJOINING, Phase.SEEKING})  # in GUIDED, ours
 
 
@@ -102,7 +103,9 @@ class Vehicle:
     @property
     def admitting(self) -> bool:
         """Its admission is under way."""
-        return self.phase in ADMITTING
+        # By the phase's value: the station asks this of every vehicle every few ms, and an
+        # enum member's hash is a Python call where a str's is cached.
+        return self.phase._value_ in _ADMITTING_VALUES
 
     def enter(self, phase: Phase, steps: list[CommandHandle] = ()) -> None:
         """Move on to `phase`, whose commands `steps` are in flight (a fresh step)."""
