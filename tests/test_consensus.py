@@ -81,6 +81,38 @@ def test_a_split_swarm_seeks_as_two_each_on_its_own_readings():
         assert worst_angle(m_d[:, mine[0]], ref, np.ones((1, mine.sum()), dtype=bool)) < 1.0
 
 
+def test_a_swarm_that_splits_after_agreeing_seeks_on_each_part_s_own_averages():
+    # Warm starts keep each part's sum of estimates minus inputs: while connected every
+    # estimate tends to the whole swarm's average, so a part cut off would keep believing in
+    # the whole swarm's centroid. A part whose membership changed begins afresh instead.
+    rng = np.random.default_rng(9)
+    left = rng.normal([-150.0, 0.0], 30.0, (8, 2))
+    right = rng.normal([150.0, 0.0], 30.0, (8, 2))
+    together = np.concatenate([left, right])[None]
+    apart = together + np.where(np.arange(16) < 8, -800.0, 800.0)[None, :, None] * [1.0, 0.0]
+    active = np.ones((1, 16), dtype=bool)
+    cfg = CommsConfig(model="range", range=400.0, rounds=30)
+    assert parts(graph(together, active, cfg), active).max() == 0
+    assert parts(graph(apart, active, cfg), active).max() == 1
+    values = lambda p: np.exp(-np.sum((p - SOURCE) ** 2, axis=-1) / (2 * 800.0 ** 2))  # noqa
+    est = ConsensusEstimator(cfg)
+    for _ in range(10):
+        est.tick(together, values(together), active)
+    for _ in range(5):
+        m_d = est.tick(apart, values(apart), active)
+    for part in (slice(0, 8), slice(8, 16)):
+        np.testing.assert_allclose(est.centroid[0, part],
+                                   np.tile(apart[0, part].mean(axis=0), (8, 1)), atol=1e-6)
+        ref = central(apart[:, part], values(apart)[:, part])
+        assert worst_angle(m_d[:, part], ref, np.ones((1, 8), dtype=bool)) < 1.0
+    # and joined again: the whole swarm's averages
+    for _ in range(5):
+        m_d = est.tick(together, values(together), active)
+    np.testing.assert_allclose(est.centroid[0], np.tile(together[0].mean(axis=0), (16, 1)),
+                               atol=1e-6)
+    assert worst_angle(m_d, central(together, values(together)), active) < 1.0
+
+
 def test_an_inactive_robot_has_no_estimate_and_is_heard_by_no_one():
     positions, values, active = swarms(s=1, n=10)
     active[0, 3] = False

@@ -30,6 +30,15 @@ the readings' covariance with the offsets, the same as 1/(N D^2) sum_j (sigma_j 
 centred form of eq. 4 the central law uses, once the estimates agree. m_d^i = L_i / |L_i|, or the
 robot's previous m_d^i where |L_i| is too small to point anywhere.
 
+Warm starts keep, in every part of the graph, the sum of the estimates minus the sum of the
+inputs: zero from a cold start, and rounds within a part do not change it. But while two parts
+are joined their estimates tend to the joined average, so at a split each part would keep a
+share of the other's sum and believe in the whole swarm's centroid for good. So a robot whose
+part gained or lost members (who is in it, from the graph of this tick) begins afresh from its
+own inputs, and with it every robot of its new part, which all changed too: every part's sums
+are then its own. Onboard a robot learns who is in its part by flooding its members' ids over
+the same rounds (a part no wider than the rounds); here it is taken from the tick's graph.
+
 A message between two robots is lost with probability `loss` in each round, both ways together
 (an exchange that fails is skipped by both, so the average is still kept). Who hears whom is
 `graph`'s: everyone, everyone within `range` metres, or each robot's k nearest (either way
@@ -152,6 +161,8 @@ class ConsensusEstimator:
         self._est: np.ndarray | None = None  # (S, N, 7): r (2), sigma, x (2), sigma x (2)
         self._inputs: np.ndarray | None = None
         self._active: np.ndarray | None = None
+        self._together: np.ndarray | None = None  # (S, N, N) who was in whose part
+        self.labels: np.ndarray | None = None  # (S, N) each robot's part (its smallest index)
         self.centroid: np.ndarray | None = None  # (S, N, 2) each robot's centroid estimate
         self.m_d: np.ndarray | None = None  # (S, N, 2) each robot's guiding direction
         self.l_hat: np.ndarray | None = None  # (S, N, 2)
@@ -186,12 +197,21 @@ class ConsensusEstimator:
             adjacency = graph(positions, active, cfg)
         fresh = (self._est is None or not cfg.warm or self._active.shape != active.shape
                  or not np.array_equal(self._active, active))
+        labels = _roots(adjacency, active)
+        self.labels = labels
+        together = labels[..., :, None] == labels[..., None, :]  # (S, N, N) in one part
+        # A robot whose part gained or lost members begins afresh, and with it its whole part
+        # (they all changed): see the module's note on splits.
+        cold = np.ones(active.shape, dtype=bool) if fresh else np.any(
+            together != self._together, axis=-1)
+        self._together = together
         where = np.where(active[..., None], positions, 0.0)
         sig = np.where(active, values, 0.0)
         offsets = np.zeros_like(where) if fresh else np.where(
-            active[..., None], positions - self.centroid, 0.0)
+            (active & ~cold)[..., None], positions - self.centroid, 0.0)
         z = np.concatenate([where, sig[..., None], offsets, sig[..., None] * offsets], axis=-1)
-        est = z.copy() if fresh else self._est + (z - self._inputs)
+        est = z.copy() if fresh else np.where(cold[..., None], z,
+                                              self._est + (z - self._inputs))
         weights = _weights(adjacency, cfg.step)
         d2 = np.full(active.shape, -np.inf)
         for _ in range(cfg.rounds):

@@ -22,7 +22,7 @@ from typing import NamedTuple
 import numpy as np
 
 from fleet.angles import wrap_pi
-from fleet.core.consensus import CommsConfig, ConsensusEstimator, graph, part_count
+from fleet.core.consensus import CommsConfig, ConsensusEstimator, graph
 
 
 class OwnStep(NamedTuple):
@@ -80,7 +80,7 @@ class OwnDirections:
             cos = np.clip(own[pointing] @ np.asarray(central, dtype=float), -1.0, 1.0)
             worst = float(np.arccos(cos).max())
         return OwnStep(m_d=own, delta=delta, edges=np.stack([i, j], axis=1),
-                       parts=int(part_count(heard, active)[0]), worst_angle=worst)
+                       parts=int(np.unique(self._estimator.labels[0]).size), worst_angle=worst)
 
 
 class OnboardStats:

@@ -36,7 +36,7 @@ import numpy as np
 
 from fleet.angles import wrap_pi
 from fleet.core import feedforward, seeking
-from fleet.core.consensus import CommsConfig, ConsensusEstimator, graph, part_count
+from fleet.core.consensus import CommsConfig, ConsensusEstimator, graph
 from fleet.core.guidance import Guidance, GuidanceConfig
 from fleet.sim.dynamics import SimResult, UnicycleDynamics, step_count, swarm_major
 from fleet.sim.stats import Tracker
@@ -131,8 +131,9 @@ class _Law:
         self.ticks += 1
         active = np.ones(values.shape, dtype=bool)
         heard = graph(pos, active, self.law.comms)
-        self.split += part_count(heard, active) > 1
         own = self.consensus.tick(pos, values, active, heard)
+        labels = self.consensus.labels  # the parts, found by the tick: each its smallest index
+        self.split += (labels != labels[:, :1]).any(axis=-1)
         central, _ = seeking.guiding_direction(seeking.ascending_direction(pos, values))
         if self.ticks * self.h > self.law.settle:
             cos = np.clip(np.einsum("sni,si->sn", own, central), -1.0, 1.0)
