@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from fleet.core import seeking
-from fleet.core.consensus import CommsConfig, ConsensusEstimator, graph, parts
+from fleet.core.consensus import CommsConfig, ConsensusEstimator, graph, parts, reaches
 
 SOURCE = np.array([600.0, 400.0])
 
@@ -128,3 +128,40 @@ def test_an_inactive_robot_has_no_estimate_and_is_heard_by_no_one():
 def test_bad_settings_are_refused_naming_them(kwargs):
     with pytest.raises(ValueError, match="comms"):
         CommsConfig(**kwargs)
+
+
+@pytest.mark.parametrize("pair", [False, True])
+def test_a_robot_cut_off_alone_or_in_a_pair_holds_the_direction_it_had(pair):
+    # Alone, a robot's offset from its own centroid estimate and its covariance are at best
+    # rounding, whose ratio points anywhere; a pair sees the gradient only along its line. One
+    # or two robots cannot tell a gradient (the central law needs three): they hold the last
+    # m_d.
+    rng = np.random.default_rng(11)
+    n = 6
+    start = rng.normal([300.0, 200.0], 40.0, (1, n, 2))
+    values = lambda p: np.exp(-np.sum((p - SOURCE) ** 2, axis=-1) / (2 * 800.0 ** 2))  # noqa
+    active = np.ones((1, n), dtype=bool)
+    cfg = CommsConfig(model="range", range=300.0, rounds=20)
+    est = ConsensusEstimator(cfg)
+    for _ in range(5):
+        held = est.tick(start, values(start), active).copy()
+    gone = [0, 1] if pair else [0]
+    assert worst_angle(held, central(start, values(start)), active) < 1.0
+    for k in range(1, 200):  # on at 23.7 m/s, 20 Hz, across the north axis (x = 0)
+        positions = start.copy()
+        positions[0, gone] = [-100.0, -900.0] + 1.185 * k * np.array([np.cos(0.3),
+                                                                      np.sin(0.3)])
+        positions[0, gone[1:]] += [5.0, 60.0]  # the pair's second a little apart, in range
+        m_d = est.tick(positions, values(positions), active)
+        assert parts(graph(positions, active, cfg), active).max() == 1  # cut off
+        np.testing.assert_allclose(m_d[0, gone], held[0, gone], atol=1e-9)
+
+
+def test_a_vehicle_back_from_a_loss_reaches_the_swarm_only_within_range_of_one_of_them():
+    members = np.array([[0.0, 0.0], [80.0, 0.0], [40.0, 60.0]])
+    candidates = np.array([[40.0, -90.0], [40.0, -120.0], [200.0, 0.0], [179.0, 0.0]])
+    near = reaches(members, candidates, CommsConfig(model="range", range=100.0))
+    assert near.tolist() == [True, False, False, True]
+    for model in ("all", "knn"):
+        assert reaches(members, candidates, CommsConfig(model=model)).all()
+    assert not reaches(members[:0], candidates, CommsConfig()).any()

@@ -48,3 +48,44 @@ def test_the_station_flies_consensus_and_replay_recomputes_its_turns(tmp_path):
     what_if = ticks(RrdRecording(tmp_path / "sparse.rrd"), f"{bp.COMMANDED}/recomputed").omega
     both = np.isfinite(what_if) & np.isfinite(recorded)
     assert np.mean(np.abs(what_if[both] - recorded[both]) > 1e-4) > 0.2
+
+
+@pytest.mark.e2e
+@pytest.mark.slow
+def test_a_swarm_whose_comms_graph_splits_seeks_in_parts_until_they_join_and_loses_no_direction(
+        tmp_path):
+    # gaussian-5 sets off with its five aircraft up to 160 m apart: within 100 m they are two
+    # parts within a second, each seeks the source on its own, and near it they hear each
+    # other again. Meanwhile vehicle 2 goes silent for 4 s (from about 5 s into the mission):
+    # who flies changes, the estimates begin afresh, and an aircraft cut off from the others
+    # has none of its own. It once lost the direction it held, and flew straight on, off the
+    # map: each keeps it.
+    mission = mission_copy(MISSIONS / "gaussian-5.toml", tmp_path / "split.toml",
+                           control={"estimation": "consensus"},
+                           comms={"model": "range", "range": 100.0, "rounds": 20},
+                           vehicles={"faults": [{"vehicle": 2, "silent_at": 10.0,
+                                                 "back_at": 14.0}]})
+    run = fleet_run(mission, tmp_path / "runs", "--base-port", str(free_base_port(5)))
+    assert run.returncode == 0, run.stdout + run.stderr
+    lines = run.stderr.splitlines()  # the events
+    split = next(i for i, line in enumerate(lines) if "comms graph in 2 parts" in line)
+    assert "warn" in lines[split] and "each part seeks on its own" in lines[split]
+    assert any("comms graph connected again" in line for line in lines[split:])
+    assert any("vehicle 2 lost" in line for line in lines)
+    summary = run.manifest["summary"]
+    assert summary["converged"]
+    assert 0.0 < summary["consensus"]["split_fraction"] < 0.5
+    # every aircraft in the sums has a direction, from the first seconds until vehicle 2 is
+    # let back into them (it comes back from afar, with none of its own yet; events are
+    # printed to 0.1 s)
+    back = next((event_time(line) for line in lines if "vehicle 2 is inside" in line), 1e9)
+    t, arrows = RrdRecording(run.folder / "session.rrd").component(bp.OWN_M_D,
+                                                                   "Arrows2D:vectors")
+    without = [ti for ti, a in zip(t, arrows, strict=True)
+               if 2.0 < ti < back - 0.1 and (np.hypot(*a.astype(float).T) < 1e-6).any()]
+    assert len(t) > 500 and not without, without[:5]
+
+
+def event_time(line: str) -> float:
+    """The mission time of an event line, "[   12.3 s] info  ..."."""
+    return float(line.split("]")[0].strip("[ s"))

@@ -196,3 +196,31 @@ def test_a_recording_shows_the_graph_each_vehicle_s_own_direction_and_the_worst_
     np.testing.assert_array_equal(np.asarray(arrows[-1])[~pointing], 0.0)
     _, worst = rrd.scalars(bp.WORST_ANGLE)
     np.testing.assert_allclose(worst[-1], np.degrees(frame.worst_angle), rtol=1e-6)
+
+
+def test_a_vehicle_cut_off_keeps_its_direction_when_another_is_lost():
+    # Another set of vehicles begins the estimates afresh, and alone a vehicle has no estimate
+    # of its own: it once lost the direction it held and flew straight on, off the map.
+    comms = CommsConfig(model="range", range=60.0, rounds=20)
+    own = OwnDirections(comms)
+    positions, headings = _swarm(n=6, spread=10.0)
+    ids = np.arange(1, 7)
+    for _ in range(3):
+        held = own.step(ids, positions, headings, FIELD.value(positions), None).m_d.copy()
+    assert np.isfinite(held).all()
+    apart = positions.copy()
+    apart[5] += [300.0, -200.0]  # vehicle 6 out of range
+    step = own.step(ids, apart, headings, FIELD.value(apart), None)
+    assert step.parts == 2
+    np.testing.assert_allclose(step.m_d[5], held[5], atol=1e-12)
+    when_lost = step.m_d.copy()
+    keep = np.array([0, 2, 3, 4, 5])  # and vehicle 2 is lost
+    step = own.step(ids[keep], apart[keep], headings[keep], FIELD.value(apart[keep]), None)
+    np.testing.assert_allclose(step.m_d[4], held[5], atol=1e-12)
+    assert np.isfinite(step.m_d).all() and step.delta[4] != 0.0
+    # vehicle 2 back, far from the others: it holds the direction it had when it was lost
+    back = apart.copy()
+    back[1] += [-250.0, 300.0]
+    step = own.step(ids, back, headings, FIELD.value(back), None)
+    assert step.parts == 3
+    np.testing.assert_allclose(step.m_d[[1, 5]], when_lost[[1, 5]], atol=1e-12)

@@ -28,7 +28,9 @@ robot's estimate of eq. 4 is then
 
 the readings' covariance with the offsets, the same as 1/(N D^2) sum_j (sigma_j - mean) x_j, the
 centred form of eq. 4 the central law uses, once the estimates agree. m_d^i = L_i / |L_i|, or the
-robot's previous m_d^i where |L_i| is too small to point anywhere.
+robot's previous m_d^i where |L_i| is too small to point anywhere, or where the robot's part has
+fewer than MIN_PART robots: one or two cannot tell a gradient (the central law needs three), and
+alone a robot's offset and covariance are rounding, whose ratio points anywhere.
 
 Warm starts keep, in every part of the graph, the sum of the estimates minus the sum of the
 inputs: zero from a cold start, and rounds within a part do not change it. But while two parts
@@ -54,6 +56,7 @@ import numpy as np
 
 MODELS = ("all", "range", "knn")
 ZERO_L = 1e-12  # |L_i| below this points nowhere: the previous m_d^i is kept
+MIN_PART = 3  # robots a part needs to point: smaller parts keep their previous m_d^i
 
 
 @dataclass(frozen=True)
@@ -106,6 +109,19 @@ def graph(positions: np.ndarray, active: np.ndarray, config: CommsConfig) -> np.
     np.put_along_axis(heard, nearest, True, axis=-1)
     heard &= pair
     return heard | np.swapaxes(heard, -1, -2)
+
+
+def reaches(members: np.ndarray, candidates: np.ndarray, config: CommsConfig) -> np.ndarray:
+    """(K,) bool: which `candidates` (K, 2) m would hear at least one of the `members` (M, 2) m
+    under `config`: within `range` of one (the other models: any, each hears its k nearest)."""
+    candidates = np.asarray(candidates, dtype=float).reshape(-1, 2)
+    members = np.asarray(members, dtype=float).reshape(-1, 2)
+    if not len(members):
+        return np.zeros(len(candidates), dtype=bool)
+    if config.model != "range":
+        return np.ones(len(candidates), dtype=bool)
+    d = candidates[:, None, :] - members[None, :, :]
+    return np.einsum("kmi,kmi->km", d, d).min(axis=1) <= config.range ** 2
 
 
 def _roots(adjacency: np.ndarray, active: np.ndarray) -> np.ndarray:
@@ -233,7 +249,8 @@ class ConsensusEstimator:
         l_hat = cov / d2[..., None]
         self.l_hat = np.where(active[..., None], l_hat, np.nan)
         norm = np.hypot(l_hat[..., 0], l_hat[..., 1])
-        pointing = active & np.isfinite(norm) & (norm > ZERO_L)
+        pointing = active & np.isfinite(norm) & (norm > ZERO_L) & (
+            together.sum(axis=-1) >= MIN_PART)
         m_d = l_hat / np.where(pointing, norm, 1.0)[..., None]
         previous = self.m_d if self.m_d is not None and self.m_d.shape == m_d.shape else \
             np.full(m_d.shape, np.nan)

@@ -7,7 +7,10 @@ and each aircraft then turns toward its own m_d^i. The station, replay's recompu
 tests run this one class, so with the same ticks they give the same turns: the lost messages
 are drawn from one generator seeded by the mission, and the estimates are warm-started only
 while the same aircraft fly in the same order (another set begins every estimate afresh from
-its own inputs, as the estimator does when who flies changes).
+its own inputs, as the estimator does when who flies changes). Each aircraft keeps the last m_d^i
+it had through such a new beginning (and one lost, when it is back), as it would onboard, until
+its estimates point again: one cut off from the others has none of its own, and would otherwise
+fly straight on for good.
 
 The central m_d (every reading at one place, the paper's) is still formed by the controller,
 for comparison only: `worst_angle` is the largest angle between any m_d^i and it. A graph in
@@ -50,11 +53,19 @@ class OwnDirections:
         self.rng = np.random.default_rng(seed)
         self._estimator = ConsensusEstimator(config, self.rng)
         self._ids: np.ndarray | None = None
+        self._held: dict[int, np.ndarray] = {}  # fleet id -> its last m_d^i before a reset
+        self._fill = False  # the first step after a reset gives each its held m_d^i
 
     def reset(self) -> None:
-        """Forget the estimates: the next step begins every one afresh (same generator)."""
+        """Forget the estimates: the next step begins every one afresh (same generator); each
+        aircraft's last m_d^i is kept, for it to hold until its estimates point again."""
+        m_d = self._estimator.m_d
+        if self._ids is not None and m_d is not None:
+            self._held.update((int(i), d) for i, d in zip(self._ids, m_d[0], strict=True)
+                              if np.isfinite(d[0]))
         self._estimator = ConsensusEstimator(self.config, self.rng)
         self._ids = None
+        self._fill = bool(self._held)
 
     def step(self, ids: np.ndarray, positions: np.ndarray, headings: np.ndarray,
              values: np.ndarray, central: np.ndarray | None) -> OwnStep:
@@ -71,6 +82,9 @@ class OwnDirections:
         heard = graph(pos, active, self.config)
         own = self._estimator.tick(pos, np.asarray(values, dtype=float).reshape(1, n), active,
                                    heard)[0]
+        if self._fill:
+            self._hold(ids, own)
+            self._fill = False
         delta = np.nan_to_num(wrap_pi(np.asarray(headings, dtype=float)
                                       - np.arctan2(own[:, 1], own[:, 0])))
         i, j = np.nonzero(np.triu(heard[0], 1))
@@ -81,6 +95,15 @@ class OwnDirections:
             worst = float(np.arccos(cos).max())
         return OwnStep(m_d=own, delta=delta, edges=np.stack([i, j], axis=1),
                        parts=int(np.unique(self._estimator.labels[0]).size), worst_angle=worst)
+
+    def _hold(self, ids: np.ndarray, own: np.ndarray) -> None:
+        """Give each aircraft without an m_d^i yet the last it held (in `own`, the estimator's
+        own array, so later ticks keep it). One lost and back holds the one it had when lost,
+        as it would onboard: it flew on toward it meanwhile."""
+        for k, i in enumerate(ids.tolist()):
+            held = self._held.get(i)
+            if held is not None and not np.isfinite(own[k, 0]):
+                own[k] = held
 
 
 class OnboardStats:

@@ -24,6 +24,7 @@ from dataclasses import replace
 import numpy as np
 
 from fleet.core import formation
+from fleet.core.consensus import reaches
 from fleet.core.lock import LockWatch, break_lock
 from fleet.core.predict import PredictionError, carried
 from fleet.core.sensor import Sensor
@@ -169,7 +170,9 @@ class Swarm:
 
     def _rejoin(self, snap: Telemetry, members: np.ndarray, joining: np.ndarray) -> np.ndarray:
         """Let the joining vehicles inside the formation into the sums (`members`, a mask,
-        gains them); returns the indices of those still flying back."""
+        gains them); returns the indices of those still flying back. Under consensus one must
+        also hear a member: in the sums out of everyone's range it would have no direction
+        of its own, nor bring its reading to anyone's."""
         joining = np.flatnonzero(joining)
         if not len(joining):
             return joining
@@ -182,6 +185,9 @@ class Swarm:
             has = margins == margin
             inside[has] = formation.inside(snap.positions[members], snap.positions[joining[has]],
                                            margin)
+        comms = st.controller.config.comms
+        if formed and comms is not None:  # and, under consensus, once it hears the members
+            inside &= reaches(snap.positions[members], snap.positions[joining], comms)
         for i in joining[inside].tolist():
             sysid = int(snap.ids[i])
             st.vehicles[sysid].phase = Phase.SEEKING
