@@ -190,7 +190,7 @@ class ConsensusEstimator:
             kept = self.rng.random(w.shape) >= self.config.loss
             kept = np.triu(kept, 1)
             w = w * (kept | np.swapaxes(kept, -1, -2))
-        return values + np.einsum("sij,sjk->sik", w, values) - w.sum(-1)[..., None] * values
+        return values + w @ values - w.sum(-1)[..., None] * values  # a batched matmul
 
     def _max(self, values: np.ndarray, adjacency: np.ndarray) -> np.ndarray:
         """One round of max consensus over (S, N) `values` (lost messages as in _mix)."""
