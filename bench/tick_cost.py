@@ -27,7 +27,11 @@ not inflate (its caches it still does). Garbage collection runs as in the statio
 counted per generation, with the longest.
 
     .venv/bin/python bench/tick_cost.py [--sizes 200 500 1000] [--reps 400] [--only PIECE ...]
-        [--freeze] [--json FILE]
+        [--freeze] [--json FILE] [--comms RANGE]
+
+--comms RANGE times the same under consensus (`[control] estimation = "consensus"`, each
+aircraft hearing those within RANGE metres, 20 rounds a tick): what the onboard estimates the
+station holds for every aircraft cost it.
 """
 
 from __future__ import annotations
@@ -75,12 +79,14 @@ seed = 1
 rate_hz = 20.0
 speed = 15.0
 k_gamma = 0.5
+{estimation}
 [run]
 duration = 60.0
 epsilon = 1.0
 [vehicles]
 speedup = 1.0
 altitude_step = 0.0
+{comms}
 """
 
 
@@ -169,8 +175,12 @@ class GcWatch:
 class World:
     """N aircraft flying the mission's start, as the link and the station hold them."""
 
-    def __init__(self, n: int, folder: Path) -> None:
-        mission = parse_mission(MISSION.format(n=n, radius=15.0 * math.sqrt(n)))
+    def __init__(self, n: int, folder: Path, comms: float | None = None) -> None:
+        consensus = comms is not None
+        mission = parse_mission(MISSION.format(
+            n=n, radius=15.0 * math.sqrt(n),
+            estimation='estimation = "consensus"' if consensus else "",
+            comms=f'[comms]\nmodel = "range"\nrange = {comms}\nrounds = 20' if consensus else ""))
         positions, headings = layers.start_positions(mission)
         self.n = n
         self.positions, self.headings = positions.astype(float), headings.astype(float)
@@ -273,12 +283,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", nargs="+", choices=PIECES, default=list(PIECES))
     ap.add_argument("--freeze", action="store_true", help="gc.freeze() after the set-up")
     ap.add_argument("--json", type=Path, help="also write the figures to this file")
+    ap.add_argument("--comms", type=float, metavar="RANGE",
+                    help="fly consensus: each aircraft its own m_d with those within RANGE m, "
+                         "20 rounds a tick (fleet.core.onboard)")
     args = ap.parse_args(argv)
     rows: dict[str, dict[int, tuple[float, float, float, float]]] = {p: {} for p in args.only}
     collections: dict[int, GcWatch] = {}
     with tempfile.TemporaryDirectory(prefix="tick-cost-") as tmp:
         for n in args.sizes:
-            world = World(n, Path(tmp))
+            world = World(n, Path(tmp), args.comms)
             try:
                 for piece in args.only:
                     timed(world, piece, 20)  # warm-up: first slots, first arrows, caches

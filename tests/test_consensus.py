@@ -8,6 +8,7 @@ import pytest
 
 from fleet.core import seeking
 from fleet.core.consensus import CommsConfig, ConsensusEstimator, graph, parts, reaches
+from fleet.core.sparse_rounds import SPARSE_FROM
 
 SOURCE = np.array([600.0, 400.0])
 
@@ -165,3 +166,41 @@ def test_a_vehicle_back_from_a_loss_reaches_the_swarm_only_within_range_of_one_o
     for model in ("all", "knn"):
         assert reaches(members, candidates, CommsConfig(model=model)).all()
     assert not reaches(members[:0], candidates, CommsConfig()).any()
+
+
+@pytest.mark.parametrize("model", ["range", "knn"])
+def test_one_large_swarm_runs_the_same_rounds_on_its_edge_list(model):
+    # From SPARSE_FROM robots one swarm runs on a k-d tree and its edges (fleet.core.
+    # sparse_rounds); two copies of it run dense: the same graph, parts and estimates
+    n = SPARSE_FROM + 22
+    rng = np.random.default_rng(4)
+    positions = rng.uniform(-300.0, 300.0, (1, n, 2))
+    positions[0, :10] += 2000.0  # a part of its own
+    values = np.exp(-np.sum((positions - SOURCE) ** 2, axis=-1) / (2 * 500.0 ** 2))
+    active = np.ones((1, n), dtype=bool)
+    active[0, 5] = False
+    cfg = CommsConfig(model=model, range=90.0, k=4, rounds=10)
+    two = (np.repeat(positions, 2, axis=0), np.repeat(values, 2, axis=0),
+           np.repeat(active, 2, axis=0))
+    np.testing.assert_array_equal(graph(positions, active, cfg)[0], graph(*two[::2], cfg)[0])
+    sparse, dense = ConsensusEstimator(cfg), ConsensusEstimator(cfg)
+    for k in range(4):
+        moved = positions + 3.0 * k
+        a = sparse.tick(moved, values, active)
+        b = dense.tick(np.repeat(moved, 2, axis=0), *two[1:])
+        np.testing.assert_array_equal(sparse.labels[0], dense.labels[0])
+        np.testing.assert_allclose(a[0], b[0], atol=1e-9)
+    assert parts(graph(positions, active, cfg), active).max() >= 1
+    assert np.isnan(a[0, 5]).all() and np.isfinite(a[0, 20:]).all()
+
+
+def test_lost_messages_on_the_edge_list_keep_the_average():
+    n = SPARSE_FROM + 10
+    positions, values, active = swarms(s=1, n=n, spread=60.0)
+    est = ConsensusEstimator(CommsConfig(model="range", range=150.0, rounds=20, loss=0.3),
+                             np.random.default_rng(2))
+    for _ in range(30):
+        m_d = est.tick(positions, values, active)
+    np.testing.assert_allclose(est.centroid[0].mean(axis=0), positions[0].mean(axis=0),
+                               atol=1e-6)
+    assert worst_angle(m_d, central(positions, values), active) < 5.0

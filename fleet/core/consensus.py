@@ -54,6 +54,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fleet.core.sparse_rounds import SPARSE_FROM, SparseRounds, near_graph
+
 MODELS = ("all", "range", "knn")
 ZERO_L = 1e-12  # |L_i| below this points nowhere: the previous m_d^i is kept
 MIN_PART = 3  # robots a part needs to point: smaller parts keep their previous m_d^i
@@ -94,6 +96,8 @@ def graph(positions: np.ndarray, active: np.ndarray, config: CommsConfig) -> np.
     """(S, N, N) bool, who hears whom among the `active` (S, N) robots at `positions`
     (S, N, 2) m: symmetric, no self-loops, inactive robots hear and are heard by no one."""
     s, n = active.shape
+    if s == 1 and n >= SPARSE_FROM and config.model != "all":  # a k-d tree, not N^2 distances
+        return near_graph(positions[0], active[0], config.model, config.range, config.k)[None]
     pair = active[:, :, None] & active[:, None, :]
     pair &= ~np.eye(n, dtype=bool)[None]
     if config.model == "all":
@@ -200,6 +204,19 @@ class ConsensusEstimator:
             heard = heard & (kept | np.swapaxes(kept, -1, -2))
         return np.maximum(values, np.where(heard, values[:, None, :], -np.inf).max(axis=-1))
 
+    def _rounds(self, adjacency: np.ndarray, active: np.ndarray):
+        """This tick's parts (each robot's smallest index) and its rounds of average and max
+        consensus: dense, or on the edge list for one swarm of SPARSE_FROM robots or more
+        (fleet.core.sparse_rounds)."""
+        s, n = active.shape
+        if s == 1 and n >= SPARSE_FROM:
+            rounds = SparseRounds(adjacency[0], self.config.step, self.config.loss, self.rng)
+            return (rounds.roots(active[0])[None], lambda e: rounds.mix(e[0])[None],
+                    lambda v: rounds.max(v[0])[None])
+        weights = _weights(adjacency, self.config.step)
+        return (_roots(adjacency, active), lambda e: self._mix(e, weights),
+                lambda v: self._max(v, adjacency))
+
     def tick(self, positions: np.ndarray, values: np.ndarray, active: np.ndarray,
              adjacency: np.ndarray | None = None) -> np.ndarray:
         """One control tick: each active robot's m_d^i (S, N, 2) (NaN for inactive ones) from
@@ -213,7 +230,7 @@ class ConsensusEstimator:
             adjacency = graph(positions, active, cfg)
         fresh = (self._est is None or not cfg.warm or self._active.shape != active.shape
                  or not np.array_equal(self._active, active))
-        labels = _roots(adjacency, active)
+        labels, mix, most = self._rounds(adjacency, active)
         self.labels = labels
         together = labels[..., :, None] == labels[..., None, :]  # (S, N, N) in one part
         # A robot whose part gained or lost members begins afresh, and with it its whole part
@@ -228,10 +245,9 @@ class ConsensusEstimator:
         z = np.concatenate([where, sig[..., None], offsets, sig[..., None] * offsets], axis=-1)
         est = z.copy() if fresh else np.where(cold[..., None], z,
                                               self._est + (z - self._inputs))
-        weights = _weights(adjacency, cfg.step)
         d2 = np.full(active.shape, -np.inf)
         for _ in range(cfg.rounds):
-            est = self._mix(est, weights)
+            est = mix(est)
             # each robot's offset from its newest centroid estimate: an input that moved, so
             # its averages move by the change (the sums stay the inputs' sums)
             moved = np.where(active[..., None], positions - est[..., 0:2], 0.0)
@@ -240,7 +256,7 @@ class ConsensusEstimator:
             est[..., 5:7] += sig[..., None] * change
             offsets = moved
             own = np.where(active, np.einsum("...i,...i->...", offsets, offsets), -np.inf)
-            d2 = self._max(np.maximum(d2, own), adjacency)
+            d2 = most(np.maximum(d2, own))
         z = np.concatenate([where, sig[..., None], offsets, sig[..., None] * offsets], axis=-1)
         self._est, self._inputs, self._active = est, z, active.copy()
         self.centroid = est[..., 0:2]
