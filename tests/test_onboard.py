@@ -224,3 +224,17 @@ def test_a_vehicle_cut_off_keeps_its_direction_when_another_is_lost():
     step = own.step(ids, back, headings, FIELD.value(back), None)
     assert step.parts == 3
     np.testing.assert_allclose(step.m_d[[1, 5]], when_lost[[1, 5]], atol=1e-12)
+
+
+def test_a_large_swarm_gives_its_edges_from_the_edge_list_as_a_small_one_would():
+    from fleet.core.consensus import graph
+    from fleet.core.sparse_rounds import SPARSE_FROM
+    n = SPARSE_FROM + 30
+    positions, headings = _swarm(n=n, spread=120.0)
+    comms = CommsConfig(model="range", range=40.0, rounds=5)
+    step = OwnDirections(comms).step(np.arange(1, n + 1), positions, headings,
+                                     FIELD.value(positions), None)
+    heard = graph(positions[None], np.ones((1, n), dtype=bool), comms)[0]
+    expected = np.stack(np.nonzero(np.triu(heard, 1)), axis=1)
+    assert len(expected) > n
+    np.testing.assert_array_equal(np.unique(step.edges, axis=0), expected)

@@ -186,6 +186,8 @@ class ConsensusEstimator:
         self.centroid: np.ndarray | None = None  # (S, N, 2) each robot's centroid estimate
         self.m_d: np.ndarray | None = None  # (S, N, 2) each robot's guiding direction
         self.l_hat: np.ndarray | None = None  # (S, N, 2)
+        self.pairs: np.ndarray | None = None  # (E, 2) the pairs that hear each other, i < j,
+        # of one swarm on the edge list (None on the dense path)
 
     def _mix(self, values: np.ndarray, weights: np.ndarray) -> np.ndarray:
         """One round of average consensus over (S, N, K) `values`, messages lost at random."""
@@ -211,9 +213,11 @@ class ConsensusEstimator:
         s, n = active.shape
         if s == 1 and n >= SPARSE_FROM:
             rounds = SparseRounds(adjacency[0], self.config.step, self.config.loss, self.rng)
+            self.pairs = rounds.pair_list
             return (rounds.roots(active[0])[None], lambda e: rounds.mix(e[0])[None],
                     lambda v: rounds.max(v[0])[None])
         weights = _weights(adjacency, self.config.step)
+        self.pairs = None
         return (_roots(adjacency, active), lambda e: self._mix(e, weights),
                 lambda v: self._max(v, adjacency))
 

@@ -87,13 +87,15 @@ class OwnDirections:
             self._fill = False
         delta = np.nan_to_num(wrap_pi(np.asarray(headings, dtype=float)
                                       - np.arctan2(own[:, 1], own[:, 0])))
-        i, j = np.nonzero(np.triu(heard[0], 1))
+        edges = self._estimator.pairs  # found by the tick on the edge list, else here
+        if edges is None:
+            edges = np.stack(np.nonzero(np.triu(heard[0], 1)), axis=1)
         worst = math.nan
         pointing = np.isfinite(own[:, 0])
         if central is not None and pointing.any():
             cos = np.clip(own[pointing] @ np.asarray(central, dtype=float), -1.0, 1.0)
             worst = float(np.arccos(cos).max())
-        return OwnStep(m_d=own, delta=delta, edges=np.stack([i, j], axis=1),
+        return OwnStep(m_d=own, delta=delta, edges=edges,
                        parts=int(np.unique(self._estimator.labels[0]).size), worst_angle=worst)
 
     def _hold(self, ids: np.ndarray, own: np.ndarray) -> None:

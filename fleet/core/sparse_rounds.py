@@ -13,7 +13,7 @@ same one (it depends on N only). Pure numpy and scipy, no I/O.
 from __future__ import annotations
 
 import numpy as np
-from scipy.sparse import csr_matrix
+from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
@@ -53,18 +53,24 @@ class SparseRounds:
                  rng: np.random.Generator) -> None:
         n = adjacency.shape[0]
         self.n, self.loss, self.rng = n, loss, rng
-        self.rows, self.cols = np.nonzero(adjacency)  # both ways of each pair, by row
-        upper = self.rows < self.cols
-        keys = self.rows * n + self.cols  # ascending: row-major
-        low, high = np.minimum(self.rows, self.cols), np.maximum(self.rows, self.cols)
-        self.edge = np.searchsorted(keys[upper], low * n + high)  # each entry's pair
-        self.pairs = int(upper.sum())
-        deg = np.bincount(self.rows, minlength=n)
+        iu, ju = np.nonzero(np.triu(adjacency, 1))  # each pair once: its index, its id
+        self.pairs = len(iu)
+        self.pair_list = np.stack([iu, ju], axis=1)  # (E, 2), i < j
+        ids = np.arange(self.pairs)
+        both = coo_matrix((np.concatenate([ids, ids]) + 1, (np.concatenate([iu, ju]),
+                                                          np.concatenate([ju, iu]))),
+                          shape=(n, n)).tocsr()  # by row; ids + 1, as a 0 would be dropped
+        self.cols, self.indptr = both.indices, both.indptr
+        self.edge = both.data - 1  # each entry's pair
+        self.rows = np.repeat(np.arange(n), np.diff(self.indptr))
+        deg = np.diff(self.indptr)
         self.w = (np.full(len(self.rows), step) if step > 0 else
                   1.0 / (1.0 + np.maximum(deg[self.rows], deg[self.cols])))
-        self.indptr = np.searchsorted(self.rows, np.arange(n + 1))
-        self.empty = self.indptr[:-1] == self.indptr[1:]
+        self.empty = deg == 0
         self._matrix = csr_matrix((self.w, self.cols, self.indptr), shape=(n, n))
+        self._rowsum = np.bincount(self.rows, weights=self.w, minlength=n)
+        self._heard = np.full(len(self.rows) + 1, -np.inf)  # a row's neighbours' values, and
+        # one -inf past the end for reduceat
 
     def _kept(self) -> np.ndarray | None:
         """Which entries carry their message this round (both ways of a pair alike)."""
@@ -74,21 +80,22 @@ class SparseRounds:
 
     def mix(self, values: np.ndarray) -> np.ndarray:
         """One round of average consensus over (N, K) `values`."""
-        kept, w = self._kept(), self.w
-        matrix = self._matrix
+        kept = self._kept()
+        matrix, rowsum = self._matrix, self._rowsum
         if kept is not None:
-            w = w * kept
+            w = self.w * kept
             matrix = csr_matrix((w, self.cols, self.indptr), shape=(self.n, self.n))
-        rowsum = np.bincount(self.rows, weights=w, minlength=self.n)
+            rowsum = np.bincount(self.rows, weights=w, minlength=self.n)
         return values + matrix @ values - rowsum[:, None] * values
 
     def max(self, values: np.ndarray) -> np.ndarray:
         """One round of max consensus over (N,) `values`."""
-        heard = values[self.cols]
+        heard = self._heard
+        np.take(values, self.cols, out=heard[:-1])
         kept = self._kept()
         if kept is not None:
-            heard = np.where(kept, heard, -np.inf)
-        best = np.maximum.reduceat(np.append(heard, -np.inf), self.indptr[:-1])
+            heard[:-1][~kept] = -np.inf
+        best = np.maximum.reduceat(heard, self.indptr[:-1])
         best[self.empty] = -np.inf
         return np.maximum(values, best)
 
