@@ -13,6 +13,7 @@ from pymavlink import mavutil
 
 from fleet.link.pacing import REFRESH
 from fleet.link.turns import REJOINING_MARK
+from fleet.record import blueprint as bp
 from fleet.record.rrd import RrdRecording
 
 pytestmark = pytest.mark.e2e
@@ -94,7 +95,12 @@ def test_a_late_joiner_is_admitted_and_flies_into_the_swarm(tmp_path):
     assert "vehicle 5 is inside the formation: in the sums" in run.stderr
     summary = run.manifest["summary"]
     assert summary["converged"] and summary["seeking"].get("5", 0) > 0
-    assert summary["final_distance"] < 100.0
+    # and it did not spoil it: the centroid stays near the source over the last 20 s (the
+    # distance at the last tick alone races with the orbit and the lock watch: 115 m once on a
+    # loaded machine, where the median of the last 20 s is 25-38 m)
+    t, distance = RrdRecording(run.folder / "session.rrd").scalars(bp.DISTANCE)
+    distance = np.asarray(distance, dtype=float).reshape(len(t), -1)[:, 0]
+    assert np.median(distance[t >= t[-1] - 20.0]) < 100.0
 
 
 @pytest.mark.slow
