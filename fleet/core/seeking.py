@@ -78,11 +78,12 @@ def ascending_direction(positions: np.ndarray, values: np.ndarray,
 
 
 def ascending_and_scale(positions: np.ndarray, values: np.ndarray,
-                        weights: np.ndarray | None = None, gradient: str = "paper"
-                        ) -> tuple[np.ndarray, np.ndarray]:
+                        weights: np.ndarray | None = None, gradient: str = "paper",
+                        offsets=None) -> tuple[np.ndarray, np.ndarray]:
     """(ascending_direction, reading_scale) of the same readings, the geometry (and the
-    curvature fit) worked out once for both: what every tick of the law needs."""
-    vectors, factor = _basis(positions, weights, gradient)
+    curvature fit) worked out once for both: what every tick of the law needs. `offsets`:
+    `_offsets(positions, weights)` if known."""
+    vectors, factor = _basis(positions, weights, gradient, offsets)
     return (_along(vectors, factor, values, weights),
             _spread(vectors, factor, values))
 
@@ -229,14 +230,15 @@ def step_command(
     max_rate: float | None = None,
     previous_m_d: np.ndarray | None = None,
     gradient: str = "paper",
+    offsets=None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """One tick of the unicycle controller (Theorem 3.5 with m_hat_d, eq. 11).
 
     positions (..., N, 2) metres, headings (..., N) rad, values (..., N) readings; gradient
-    as for ascending_direction.
+    as for ascending_direction; offsets: `_offsets(positions)` if known.
     Returns (l_hat (..., 2), m_d (..., 2), valid (...), delta (..., N), omega (..., N) rad/s).
     """
-    l_hat, scale = ascending_and_scale(positions, values, gradient=gradient)
+    l_hat, scale = ascending_and_scale(positions, values, gradient=gradient, offsets=offsets)
     m_d, valid = guiding_direction(l_hat, previous_m_d, scale=scale)
     delta = heading_error(headings, m_d)
     return l_hat, m_d, valid, delta, turn_rate(delta, k_gamma, max_rate)
@@ -261,11 +263,8 @@ def swarm_step(
     rc = centroid(positions)
     offsets = _offsets_about(positions, rc)
     degen = _degeneracy(*offsets, positions.shape[-2])
-    vectors, factor = _basis(positions, None, gradient, offsets)
-    l_hat, scale = _along(vectors, factor, values, None), _spread(vectors, factor, values)
-    m_d, valid = guiding_direction(l_hat, previous_m_d, scale=scale)
-    delta = heading_error(headings, m_d)
-    return rc, degen, l_hat, m_d, valid, delta, turn_rate(delta, k_gamma, max_rate)
+    return rc, degen, *step_command(positions, headings, values, k_gamma, max_rate,
+                                    previous_m_d, gradient, offsets)
 
 
 def reading_weights(positions: np.ndarray, weights: np.ndarray | None = None,

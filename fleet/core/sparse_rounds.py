@@ -54,16 +54,15 @@ class SparseRounds:
         n = adjacency.shape[0]
         self.n, self.loss, self.rng = n, loss, rng
         iu, ju = np.nonzero(np.triu(adjacency, 1))  # each pair once: its index, its id
-        self.pairs = len(iu)
         self.pair_list = np.stack([iu, ju], axis=1)  # (E, 2), i < j
-        ids = np.arange(self.pairs)
+        ids = np.arange(len(iu))
         both = coo_matrix((np.concatenate([ids, ids]) + 1, (np.concatenate([iu, ju]),
                                                           np.concatenate([ju, iu]))),
                           shape=(n, n)).tocsr()  # by row; ids + 1, as a 0 would be dropped
         self.cols, self.indptr = both.indices, both.indptr
         self.edge = both.data - 1  # each entry's pair
-        self.rows = np.repeat(np.arange(n), np.diff(self.indptr))
         deg = np.diff(self.indptr)
+        self.rows = np.repeat(np.arange(n), deg)
         self.w = (np.full(len(self.rows), step) if step > 0 else
                   1.0 / (1.0 + np.maximum(deg[self.rows], deg[self.cols])))
         self.empty = deg == 0
@@ -76,7 +75,7 @@ class SparseRounds:
         """Which entries carry their message this round (both ways of a pair alike)."""
         if self.loss <= 0:
             return None
-        return (self.rng.random(self.pairs) >= self.loss)[self.edge]
+        return (self.rng.random(len(self.pair_list)) >= self.loss)[self.edge]
 
     def mix(self, values: np.ndarray) -> np.ndarray:
         """One round of average consensus over (N, K) `values`."""
