@@ -96,7 +96,14 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--roll-limit", type=float, default=45.0, help="degrees (ROLL_LIMIT_DEG)")
     ap.add_argument("--roll-tau", type=float, default=0.3, help="bank time constant, s (0: ideal)")
     ap.add_argument("--wind", type=lambda s: _floats(s, 2, "--wind"), default=(0.0, 0.0),
-                    help="E,N wind velocity, m/s")
+                    help="E,N wind velocity, m/s (sets SIM_WIND_SPD and SIM_WIND_DIR)")
+    ap.add_argument("--gust", type=float, default=0.0,
+                    help="gusts: standard deviation of each horizontal wind component, m/s "
+                    "(SIM_WIND_TURB)")
+    ap.add_argument("--gust-tau", type=float, default=10.0,
+                    help="the gusts' time constant, s (a first-order Dryden form; default 10)")
+    ap.add_argument("--wind-turn", type=float, default=0.0,
+                    help="degrees a second the wind's direction veers (negative: backs)")
     ap.add_argument("--field", type=_field,
                     help="the field the vehicle-side sensor reads: a JSON description "
                     "(fleet.core.fields.describe), or @FILE holding one")
@@ -148,6 +155,8 @@ def config(args: argparse.Namespace) -> Config:
                  f"{args.network_size}: run them with main()")
     if args.speedup <= 0:
         ap.error("--speedup must be positive")
+    if args.gust < 0 or not args.gust_tau > 0:
+        ap.error("--gust must be >= 0 and --gust-tau positive")
     if args.start:
         if len(args.start) != args.vehicles:
             ap.error(f"--start given {len(args.start)} times for {args.vehicles} vehicles")
@@ -180,7 +189,8 @@ def config(args: argparse.Namespace) -> Config:
                   home=tuple(args.home), speedup=args.speedup,
                   seed=args.seed + (args.network or 0),
                   airspeed=args.airspeed, roll_limit_deg=args.roll_limit, roll_tau=args.roll_tau,
-                  wind=tuple(args.wind), field_spec=args.field, field_noise=args.field_noise,
+                  wind=tuple(args.wind), gust=args.gust, gust_tau=args.gust_tau,
+                  wind_turn=args.wind_turn, field_spec=args.field, field_noise=args.field_noise,
                   faults=mine(args.fault), rejects=mine(args.reject),
                   switches=mine(args.mode_at), texts=mine(args.text),
                   reboots=mine(args.reboot), power_ons=mine(args.power_on),

@@ -16,6 +16,7 @@ import math
 import numpy as np
 
 from fakes import params as P
+from fakes import wind as W
 
 G = 9.80665
 
@@ -60,11 +61,16 @@ class Fleet:
     """
 
     def __init__(self, east, north, alt, psi, *, airborne: bool, roll_tau: float = 0.3,
-                 wind=(0.0, 0.0), profile: str = "ardupilot", params: np.ndarray | None = None):
+                 wind=(0.0, 0.0), profile: str = "ardupilot", params: np.ndarray | None = None,
+                 gust: float = 0.0, gust_tau: float = W.GUST_TAU_S, wind_turn: float = 0.0,
+                 seed: int = 0):
         """Aircraft at the given ENU metres, altitudes above home and headings (radians NED).
 
         Airborne aircraft start armed in LOITER around their start point; others start disarmed
         on the ground in MANUAL. roll_tau is the bank time constant in seconds (0: ideal).
+        wind (east, north) m/s and gust (m/s, each component's standard deviation) set every
+        vehicle's SIM_WIND_SPD, SIM_WIND_DIR and SIM_WIND_TURB; gust_tau (s) and wind_turn
+        (degrees a second) shape them (fakes.wind).
         """
         self.n = n = len(east)
         self.east = np.asarray(east, dtype=float).copy()
@@ -94,7 +100,12 @@ class Fleet:
         self.speed_override = np.full(n, np.nan)
         self.climbing_out = np.zeros(n, dtype=bool)
         self.roll_tau = float(roll_tau)
-        self.wind = np.asarray(wind, dtype=float)
+        speed, direction = W.from_vector(*wind)
+        self.params[:, P.INDEX["SIM_WIND_SPD"]] = speed
+        self.params[:, P.INDEX["SIM_WIND_DIR"]] = direction
+        self.params[:, P.INDEX["SIM_WIND_TURB"]] = gust
+        self.wind = W.Wind(n, turn_rate=wind_turn, tau=gust_tau, seed=seed)
+        self.wind.update(self.params, self.airborne, 0.0)
         self.rate_profile = profile == "rate"
         self.t = 0.0
 
@@ -112,8 +123,8 @@ class Fleet:
     def ground_velocity(self) -> tuple[np.ndarray, np.ndarray]:
         """(N,) east and north ground velocity, m/s (zero on the ground)."""
         v = self.airspeed()
-        ve = np.where(self.airborne, v * np.sin(self.psi) + self.wind[0], 0.0)
-        vn = np.where(self.airborne, v * np.cos(self.psi) + self.wind[1], 0.0)
+        ve = np.where(self.airborne, v * np.sin(self.psi) + self.wind.east, 0.0)
+        vn = np.where(self.airborne, v * np.cos(self.psi) + self.wind.north, 0.0)
         return ve, vn
 
     def set_mode(self, i: int, mode: int) -> bool:
@@ -167,6 +178,7 @@ class Fleet:
         command (with the roll lag), turn at g tan(phi) / V, move with the wind, climb."""
         t = self.t
         fly = self.airborne
+        self.wind.update(self.params, fly, dt)
         v_safe = np.maximum(self.airspeed(), 1.0)
         lim = np.radians(np.clip(self.param("ROLL_LIMIT_DEG"), 0.0, 89.0))
         guided = self.mode == GUIDED

@@ -37,6 +37,7 @@ TABLE: tuple[tuple[str, float, int], ...] = (
     ("SIM_SPEEDUP", 1.0, REAL32),
     ("SIM_WIND_SPD", 0.0, REAL32),
     ("SIM_WIND_DIR", 180.0, REAL32),
+    ("SIM_WIND_TURB", 0.0, REAL32),
 )
 
 NAMES: tuple[str, ...] = tuple(row[0] for row in TABLE)

@@ -12,7 +12,6 @@ from __future__ import annotations
 import errno
 import heapq
 import logging
-import math
 import selectors
 import socket
 import struct
@@ -63,6 +62,9 @@ class Config:
     roll_limit_deg: float = 45.0
     roll_tau: float = 0.3
     wind: tuple[float, float] = (0.0, 0.0)
+    gust: float = 0.0  # m/s, SIM_WIND_TURB (fakes.wind)
+    gust_tau: float = 10.0  # s, the gusts' time constant
+    wind_turn: float = 0.0  # degrees a second the wind's direction veers
     field_spec: dict | None = None
     field_noise: float = 0.0
     faults: tuple[Fault, ...] = field(default_factory=tuple)
@@ -93,17 +95,13 @@ class Server:
         s = np.asarray(cfg.starts, dtype=float)
         self.fleet = A.Fleet(s[:, 0], s[:, 1], s[:, 2], np.radians(s[:, 3]),
                              airborne=not cfg.on_ground, roll_tau=cfg.roll_tau, wind=cfg.wind,
-                             profile=cfg.profile)
+                             profile=cfg.profile, gust=cfg.gust, gust_tau=cfg.gust_tau,
+                             wind_turn=cfg.wind_turn, seed=cfg.seed)
         self.fleet.params[:, A.P.INDEX["AIRSPEED_CRUISE"]] = cfg.airspeed
         self.fleet.params[:, A.P.INDEX["ROLL_LIMIT_DEG"]] = cfg.roll_limit_deg
         self.fleet.params[:, A.P.INDEX["SIM_SPEEDUP"]] = cfg.speedup
         if cfg.sysid_enforce:  # the generation's own switch: SYSID_ENFORCE, or MAV_OPTIONS bit 0
             self.fleet.params[:, A.P.INDEX[A.P.GENERATIONS[cfg.param_names][1]]] = 1.0
-        wind_speed = math.hypot(*cfg.wind)
-        self.fleet.params[:, A.P.INDEX["SIM_WIND_SPD"]] = wind_speed
-        if wind_speed > 0:  # SIM_WIND_DIR is where the wind comes from, degrees from North
-            self.fleet.params[:, A.P.INDEX["SIM_WIND_DIR"]] = (
-                math.degrees(math.atan2(-cfg.wind[0], -cfg.wind[1])) % 360)
         self.home = cfg.home
         self.unix_start = time.time()
         self.field = None

@@ -12,6 +12,7 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from fakes import aircraft as A
+from fakes import wind as W
 from fakes.geodesy import enu_to_geodetic
 
 HEARTBEAT = mavlink.MAVLINK_MSG_ID_HEARTBEAT
@@ -26,11 +27,12 @@ NAMED_VALUE_FLOAT = mavlink.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT
 HOME_POSITION = mavlink.MAVLINK_MSG_ID_HOME_POSITION
 AUTOPILOT_VERSION = mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION
 EXTENDED_SYS_STATE = mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE
+WIND = mavlink.MAVLINK_MSG_ID_WIND
 
 # ArduPilot streams every group at a low rate until asked (SRn_* defaults); 1 Hz here.
 DEFAULT_INTERVAL_S: dict[int, float] = {
     HEARTBEAT: 1.0, SYS_STATUS: 1.0, SYSTEM_TIME: 1.0, GPS_RAW_INT: 1.0, ATTITUDE: 1.0,
-    GLOBAL_POSITION_INT: 1.0, LOCAL_POSITION_NED: 1.0, VFR_HUD: 1.0,
+    GLOBAL_POSITION_INT: 1.0, LOCAL_POSITION_NED: 1.0, VFR_HUD: 1.0, WIND: 1.0,
 }
 FIELD_DEFAULT_INTERVAL_S = 1.0
 
@@ -98,6 +100,10 @@ class Snapshot:
         self.mode = fleet.mode.tolist()
         self.armed = fleet.armed.tolist()
         self.airborne = fleet.airborne.tolist()
+        # WIND as ArduPlane sends its AHRS estimate: here the true wind (steady and gust).
+        direction, speed = W.wind_message(fleet.wind.east, fleet.wind.north)
+        self.wind_dir = direction.tolist()
+        self.wind_speed = speed.tolist()
 
 
 def build(msgid: int, mav, i: int, s: Snapshot, srv):
@@ -129,6 +135,8 @@ def build(msgid: int, mav, i: int, s: Snapshot, srv):
         throttle = 45 if s.airborne[i] else 0
         return mav.vfr_hud_encode(s.airspeed[i], s.groundspeed[i], s.hdg[i] // 100, throttle,
                                   s.alt_msl[i], s.climb[i])
+    if msgid == WIND:
+        return mav.wind_encode(s.wind_dir[i], s.wind_speed[i], 0.0)
     if msgid == SYSTEM_TIME:
         return mav.system_time_encode(int((srv.unix_start + srv.t) * 1e6), ms)
     if msgid == NAMED_VALUE_FLOAT:
@@ -160,7 +168,7 @@ DATA_STREAMS: dict[int, tuple[int, ...]] = {
     _MF.MAV_DATA_STREAM_POSITION: (GLOBAL_POSITION_INT, LOCAL_POSITION_NED),
     _MF.MAV_DATA_STREAM_EXTRA1: (ATTITUDE,),
     _MF.MAV_DATA_STREAM_EXTRA2: (VFR_HUD,),
-    _MF.MAV_DATA_STREAM_EXTRA3: (SYSTEM_TIME,),
+    _MF.MAV_DATA_STREAM_EXTRA3: (SYSTEM_TIME, WIND),
 }
 
 

@@ -273,6 +273,9 @@ def fakes_config(mission: Mission, base_port: int | None = None) -> FakesConfig:
         "--roll-tau", f"{v.roll_tau:g}", f"--wind={v.wind[0]:g},{v.wind[1]:g}",
         "--profile", c.profile,
     ]
+    if v.gust or v.wind_turn:
+        args += ["--gust", f"{v.gust:g}", "--gust-tau", f"{v.gust_tau:g}",
+                 f"--wind-turn={v.wind_turn:g}"]
     if len(positions) > v.network_size:
         args += ["--network-size", str(v.network_size)]
     compass = np.degrees(geo.alpha_to_yaw(headings)) % 360.0

@@ -189,7 +189,10 @@ class VehiclesSpec:
     kind: "fake" (the station starts `python -m fakes`) or "endpoints" (SITL or real aircraft).
     endpoints: connection strings ("udpout:127.0.0.1:14560", "tcp:127.0.0.1:5760", ...).
     speedup: fakes' simulation speed-up. base_port: fakes' first UDP port (vehicle i at +10 i).
-    roll_limit_deg, roll_tau (s): fakes' bank limit and roll lag. wind: [east, north] m/s.
+    roll_limit_deg, roll_tau (s): fakes' bank limit and roll lag. wind: [east, north] m/s the
+    fakes' air moves (SIM_WIND_SPD, SIM_WIND_DIR); gust: m/s, the standard deviation of each
+    horizontal component of their gusts (SIM_WIND_TURB), gust_tau: s, the gusts' time constant;
+    wind_turn: degrees a second the wind's direction veers (fakes.wind).
     altitude: first altitude layer, metres above home; altitude_step: metres between layers.
     home: [lat deg, lon deg, alt m] of the mission origin. on_ground: fakes start on the ground.
     wait: seconds (wall) to wait for vehicles before going on with those present (>= 3).
@@ -215,6 +218,9 @@ class VehiclesSpec:
     roll_limit_deg: float = 45.0
     roll_tau: float = 0.3
     wind: tuple[float, float] = (0.0, 0.0)
+    gust: float = 0.0
+    gust_tau: float = 10.0
+    wind_turn: float = 0.0
     altitude: float = 100.0
     altitude_step: float = 10.0
     home: tuple[float, float, float] = (-35.363261, 149.165230, 584.0)
