@@ -6,7 +6,7 @@ armed, alive, positions a few milliseconds old), the station's vehicle records (
 mission's controller and a real Rerun recorder writing to a temporary `.rrd`, then times, over
 --reps ticks each (the states moving between ticks, as they do in flight):
 
-- telemetry: fleet.link.state.telemetry, the snapshot of the alive states (Link.telemetry's
+- telemetry: fleet.link.snapshot.telemetry, the snapshot of the alive states (Link.telemetry's
   own sort of the ids included, as it runs every tick);
 - sort: Swarm._sort, the per-vehicle lifecycle pass over the snapshot (the real Swarm over a
   stand-in station holding the real Vehicle records and states);
@@ -52,7 +52,8 @@ sys.path.insert(0, str(ROOT))
 
 from fleet.link.pacing import TurnPacing  # noqa: E402
 from fleet.link.protocol import PlaneMode  # noqa: E402
-from fleet.link.state import VehicleState, link_frame, telemetry  # noqa: E402
+from fleet.link.snapshot import link_frame, telemetry  # noqa: E402
+from fleet.link.state import VehicleState  # noqa: E402
 from fleet.mission import layers  # noqa: E402
 from fleet.mission.check import parse_mission  # noqa: E402
 from fleet.record.recorder import Recorder  # noqa: E402

@@ -412,7 +412,8 @@ def test_heading_follows_a_vehicle_that_rebooted():
 
 
 def test_speed_for_turn_planning_falls_back_from_airspeed_to_ground_speeds_then_zero():
-    from fleet.link.state import VehicleState, best_speeds, telemetry
+    from fleet.link.snapshot import best_speeds, telemetry
+    from fleet.link.state import VehicleState
 
     states = [VehicleState(1, airspeed=15.0, groundspeed=12.0),
               VehicleState(2, airspeed=0.0, groundspeed=12.0),
@@ -423,7 +424,8 @@ def test_speed_for_turn_planning_falls_back_from_airspeed_to_ground_speeds_then_
 
 
 def test_snapshot_carries_each_state_field_in_its_column_with_its_type():
-    from fleet.link.state import VehicleState, telemetry
+    from fleet.link.snapshot import telemetry
+    from fleet.link.state import VehicleState
 
     a = VehicleState(7, east=1.0, north=2.0, altitude=30.0, yaw=0.0, v_east=3.0, v_north=4.0,
                      field_value=0.5, seen_position=9.0, seen=9.5, seen_field=8.0, alive=True,

@@ -40,7 +40,9 @@ def test_the_default_budget_carries_positions_and_commands_for_a_radio():
     p = budget.plan(1000.0, 10.0)
     assert p.planned <= 800.0
     assert p.tick_hz == 10.0  # ticks on predicted states between the reports
-    assert 5.0 <= p.command_hz < 10.0 and p.command_hz == pytest.approx(6.41, abs=0.01)
+    # 6.41 before WIND (24 B at the 1 Hz status rate) joined the plan
+    assert 5.0 <= p.command_hz < 10.0 and p.command_hz == pytest.approx(6.20, abs=0.01)
+    assert p.streams["WIND"] == 1.0
     assert p.streams["ATTITUDE"] == 0.0  # the heading comes from GLOBAL_POSITION_INT.hdg
     assert p.streams["GLOBAL_POSITION_INT"] == pytest.approx(1.5 * p.command_hz)
     assert "control at 10 Hz on predicted states" in p.describe()
@@ -56,7 +58,8 @@ def test_no_budget_is_the_unbudgeted_stream_set_and_every_tick():
     assert p.tick_hz == p.command_hz == 20.0
     assert p.command_step == 0.0 and p.command_spacing == 0.0  # a command every tick
     assert p.streams == {"GLOBAL_POSITION_INT": 40.0, "ATTITUDE": 20.0, "VFR_HUD": 2.0,
-                         "SYS_STATUS": 1.0, "EXTENDED_SYS_STATE": 1.0, "NAMED_VALUE_FLOAT": 40.0}
+                         "SYS_STATUS": 1.0, "EXTENDED_SYS_STATE": 1.0, "WIND": 1.0,
+                         "NAMED_VALUE_FLOAT": 40.0}
 
 
 def test_frame_sizes_are_mavlink2_frames():

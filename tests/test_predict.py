@@ -27,7 +27,7 @@ def circle(t, speed, omega, start=(0.0, 0.0), course=0.0):
        st.floats(0.0, 3.0), st.floats(-math.pi, math.pi))
 def test_advance_lands_on_the_circle_the_unicycle_flies(speed, omega, dt, course):
     v = speed * np.array([[math.cos(course), math.sin(course)]])
-    p, h = advance(np.zeros((1, 2)), v, np.array([course]), np.array([omega]), np.array([dt]))
+    p, h, _ = advance(np.zeros((1, 2)), v, np.array([course]), np.array([omega]), np.array([dt]))
     want, c = circle(dt, speed, omega, course=course)
     np.testing.assert_allclose(p[0], want, atol=1e-9 * max(1.0, speed * dt))
     assert math.remainder(h[0] - c, 2 * math.pi) == pytest.approx(0.0, abs=1e-12)
@@ -35,14 +35,14 @@ def test_advance_lands_on_the_circle_the_unicycle_flies(speed, omega, dt, course
 
 def test_straight_flight_and_no_time_stay_on_the_line():
     v = np.array([[10.0, 0.0], [0.0, -5.0]])
-    p, h = advance(np.zeros((2, 2)), v, np.array([0.0, -math.pi / 2]), np.zeros(2),
+    p, h, _ = advance(np.zeros((2, 2)), v, np.array([0.0, -math.pi / 2]), np.zeros(2),
                    np.array([2.0, 0.0]))
     np.testing.assert_allclose(p, [[20.0, 0.0], [0.0, 0.0]], atol=1e-12)
     np.testing.assert_allclose(h, [0.0, -math.pi / 2])
 
 
 def test_a_vehicle_without_velocity_or_age_stays_where_it_was_reported():
-    p, h = advance(np.array([[3.0, 4.0]]), np.full((1, 2), np.nan), np.array([0.5]),
+    p, h, _ = advance(np.array([[3.0, 4.0]]), np.full((1, 2), np.nan), np.array([0.5]),
                    np.array([0.3]), np.array([np.nan]))
     np.testing.assert_allclose(p, [[3.0, 4.0]])
     assert h[0] == pytest.approx(0.5)
@@ -56,7 +56,7 @@ def test_ages_are_tlog_microseconds_scaled_by_the_clock_and_held_to_the_horizon(
 
 
 def test_carried_moves_each_report_by_its_own_age():
-    p, _ = carried(np.zeros((2, 2)), np.array([[10.0, 0.0], [10.0, 0.0]]), np.zeros(2),
+    p, _, _ = carried(np.zeros((2, 2)), np.array([[10.0, 0.0], [10.0, 0.0]]), np.zeros(2),
                    np.zeros(2), np.array([1_900_000, 1_950_000]), 2_000_000, 1.0, 3.0)
     np.testing.assert_allclose(p[:, 0], [1.0, 0.5])
 

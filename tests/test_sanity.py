@@ -9,7 +9,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from fleet.link import geo, sanity
 from fleet.link.rejections import REPORT_EVERY, BadData
-from fleet.link.state import StateUpdater, VehicleState, telemetry
+from fleet.link.snapshot import telemetry
+from fleet.link.state import StateUpdater, VehicleState
 from fleet.records import EventKind
 
 HOME = (-35.363261, 149.165230)

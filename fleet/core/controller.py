@@ -31,7 +31,9 @@ class ControllerConfig:
     "curvature" (eq. 4 less its curvature term; fleet.core.seeking.reading_weights).
     comms: each vehicle turns toward its own m_d^i, by consensus with those it hears
     (fleet.core.onboard; the central m_d is then formed for comparison only), None for the
-    central law; comms_seed seeds its lost messages."""
+    central law; comms_seed seeds its lost messages. steer: what the headings given to `tick`
+    are, and so what omega turns, "course" (over ground) or "heading" (fleet.core.steering; the
+    station and replay pick the angles, the law is the same)."""
 
     k_gamma: float
     max_rate: float = math.inf
@@ -46,6 +48,7 @@ class ControllerConfig:
     gradient: str = "paper"
     comms: CommsConfig | None = None
     comms_seed: int = 0
+    steer: str = "course"
 
     def __post_init__(self) -> None:
         if self.comms is not None and (self.guidance is not None or self.feed_forward != "none"):

@@ -10,7 +10,10 @@ seconds its ground velocity turns by Delta = omega dt and it moves along the arc
 
 with c its course over ground (the reported velocity's direction), alpha its heading and
 sinc(x) = sin(x) / x (exact for any Delta, and the straight line dt V at Delta = 0). In still air
-course and heading are the same angle; in wind both turn at omega.
+course and heading are the same angle. In a steady wind w (the swarm's estimate,
+fleet.core.wind) it is the velocity through the air, v - w, that turns at omega: the arc above
+is flown through the air and the air moves w dt, and the ground velocity at the end is the
+turned air velocity plus w (exact for a steady wind; with w = 0 the same as above).
 
 `PredictionError` keeps each aircraft's previous report and, when a new one arrives, measures how
 far the prediction from the previous report (over the vehicles' own clock between the two) lands
@@ -28,20 +31,28 @@ FLEET_IDS = 1 << 16  # fleet ids are id_offset + system id (fleet.link.network),
 
 
 def advance(positions: np.ndarray, velocities: np.ndarray, headings: np.ndarray,
-            omega: np.ndarray, dt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Positions (N, 2) m and headings (N,) rad after dt (N,) s of turning at omega (N,) rad/s
-    (CCW) at the ground velocities (N, 2) m/s. dt <= 0 or NaN leaves a vehicle where it is."""
+            omega: np.ndarray, dt: np.ndarray, wind: np.ndarray | None = None
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Positions (N, 2) m, headings (N,) rad and ground velocities (N, 2) m/s after dt (N,) s of
+    turning at omega (N,) rad/s (CCW) from the ground velocities (N, 2) m/s in the steady
+    `wind` (2,) or (N, 2) m/s (None: still air). dt <= 0 or NaN leaves a vehicle as it is."""
     dt = np.where(np.isfinite(dt) & (dt > 0), dt, 0.0)
     omega = np.where(np.isfinite(omega), omega, 0.0)
     turn = omega * dt
     half = 0.5 * turn
-    speed = np.hypot(velocities[:, 0], velocities[:, 1])
-    course = np.arctan2(velocities[:, 1], velocities[:, 0])
+    air = velocities if wind is None else velocities - wind
+    speed = np.hypot(air[:, 0], air[:, 1])
+    course = np.arctan2(air[:, 1], air[:, 0])
     chord = speed * dt * np.sinc(half / np.pi)  # np.sinc(x) = sin(pi x) / (pi x)
     moved = positions + chord[:, None] * np.column_stack((np.cos(course + half),
                                                           np.sin(course + half)))
+    c, s = np.cos(turn), np.sin(turn)
+    turned = np.column_stack((air[:, 0] * c - air[:, 1] * s, air[:, 0] * s + air[:, 1] * c))
+    if wind is not None:
+        moved = moved + np.asarray(wind) * dt[:, None]
+        turned = turned + wind
     moved = np.where(np.isfinite(moved), moved, positions)  # no velocity yet: where reported
-    return moved, angles.wrap_pi(headings + turn)
+    return moved, angles.wrap_pi(headings + turn), turned
 
 
 def report_ages(stamps: np.ndarray, stamp_us: int, rate: float, horizon: float) -> np.ndarray:
@@ -55,12 +66,12 @@ def report_ages(stamps: np.ndarray, stamp_us: int, rate: float, horizon: float) 
 
 
 def carried(positions: np.ndarray, velocities: np.ndarray, headings: np.ndarray,
-            omega: np.ndarray, stamps: np.ndarray, stamp_us: int, rate: float, horizon: float
-            ) -> tuple[np.ndarray, np.ndarray]:
-    """The reported positions (N, 2) and headings (N,) carried forward to the tick at tlog time
-    `stamp_us` (see report_ages) at their ground velocities (N, 2), turning at omega (N,)."""
+            omega: np.ndarray, stamps: np.ndarray, stamp_us: int, rate: float, horizon: float,
+            wind: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The reported positions (N, 2), headings (N,) and ground velocities (N, 2) carried forward
+    to the tick at tlog time `stamp_us` (see report_ages), turning at omega (N,) in `wind`."""
     return advance(positions, velocities, headings, omega,
-                   report_ages(stamps, stamp_us, rate, horizon))
+                   report_ages(stamps, stamp_us, rate, horizon), wind)
 
 
 class PredictionError:
@@ -81,19 +92,19 @@ class PredictionError:
         self._head = np.full(size, np.nan)
 
     def update(self, ids: np.ndarray, t_reports: np.ndarray, positions: np.ndarray,
-               velocities: np.ndarray, headings: np.ndarray, omega: np.ndarray
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+               velocities: np.ndarray, headings: np.ndarray, omega: np.ndarray,
+               wind: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(ids, distance m, |heading error| rad) of the aircraft among `ids` (N,) whose report
         time `t_reports` (N,) s (their own clock) is new; `omega` (N,) the turn rate each flew
-        since its previous report."""
+        since its previous report, in the steady `wind` (2,) m/s (None: still air)."""
         ids = np.asarray(ids, dtype=np.intp)
         prev_t = self._t[ids]
         new = np.isfinite(t_reports) & ~(t_reports == prev_t)
         dt = t_reports - prev_t
         scored = new & np.isfinite(prev_t) & (dt > 0) & (dt <= self.horizon)
         k = np.flatnonzero(scored)
-        guess, heading = advance(self._pos[ids[k]], self._vel[ids[k]], self._head[ids[k]],
-                                 omega[k], dt[k])
+        guess, heading, _ = advance(self._pos[ids[k]], self._vel[ids[k]], self._head[ids[k]],
+                                    omega[k], dt[k], wind)
         distance = np.hypot(*(guess - positions[k]).T)
         turned = np.abs(angles.wrap_pi(heading - headings[k]))
         fresh = ids[new]

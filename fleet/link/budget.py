@@ -7,8 +7,9 @@ mission gives each aircraft a budget in bytes per second, both ways together; `p
 what the law and the safety checks read, and nothing else:
 
 - always: both heartbeats (the aircraft's, and the station's, which ArduPlane's GCS failsafe
-  watches), 1 Hz each; EXTENDED_SYS_STATE (landed or not) and VFR_HUD (the airspeed a bank is
-  planned with) at a slow status rate;
+  watches), 1 Hz each; EXTENDED_SYS_STATE (landed or not), VFR_HUD (the airspeed a bank is
+  planned with and the wind's air-data triangle) and WIND (the autopilot's own wind estimate,
+  fleet.core.wind) at a slow status rate;
 - per turn command: one SET_ATTITUDE_TARGET and POSITIONS_PER_COMMAND GLOBAL_POSITION_INT (the
   position, the ground velocity and the heading, hdg), plus as many NAMED_VALUE_FLOAT readings
   when the aircraft carry the sensor. Commands go at most at the mission's control rate, or
@@ -116,7 +117,7 @@ def unbudgeted_streams(rate_hz: float, vehicle_sensor: bool) -> dict[str, float]
     rate; the aircraft's readings as fast as the positions."""
     rate = max(2.0 * rate_hz, 10.0)
     rates = {"GLOBAL_POSITION_INT": rate, "ATTITUDE": max(rate_hz, 5.0), "VFR_HUD": 2.0,
-             "SYS_STATUS": 1.0, "EXTENDED_SYS_STATE": 1.0}
+             "SYS_STATUS": 1.0, "EXTENDED_SYS_STATE": 1.0, "WIND": 1.0}
     if vehicle_sensor:
         rates["NAMED_VALUE_FLOAT"] = rate
     return rates
@@ -140,7 +141,7 @@ def _lean(tick_hz: float, attitude_hz: float, status_hz: float, vehicle_sensor: 
           ) -> dict[str, float]:
     positions = POSITIONS_PER_COMMAND * tick_hz
     streams = {"GLOBAL_POSITION_INT": positions, "ATTITUDE": attitude_hz,
-               "VFR_HUD": status_hz, "EXTENDED_SYS_STATE": status_hz}
+               "VFR_HUD": status_hz, "EXTENDED_SYS_STATE": status_hz, "WIND": status_hz}
     if vehicle_sensor:
         streams["NAMED_VALUE_FLOAT"] = positions
     streams.update(dict.fromkeys(STOPPED, 0.0))

@@ -34,7 +34,8 @@ from fleet.link.protocol import (
 )
 from fleet.link.rejections import BadData
 from fleet.link.signing import LinkSigning
-from fleet.link.state import StateUpdater, Telemetry, VehicleState, telemetry
+from fleet.link.snapshot import Telemetry, telemetry
+from fleet.link.state import StateUpdater, VehicleState
 from fleet.link.tlog import TlogWriter
 from fleet.link.traffic import Traffic
 from fleet.records import Event, EventKind

@@ -9,6 +9,7 @@ counted; the rule it broke is its reason. The rules:
 - it moved no farther since the last good one than an aircraft at MAX_SPEED could in the
   vehicle time between them, plus JUMP_SLACK;
 - airspeeds and ground speeds lie in [0, MAX_SPEED];
+- a wind (WIND) blows from a direction in [-360, 360] degrees at a speed in [0, MAX_WIND];
 - time_boot_ms never leaps forward by more than the mission time since the last good report
   allows (TIME_GAIN of it plus TIME_SLACK); running backwards is a reboot, which is allowed.
 
@@ -24,6 +25,7 @@ MIN_ALTITUDE, MAX_ALTITUDE = -1000.0, 20000.0  # m above home
 MAX_SPEED = 150.0  # m/s, over ground or through the air: well above any fixed wing of ours
 JUMP_SLACK = 50.0  # m: GPS noise and the latency of one report
 TIME_GAIN, TIME_SLACK = 1.5, 5.0  # a report may be this far ahead of the mission time elapsed
+MAX_WIND = 80.0  # m/s: no small aircraft flies in more
 _TWO_PI = 2 * math.pi
 
 
@@ -88,3 +90,10 @@ def speeds(airspeed: float, groundspeed: float) -> str | None:
 def reading(value: float) -> str | None:
     """Why a field reading is none; None when it is finite."""
     return None if math.isfinite(value) else f"field reading {value}"
+
+
+def wind(direction: float, speed: float) -> str | None:
+    """Why a WIND's direction (degrees) and speed (m/s) are no wind; None when they may be."""
+    if not (abs(direction) <= 360.0 and 0.0 <= speed <= MAX_WIND):
+        return f"wind {speed} m/s from {direction} deg"
+    return None

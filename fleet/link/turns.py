@@ -24,7 +24,8 @@ from fleet import angles
 from fleet.errors import LinkError
 from fleet.link import geo
 from fleet.link.pacing import TurnPacing
-from fleet.link.state import VehicleState, best_speeds
+from fleet.link.snapshot import best_speeds
+from fleet.link.state import VehicleState
 
 MASK_ARDUPILOT = 198  # ArduPlane: roll from q only (see Turns.send)
 MASK_RATE = 195  # body_yaw_rate only, attitude ignored

@@ -14,7 +14,7 @@ from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
-from fleet.core import consensus, feedforward, robust, search, seeking
+from fleet.core import consensus, feedforward, robust, search, seeking, steering
 from fleet.errors import LinkError, MissionError
 from fleet.link.budget import plan
 from fleet.link.endpoint import parse_endpoint
@@ -45,6 +45,7 @@ _CHOICES = {
     ("control", "search"): search.MODES,
     ("control", "gradient"): seeking.GRADIENTS,
     ("control", "estimation"): ("central", "consensus"),
+    ("control", "steer"): steering.STEERS,
     ("comms", "model"): consensus.MODELS,
     ("run", "end"): ("loiter", "rtl"),
     ("vehicles", "kind"): ("fake", "endpoints"),

@@ -77,6 +77,7 @@ def controller_config(mission: Mission, k_gamma: float | None = None,
         noise_std=mission.sensor.noise_std,
         guidance=guidance_config(mission, k_gamma, max_turn_rate(mission, profile)),
         gradient=c.gradient, comms=comms_config(mission), comms_seed=mission.swarm.seed + 1,
+        steer=c.steer,
     )
 
 

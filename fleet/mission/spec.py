@@ -62,6 +62,9 @@ class ControlSpec:
     formation's L_hat vanishes; four vehicles or more; fleet.core.seeking.reading_weights).
     estimation: "central" (one m_d from every reading, the paper's) or "consensus" (each
     vehicle its own, by consensus with those [comms] lets it hear; fleet.core.consensus).
+    steer: what delta_i is measured from, "course" (the ground track, from the reported ground
+    velocity; the turn asked for is the course rate, fleet.core.steering) or "heading" (the
+    nose, the paper's unicycle in still air). fleet sim's unicycles steer the same way.
     """
 
     k_gamma: float = 1.0
@@ -78,6 +81,7 @@ class ControlSpec:
     search_spacing: float = 0.0
     gradient: str = "paper"
     estimation: str = "central"
+    steer: str = "course"
 
 
 @dataclass(frozen=True)

@@ -40,7 +40,8 @@ from fleet.link.protocol import (
     Roster,
 )
 from fleet.link.rejections import BadData
-from fleet.link.state import StateUpdater, VehicleState, best_speeds, link_frame, telemetry
+from fleet.link.snapshot import best_speeds, link_frame, telemetry
+from fleet.link.state import StateUpdater, VehicleState
 from fleet.link.turns import REJOINING_MARK, TurnConfig
 from fleet.playback.ticks import RecordedTicks, decode_turn_rates
 from fleet.records import ControlFrame, Event, EventKind

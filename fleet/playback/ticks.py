@@ -16,12 +16,14 @@ from dataclasses import replace
 
 import numpy as np
 
-from fleet.core import formation
+from fleet.core import formation, steering
+from fleet.core import wind as air
 from fleet.core.predict import PredictionError, carried
 from fleet.link import ticklog
 from fleet.link.network import MAX_FLEET_ID
 from fleet.link.protocol import STALE_AFTER
-from fleet.link.state import VehicleState, best_speeds, telemetry
+from fleet.link.snapshot import best_speeds, telemetry
+from fleet.link.state import VehicleState
 from fleet.link.turns import commanded_omega, paced
 from fleet.records import ControlFrame
 
@@ -45,6 +47,7 @@ class RecordedTicks:
         self._commands: list = []  # (message, fleet id) sent in it
         self.omega = np.zeros(MAX_FLEET_ID)  # the turn rate each fleet id was last commanded
         self.prediction = PredictionError(horizon=STALE_AFTER)  # as the station scores them
+        self.wind = air.WindEstimate()  # the swarm's, as the station estimates it
 
     @property
     def open(self) -> bool:
@@ -80,14 +83,18 @@ class RecordedTicks:
         members, back = self._flown(record.members), self._flown(record.back)
         if not members and not back:
             return
-        snap = telemetry(members + back, now)
-        _, errors, _ = self.prediction.update(snap.ids, snap.reported, snap.positions,
-                                              snap.velocities, snap.headings,
-                                              self.omega[snap.ids])
-        positions, headings = carried(snap.positions, snap.velocities, snap.headings,
-                                      self.omega[snap.ids], snap.stamps, stamp, record.rate,
-                                      STALE_AFTER)
-        snap = replace(snap, positions=positions, headings=headings)
+        reported = telemetry(members + back, now)
+        wind = self.wind.or_calm()
+        _, errors, _ = self.prediction.update(reported.ids, reported.reported, reported.positions,
+                                              reported.velocities, reported.headings,
+                                              self.omega[reported.ids], wind)
+        positions, headings, velocities = carried(
+            reported.positions, reported.velocities, reported.headings,
+            self.omega[reported.ids], reported.stamps, stamp, record.rate, STALE_AFTER, wind)
+        snap = replace(reported, positions=positions, headings=headings, velocities=velocities)
+        self.wind.update(record.t, air.aircraft_winds(
+            reported.winds, reported.wind_age, reported.velocities, reported.headings,
+            reported.airspeeds, STALE_AFTER))
         if commands:  # what they fly from now on
             targets = np.array([target for _, target in commands], dtype=int)
             speeds = best_speeds([rp.states.get(int(i)) or VehicleState(int(i))
@@ -122,8 +129,10 @@ class RecordedTicks:
         values = frame.values if sensor is None else sensor.read(frame.positions)
         usable = np.isfinite(values)
         ids = frame.ids[usable]
+        steer = rc.controller.config.steer  # the angles the station steered by
+        steered = steering.steered_angles(snap.headings, snap.velocities, steer)
         new, events = rc.controller.tick(
-            frame.t_vehicle, frame.t_wall, ids, frame.positions[usable], frame.headings[usable],
+            frame.t_vehicle, frame.t_wall, ids, frame.positions[usable], steered[:n][usable],
             frame.altitudes[usable], values[usable])
         for e in events:
             recorder.log_event(e)
@@ -134,13 +143,15 @@ class RecordedTicks:
         toward = np.zeros(len(snap.ids) - n)
         if len(toward) and np.all(np.isfinite(new.centroid)):
             cfg = rc.controller.config
-            toward = formation.toward(snap.positions[back], snap.headings[back], new.centroid,
+            toward = formation.toward(snap.positions[back], steered[back], new.centroid,
                                       cfg.k_gamma, cfg.max_rate)
         flying = np.concatenate([ids, snap.ids[back]])
-        speeds = np.concatenate([snap.speeds[:n][usable], snap.speeds[back]])
+        rows = np.concatenate([np.flatnonzero(usable), np.arange(n, len(snap.ids))])
+        speeds = snap.speeds[rows]
+        omega = steering.heading_rates(np.concatenate([new.omega, toward]), snap.headings[rows],
+                                       snap.velocities[rows], speeds, steer)
         rejoining = np.arange(len(flying)) >= len(ids)
-        paced(rc.turns, rc.pacing, flying, np.concatenate([new.omega, toward]), speeds,
-              rejoining, now)
+        paced(rc.turns, rc.pacing, flying, omega, speeds, rejoining, now)
         recorder.log_commanded(frame.t_vehicle, ids, rc.pacing.omega[ids], label="recomputed")
         return new
 

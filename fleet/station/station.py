@@ -28,7 +28,7 @@ from fleet.link.actions import Action
 from fleet.link.link import Link
 from fleet.link.pacing import TurnPacing
 from fleet.link.protocol import PlaneMode
-from fleet.link.state import link_frame
+from fleet.link.snapshot import link_frame
 from fleet.link.turns import TurnConfig, Turns
 from fleet.records import Event, EventKind
 from fleet.station.admission import Admission

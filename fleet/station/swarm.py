@@ -23,13 +23,14 @@ from dataclasses import replace
 
 import numpy as np
 
-from fleet.core import formation
+from fleet.core import formation, steering
+from fleet.core import wind as air
 from fleet.core.consensus import reaches
 from fleet.core.lock import LockWatch, break_lock
 from fleet.core.predict import PredictionError, carried
 from fleet.core.sensor import Sensor
 from fleet.link.protocol import FAILSAFE, ON_GROUND, STALE_AFTER, PlaneMode, mavlink_state_name
-from fleet.link.state import Telemetry
+from fleet.link.snapshot import Telemetry
 from fleet.link.ticklog import TickLog
 from fleet.link.turns import Turns
 from fleet.records import ControlFrame, Event, EventKind
@@ -75,13 +76,15 @@ class Swarm:
         self.prediction = PredictionError(horizon=STALE_AFTER)
         self.errors: list[np.ndarray] = []  # m, each tick's new reports against the prediction
         self.tick_errors = np.zeros(0)  # the last tick's
+        self.wind = air.WindEstimate()  # the swarm's, from the aircraft flown (fleet.core.wind)
 
     def _predict(self, snap: Telemetry, stamp_us: int, rate: float) -> Telemetry:
-        """`snap` carried to the tick at tlog time `stamp_us` (fleet.core.predict)."""
-        positions, headings = carried(snap.positions, snap.velocities, snap.headings,
-                                      self.turns.pacing.omega[snap.ids], snap.stamps, stamp_us,
-                                      rate, STALE_AFTER)
-        return replace(snap, positions=positions, headings=headings)
+        """`snap` carried to the tick at tlog time `stamp_us` in the swarm's wind
+        (fleet.core.predict)."""
+        positions, headings, velocities = carried(
+            snap.positions, snap.velocities, snap.headings, self.turns.pacing.omega[snap.ids],
+            snap.stamps, stamp_us, rate, STALE_AFTER, self.wind.or_calm())
+        return replace(snap, positions=positions, headings=headings, velocities=velocities)
 
     def _score(self, snap: Telemetry, flying: np.ndarray) -> None:
         """How far the new reports of the vehicles `flying` (indices into the reported `snap`)
@@ -89,7 +92,7 @@ class Swarm:
         ids = snap.ids[flying]
         _, distance, _ = self.prediction.update(
             ids, snap.reported[flying], snap.positions[flying], snap.velocities[flying],
-            snap.headings[flying], self.turns.pacing.omega[ids])
+            snap.headings[flying], self.turns.pacing.omega[ids], self.wind.or_calm())
         self.tick_errors = distance
         if len(distance):
             self.errors.append(distance.astype(np.float32))
@@ -108,23 +111,31 @@ class Swarm:
         values = self._readings(snap, members, now)
         usable = np.isfinite(values)
         keep = np.flatnonzero(members)[usable]
+        steer = st.controller.config.steer
+        steered = steering.steered_angles(snap.headings, snap.velocities, steer)
         frame, events = st.controller.tick(
-            t, wall, snap.ids[keep], snap.positions[keep], snap.headings[keep],
+            t, wall, snap.ids[keep], snap.positions[keep], steered[keep],
             snap.altitudes[keep], values[usable])
         self._watch_lock(frame)
         ids = np.concatenate([snap.ids[keep], snap.ids[back]])
-        self._score(reported, np.concatenate([keep, back]))
+        flown = np.concatenate([keep, back])
+        self._score(reported, flown)
         if len(ids):
-            omega = np.concatenate([frame.omega, self._toward(snap, back, frame.centroid)])
+            omega = np.concatenate([frame.omega, self._toward(snap, back, frame.centroid,
+                                                              steered)])
+            speeds = snap.speeds[flown]  # the turn's course rate as the heading rate flying it
+            omega = steering.heading_rates(omega, snap.headings[flown], snap.velocities[flown],
+                                           speeds, steer)
             rejoining = np.arange(len(ids)) >= len(keep)
             self.ticklog.write(stamp, t, now, rate, snap.ids[keep], snap.ids[back])
-            self.turns.send(ids, omega, speeds=snap.speeds[np.concatenate([keep, back])],
-                            t=now, rejoining=rejoining)
+            self.turns.send(ids, omega, speeds=speeds, t=now, rejoining=rejoining)
+        self.wind.update(t, air.aircraft_winds(
+            reported.winds[flown], reported.wind_age[flown], reported.velocities[flown],
+            reported.headings[flown], reported.airspeeds[flown], STALE_AFTER))
         period = 0.0 if self._last_t is None else t - self._last_t
         self._last_t = t
         for sysid in snap.ids[keep].tolist():
             st.vehicles[sysid].seeking_time += period
-        flown = np.concatenate([keep, back])
         newest = float(np.max(snap.walls[flown])) if len(flown) else math.nan
         return frame, events, newest
 
@@ -220,12 +231,14 @@ class Swarm:
                           "over a full turn of m_d and the readings did not rise; vehicles "
                           f"{out.tolist()} fly back into {where}")
 
-    def _toward(self, snap: Telemetry, back: np.ndarray, centre: np.ndarray) -> np.ndarray:
-        """Turn rates that fly the vehicles `back` toward the members' centroid `centre`."""
+    def _toward(self, snap: Telemetry, back: np.ndarray, centre: np.ndarray,
+                steered: np.ndarray) -> np.ndarray:
+        """Turn rates that fly the vehicles `back` toward the members' centroid `centre`, from
+        the angles they are `steered` by (fleet.core.steering)."""
         if not len(back) or not np.all(np.isfinite(centre)):
             return np.zeros(len(back))
         cfg = self.station.controller.config
-        return formation.toward(snap.positions[back], snap.headings[back], centre, cfg.k_gamma,
+        return formation.toward(snap.positions[back], steered[back], centre, cfg.k_gamma,
                                 cfg.max_rate)
 
     def _readings(self, snap: Telemetry, keep: np.ndarray, now: float) -> np.ndarray:
