@@ -37,6 +37,7 @@ from fleet.station.ending import end_mission
 from fleet.station.summary import Summary, TickStat
 from fleet.station.swarm import Swarm
 from fleet.station.vehicle import ADMITTING, Phase, Vehicle
+from fleet.station.windwatch import WindWatch
 
 log = logging.getLogger(__name__)
 
@@ -95,6 +96,7 @@ class Station:
         self.tick_stats: list[TickStat] = []
         self.last_frame = None
         self.onboard = OnboardStats()  # under consensus (fleet.core.onboard)
+        self.windwatch = WindWatch(self)  # what the wind means for the mission
         self._first_distance: float | None = None
         self._unconfirmed: dict[int, str] = {}
 
@@ -307,6 +309,7 @@ class Station:
         self.last_frame = frame
         if self._first_distance is None and math.isfinite(frame.distance_to_source):
             self._first_distance = frame.distance_to_source
+        self.windwatch.tick(t, frame.centroid, frame.distance_to_source)
         if frame.own_m_d is not None:  # each vehicle its own m_d: how far from the central
             self.onboard.add(t, frame.worst_angle, frame.comms_parts)
         self._emit([e.at(e.t_vehicle + self._t0) for e in events])
@@ -323,6 +326,9 @@ class Station:
         bound = None
         if self._first_distance is not None:
             bound = max(self._first_distance - cfg.epsilon, 0.0) / cfg.speed
+        wind = self.windwatch.summary()
+        if wind and math.isfinite(wind["ground_speed"]):  # at the ground speed the wind allows
+            bound = wind["bound"] if math.isfinite(wind["bound"]) else None
         # Arrived: within epsilon for `hold` seconds, or (hold = 0) within epsilon at all.
         converged = ctl.holding_done if cfg.hold > 0 else ctl.arrived_at is not None
         flown = {i: round(v.seeking_time, 1) for i, v in sorted(self.vehicles.items())
@@ -345,7 +351,7 @@ class Station:
             bad_packets=sum(ep.bad_packets for ep in self.link.endpoints),
             bad_signatures=sum(ep.bad_signatures for ep in self.link.endpoints),
             unsigned_dropped=sum(ep.unsigned_dropped for ep in self.link.endpoints),
-            link=self.link_use(), consensus=self.onboard.as_dict(),
+            link=self.link_use(), consensus=self.onboard.as_dict(), wind=wind,
         )
 
     def link_use(self) -> dict:

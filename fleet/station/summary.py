@@ -52,6 +52,11 @@ class Summary:
     "split_fraction" (of the ticks the comms graph was in parts) and "worst_angle_deg"
     {"median", "p95", "max"}, each tick's largest angle of any vehicle's own m_d to the
     central one after the first second (fleet.core.onboard.OnboardStats); {} otherwise.
+    wind: the swarm's wind estimate (fleet.core.wind) over the flight: "east", "north" and
+    "speed" m/s, "from_deg" (where it comes from, clockwise from North), "spread" m/s (of the
+    aircraft's own winds about it), "ground_speed" m/s made good along the line from the start
+    to the source and "bound" s at that speed (fleet.station.windwatch); straight_line_bound
+    is then that bound (None where the wind allows no progress); {} before any estimate.
     """
 
     mission: str
@@ -77,6 +82,7 @@ class Summary:
     unsigned_dropped: int = 0
     link: dict = field(default_factory=dict)
     consensus: dict = field(default_factory=dict)
+    wind: dict = field(default_factory=dict)
 
     def lines(self) -> list[str]:
         """The summary as the few lines `fleet run` prints."""
@@ -86,9 +92,13 @@ class Summary:
         if self.time_to_source is not None:
             bound = ""
             if self.straight_line_bound:
-                bound = (f" (straight-line bound {self.straight_line_bound:.1f} s, ratio "
+                over = (f" at {self.wind['ground_speed']:.1f} m/s over ground"
+                        if self.wind else "")
+                bound = (f" (straight-line bound {self.straight_line_bound:.1f} s{over}, ratio "
                          f"{self.time_to_source / self.straight_line_bound:.2f})")
             out.append(f"time to source: {self.time_to_source:.1f} s{bound}")
+        if self.wind:
+            out.append(self._wind_line())
         if math.isfinite(self.final_distance):
             out.append(f"final distance of the centroid to the source: {self.final_distance:.1f} m")
         if len(self.final) >= LIST_ALL_BELOW:
@@ -136,6 +146,16 @@ class Summary:
             out.append(f"not confirmed in {self.end_mode}: "
                        + ", ".join(f"v{i} ({why})" for i, why in self.unconfirmed.items()))
         return out
+
+    def _wind_line(self) -> str:
+        """The wind the swarm estimated, and what it allowed toward the source."""
+        w = self.wind
+        what = (f"wind: {w['speed']:.1f} m/s from {w['from_deg']:.0f} deg (the swarm's estimate "
+                f"over the flight, spread {w['spread']:.1f} m/s)" if w["speed"] >= 0.05
+                else "wind: calm (the swarm's estimate over the flight)")
+        if math.isfinite(w["ground_speed"]) and w["ground_speed"] <= 0.0:
+            what += "; it allows no progress toward the source"
+        return what
 
     def _ids(self) -> str:
         """The vehicles as a list of ids, or for many as ranges of them ([v1-v1000])."""
