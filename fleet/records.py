@@ -47,6 +47,8 @@ class ControlFrame:
             other; None for the central law.
         comms_parts: under consensus, the connected parts of the comms graph (0: central).
         worst_angle: rad, under consensus the largest angle of any m_d^i to the central m_d.
+        wind: (2,) m/s ENU, the swarm's wind estimate (fleet.core.wind; NaN before one);
+            wind_spread: m/s, of the aircraft's own winds about it.
     """
 
     t_vehicle: float
@@ -71,6 +73,8 @@ class ControlFrame:
     comms_edges: np.ndarray | None = None
     comms_parts: int = 0
     worst_angle: float = float("nan")
+    wind: np.ndarray | None = None
+    wind_spread: float = float("nan")
 
 
 @dataclass(frozen=True)

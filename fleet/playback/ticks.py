@@ -3,7 +3,8 @@
 Each record opens a tick (another network's record of the same tick joins it); the commands
 that follow it are those the station's pacing found due. At the tick's close its vehicles are
 carried from their last reports to the tick's stamp, exactly as the station carried them
-(fleet.core.predict), with the turn rates their recorded commands asked for; then this tick's
+(fleet.core.predict), in the wind estimate the record names, with the turn rates their recorded
+commands asked for, and steered by the same angles (fleet.core.steering); then this tick's
 commands update those rates. The frame's "recorded" commands are those in effect (sent now or
 held from before); a recompute runs the controller on the same carried states and paces its
 commands through its own fleet.link.pacing (the vehicles flying back turned toward its centroid,
@@ -17,7 +18,6 @@ from dataclasses import replace
 import numpy as np
 
 from fleet.core import formation, steering
-from fleet.core import wind as air
 from fleet.core.predict import PredictionError, carried
 from fleet.link import ticklog
 from fleet.link.network import MAX_FLEET_ID
@@ -47,7 +47,6 @@ class RecordedTicks:
         self._commands: list = []  # (message, fleet id) sent in it
         self.omega = np.zeros(MAX_FLEET_ID)  # the turn rate each fleet id was last commanded
         self.prediction = PredictionError(horizon=STALE_AFTER)  # as the station scores them
-        self.wind = air.WindEstimate()  # the swarm's, as the station estimates it
 
     @property
     def open(self) -> bool:
@@ -84,7 +83,7 @@ class RecordedTicks:
         if not members and not back:
             return
         reported = telemetry(members + back, now)
-        wind = self.wind.or_calm()
+        wind = np.nan_to_num(record.wind)  # the station's estimate, as it flew the tick in it
         _, errors, _ = self.prediction.update(reported.ids, reported.reported, reported.positions,
                                               reported.velocities, reported.headings,
                                               self.omega[reported.ids], wind)
@@ -92,9 +91,6 @@ class RecordedTicks:
             reported.positions, reported.velocities, reported.headings,
             self.omega[reported.ids], reported.stamps, stamp, record.rate, STALE_AFTER, wind)
         snap = replace(reported, positions=positions, headings=headings, velocities=velocities)
-        self.wind.update(record.t, air.aircraft_winds(
-            reported.winds, reported.wind_age, reported.velocities, reported.headings,
-            reported.airspeeds, STALE_AFTER))
         if commands:  # what they fly from now on
             targets = np.array([target for _, target in commands], dtype=int)
             speeds = best_speeds([rp.states.get(int(i)) or VehicleState(int(i))
@@ -114,6 +110,7 @@ class RecordedTicks:
             omega=self.omega[snap.ids[part]])
         if rp.recompute is not None:
             frame = self._recompute(frame, snap, n, record.now)
+        frame = replace(frame, wind=record.wind, wind_spread=record.wind_spread)
         rp.recorder.log_frame(frame)
         rp.recorder.log_prediction(record.t, errors)
         rp.recorder.log_commanded(record.t, snap.ids[part], self.omega[snap.ids[part]],

@@ -40,6 +40,8 @@ COMMS_GRAPH = "map/comms"
 OWN_M_D = "map/own_m_d"
 WORST_ANGLE = "series/consensus/worst_angle"  # degrees, the largest angle m_d^i to central m_d
 COMMS_PARTS = "series/consensus/parts"  # connected parts of the comms graph
+WIND = "map/wind"  # the swarm's wind estimate, an arrow from the centroid
+WIND_SPEED = "series/wind"  # m/s, the estimate's speed and the aircraft's spread about it
 EVENTS = "events"
 
 VEHICLE_TIME = "vehicle_time"
@@ -108,6 +110,7 @@ def _plots(*, with_commanded: bool, banded: bool, networks: bool, consensus: boo
         series(ALIVE_BY_NETWORK, "aircraft alive per network") if networks
         else series(ALIVE, "link alive"),
         series(PREDICTION, "prediction error of new reports (m): median, p90"),
+        series(WIND_SPEED, "wind estimate (m/s): speed, spread"),
     ]
     if consensus:
         plots += [series(WORST_ANGLE, "largest angle m_d^i to central m_d (deg)"),

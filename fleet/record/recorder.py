@@ -301,6 +301,7 @@ class Recorder:
         emit(at, bp.OMEGA, (SCALARS,), self._per_slot(slots, frame.omega))
         if frame.own_m_d is not None:
             self._onboard.log(emit, at, frame, p, class_ids)
+        scene.log_wind(emit, at, frame, c)
         self._held.frames += 1
         if not self.batch:
             self._held.send_turn(self._stream, SERIES_FRAMES)

@@ -15,6 +15,7 @@ import rerun as rr
 from fleet.record import blueprint as bp
 from fleet.record.config import RecorderConfig
 from fleet.record.heatmap import heatmap
+from fleet.record.rows import ORIGINS, SCALARS, VECTORS, row
 
 BAND_QUANTILES = (10.0, 50.0, 90.0)
 _QUANTILES = np.array(BAND_QUANTILES) / 100.0
@@ -147,6 +148,25 @@ def log_styles(s: rr.RecordingStream, networks=(), consensus: bool = False) -> N
         static=True,
     )
     s.log(bp.M_D, rr.Arrows2D.from_fields(radii=ui(2.0)), static=True)
+    s.log(bp.WIND, rr.Arrows2D.from_fields(radii=ui(2.0), colors=[(90, 170, 255)],
+                                           labels=["wind (10 s of it)"]), static=True)
+    s.log(bp.WIND_SPEED, rr.SeriesLines(names=["speed", "spread"],
+                                        colors=[(90, 170, 255), (120, 120, 200)]), static=True)
+
+
+WIND_SECONDS = 10.0  # the map's wind arrow: where the air moves in this many seconds
+
+
+def log_wind(emit, at: tuple[float, float], frame, centroid) -> None:
+    """The swarm's wind estimate of `frame` (a ControlFrame), if it has one, with `emit` (the
+    recorder's) at times `at`: an arrow from the map's `centroid` (1, 2) (flipped), and its
+    speed and spread."""
+    if frame.wind is None or not np.all(np.isfinite(frame.wind)):
+        return
+    vector = (WIND_SECONDS * np.asarray(frame.wind, dtype=float) * FLIP).reshape(1, 2)
+    emit(at, bp.WIND, (ORIGINS, VECTORS), centroid, vector.astype(np.float32))
+    emit(at, bp.WIND_SPEED, (SCALARS,), row(SCALARS, [float(np.hypot(*frame.wind)),
+                                                      frame.wind_spread]))
 
 
 def log_commanded_names(s: rr.RecordingStream, label: str, slot_ids) -> None:

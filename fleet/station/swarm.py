@@ -127,8 +127,11 @@ class Swarm:
             omega = steering.heading_rates(omega, snap.headings[flown], snap.velocities[flown],
                                            speeds, steer)
             rejoining = np.arange(len(ids)) >= len(keep)
-            self.ticklog.write(stamp, t, now, rate, snap.ids[keep], snap.ids[back])
+            self.ticklog.write(stamp, t, now, rate, snap.ids[keep], snap.ids[back],
+                               self.wind.vector, self.wind.spread)
             self.turns.send(ids, omega, speeds=speeds, t=now, rejoining=rejoining)
+        # the wind this tick flew in (as its record says); the next flies in the updated one
+        frame = replace(frame, wind=self.wind.vector.copy(), wind_spread=self.wind.spread)
         self.wind.update(t, air.aircraft_winds(
             reported.winds[flown], reported.wind_age[flown], reported.velocities[flown],
             reported.headings[flown], reported.airspeeds[flown], STALE_AFTER))
