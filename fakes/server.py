@@ -309,7 +309,10 @@ class Server:
     def field_value(self, i: int) -> float:
         """Field reading at vehicle i's position, plus Gaussian noise of --field-noise std."""
         point = np.array([self.fleet.east[i], self.fleet.north[i]])
-        value = float(np.asarray(self.field.value(point)))
+        if getattr(self.field, "reads_altitude", False):  # a plume: at the aircraft's height
+            value = float(np.asarray(self.field.value(point, self.fleet.alt[i])))
+        else:
+            value = float(np.asarray(self.field.value(point)))
         if self.cfg.field_noise > 0:
             value += float(self.rng.normal(0.0, self.cfg.field_noise))
         return value

@@ -304,6 +304,8 @@ def length_scale(field: Field) -> float:
         return float(np.sqrt(np.linalg.eigvalsh(np.asarray(field.covariance, float)).min()))
     if isinstance(field, GaussianSumField):
         return min(length_scale(c) for c in field.components)
+    if hasattr(field, "radius"):  # a plume: its narrowest width, the source's
+        return float(field.radius)
     if isinstance(field, QuadraticField):
         spread = abs(field.peak)
     elif isinstance(field, GridField):
@@ -328,6 +330,8 @@ def describe(field: Field) -> dict:
     if isinstance(field, GridField):
         return {"model": "grid", "values": field.values.tolist(), "extent": list(field.extent),
                 "fill": field.fill, "name": field.name}
+    if hasattr(field, "describe"):  # a plume (fleet.core.plume) describes itself
+        return field.describe()
     raise FieldError(f"cannot describe a {type(field).__name__}")
 
 
@@ -346,6 +350,10 @@ def from_description(d: dict) -> Field:
         if model == "grid":
             return GridField(values=np.asarray(d["values"], dtype=float), extent=d["extent"],
                              fill=d["fill"], name=d.get("name", "grid"))
+        if model == "plume":
+            from fleet.core.plume import PlumeField
+
+            return PlumeField.from_description(d)
     except (KeyError, TypeError, ValueError) as exc:
         raise FieldError(f"not a field description: {exc!r}") from None
     raise FieldError(f"unknown field model {d.get('model')!r}")

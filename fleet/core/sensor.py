@@ -22,9 +22,13 @@ class Sensor:
             raise FieldError(f"sensor noise_std must be >= 0, got {self.noise_std}")
         self._rng = np.random.default_rng(self.seed)
 
-    def read(self, points) -> np.ndarray:
-        """Readings at `points` (..., 2) metres ENU; returns (...)."""
-        values = self.field.value(points)
+    def read(self, points, altitudes=None) -> np.ndarray:
+        """Readings at `points` (..., 2) metres ENU, at `altitudes` (...) m above home where
+        the field varies with height (a plume, fleet.core.plume); returns (...)."""
+        if altitudes is not None and getattr(self.field, "reads_altitude", False):
+            values = self.field.value(points, altitudes)
+        else:
+            values = self.field.value(points)
         if self.noise_std > 0:
             values = values + self._rng.normal(0.0, self.noise_std, np.shape(values))
         return values

@@ -25,6 +25,7 @@ from fleet.core.fields import (
     QuadraticField,
     as_pair,
 )
+from fleet.core.plume import STABILITIES, PlumeField
 from fleet.mission.files import open_bounded, shown
 
 GRID_SUFFIXES = (".npy", ".csv")
@@ -83,6 +84,7 @@ _KEYS = {
     "quadratic": {"kind", "peak", "centre", "matrix"},
     "gaussian_sum": {"kind", "components"},
     "grid": {"kind", "path", "extent", "fill"},
+    "plume": {"kind", "source", "wind", "rate", "height", "radius", "stability", "altitude"},
 }
 
 
@@ -108,6 +110,29 @@ def _gaussian(spec: Any, key: str) -> GaussianField:
     return GaussianField.isotropic(peak=peak, centre=centre, std=_number(spec, "std", key, 10.0))
 
 
+def _pair(spec: dict, name: str, key: str, default) -> tuple[float, float]:
+    value = spec.get(name, default)
+    if not isinstance(value, list | tuple) or len(value) != 2 or not all(map(_real, value)):
+        raise FieldError(f"{key}{name}: expected [east, north], got {shown(value)}")
+    return as_pair(value, f"{key}{name}")
+
+
+def _plume(spec: dict, key: str, defaults: dict) -> PlumeField:
+    """A plume (fleet.core.plume): its wind and reading height default to the mission's
+    ([vehicles] wind, the middle of the altitude layers)."""
+    stability = spec.get("stability", "D")
+    if stability not in STABILITIES:
+        raise FieldError(f"{key}stability: expected a Pasquill class, one of "
+                         f"{', '.join(STABILITIES)}, got {shown(stability)}")
+    height = _number(spec, "height", key, defaults.get("altitude", 100.0))
+    return PlumeField(
+        source_at=_pair(spec, "source", key, (0.0, 0.0)),
+        wind=_pair(spec, "wind", key, defaults.get("wind", (0.0, 0.0))),
+        rate=_number(spec, "rate", key, 1000.0), height=height,
+        radius=_number(spec, "radius", key, 20.0), stability=stability,
+        altitude=_number(spec, "altitude", key, defaults.get("altitude", height)))
+
+
 def _grid(spec: dict, base_dir: Path | None, key: str) -> GridField:
     if "path" not in spec or "extent" not in spec:
         raise FieldError(f"{key.rstrip()}: a grid field needs 'path' and 'extent'")
@@ -125,13 +150,16 @@ def _grid(spec: dict, base_dir: Path | None, key: str) -> GridField:
     return read_grid(path, tuple(float(e) for e in extent), fill)
 
 
-def field_from_spec(spec: dict, base_dir: Path | None = None, where: str = "[field]") -> Field:
+def field_from_spec(spec: dict, base_dir: Path | None = None, where: str = "[field]",
+                    defaults: dict | None = None) -> Field:
     """Build a field from its mission-file table (`[field]`), e.g. {"kind": "gaussian", "std": 10}.
 
     Kinds: gaussian (peak, centre, std | covariance), quadratic (peak, centre, matrix),
     gaussian_sum (components: a list of gaussian tables), grid (path to .npy/.csv relative to
-    `base_dir`, extent [xmin, xmax, ymin, ymax] metres, optional fill). `where` names the table
-    in errors ("m.toml: [field]").
+    `base_dir`, extent [xmin, xmax, ymin, ymax] metres, optional fill), plume (source, wind,
+    rate, height, radius, stability, altitude: fleet.core.plume; `defaults` gives its "wind"
+    and reading "altitude" where the table does not). `where` names the table in errors
+    ("m.toml: [field]").
     """
     if not isinstance(spec, dict):
         raise FieldError(f"{where}: expected a table, got {shown(spec)}")
@@ -153,6 +181,8 @@ def field_from_spec(spec: dict, base_dir: Path | None = None, where: str = "[fie
                                  f"tables, got {shown(comps)}")
             return GaussianSumField(
                 tuple(_gaussian(c, f"{key}components[{k}].") for k, c in enumerate(comps)))
+        if kind == "plume":
+            return _plume(spec, key, defaults or {})
         return _grid(spec, base_dir, key)
     except (TypeError, ValueError) as exc:
         raise FieldError(f"{where}: {exc}") from None

@@ -339,7 +339,10 @@ class Mission:
         the key when the table is wrong."""
         base = self.path.parent if self.path is not None else None
         try:
-            return field_from_spec(self.field, base, where=f"{self._where}[field]")
+            v = self.vehicles  # a plume is carried by the fakes' wind, read mid-layers
+            middle = v.altitude + 0.5 * v.altitude_step * max(self.swarm.count - 1, 0)
+            return field_from_spec(self.field, base, where=f"{self._where}[field]",
+                                   defaults={"wind": v.wind, "altitude": middle})
         except FieldError as exc:
             text = str(exc)
             if not text.startswith(self._where):

@@ -311,7 +311,8 @@ class Replayer:
     def _recompute(self, frame: ControlFrame) -> ControlFrame:
         """The recomputed frame of a burst's telemetry, with the recorded commands' omega."""
         sensor = self.recompute.sensor
-        values = frame.values if sensor is None else sensor.read(frame.positions)
+        values = frame.values if sensor is None else sensor.read(frame.positions,
+                                                                  frame.altitudes)
         usable = np.isfinite(values)
         ids = frame.ids[usable]
         new, events = self.recompute.controller.tick(

@@ -123,7 +123,8 @@ class RecordedTicks:
         station turns them)."""
         rc, recorder = self.replayer.recompute, self.replayer.recorder
         sensor = rc.sensor
-        values = frame.values if sensor is None else sensor.read(frame.positions)
+        values = frame.values if sensor is None else sensor.read(frame.positions,
+                                                                  frame.altitudes)
         usable = np.isfinite(values)
         ids = frame.ids[usable]
         steer = rc.controller.config.steer  # the angles the station steered by

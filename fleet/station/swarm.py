@@ -255,10 +255,10 @@ class Swarm:
             return values
         positions, field = snap.positions[keep], self.sensor.field
         if field.extent is None or getattr(field, "fill", None) is not None:
-            return self.sensor.read(positions)
+            return self.sensor.read(positions, snap.altitudes[keep])
         inside = field.contains(positions)
         values = np.full(len(positions), np.nan)
-        values[inside] = self.sensor.read(positions[inside])
+        values[inside] = self.sensor.read(positions[inside], snap.altitudes[keep][inside])
         for sysid, ok in zip(snap.ids[keep].tolist(), inside.tolist(), strict=True):
             v = st.vehicle(sysid)
             if not ok and not v.outside:
