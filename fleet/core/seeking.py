@@ -18,11 +18,12 @@ import numpy as np
 
 from fleet.angles import wrap_pi
 
-# How L_hat is formed from the readings: eq. 4 as the paper has it, or less its curvature term
-# (`curvature_weights`, [control] gradient).
-GRADIENTS = ("paper", "curvature")
+# How L_hat is formed from the readings: eq. 4 as the paper has it, less its curvature term
+# (`curvature_weights`), or whitened by the formation's shape (`whitened_offsets`; [control]
+# gradient).
+GRADIENTS = ("paper", "curvature", "whitened")
 CURVATURE_RIDGE = 1e-3  # of sum q_i^2: how far the curvature fit may lean on a near-circle
-
+WHITEN_RIDGE = 0.05  # of trace C: how far the whitening may stretch a thin formation
 
 def centroid(positions: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
     """r_c = 1/N sum r_i. positions (..., N, 2) metres -> (..., 2) metres. With `weights`
@@ -286,8 +287,35 @@ def reading_weights(positions: np.ndarray, weights: np.ndarray | None = None,
 def _weights(x, d, n, weights, gradient: str) -> np.ndarray:
     if gradient not in GRADIENTS:
         raise ValueError(f"gradient must be one of {GRADIENTS}, got {gradient!r}")
-    a = x - curvature_weights(x, weights) if gradient == "curvature" else x
+    if gradient == "whitened":
+        a = whitened_offsets(x)
+    else:
+        a = x - curvature_weights(x, weights) if gradient == "curvature" else x
     return a * _scale(n, d)[..., None, None]
+
+
+def whitened_offsets(x: np.ndarray) -> np.ndarray:
+    """The offsets x_i (..., N, 2) whitened by the formation's shape: s (C + r I)^-1 x_i with
+    C = sum x_i x_i^T, r = WHITEN_RIDGE tr C and s = tr C / 2 + r.
+
+    Eq. 4 reads C g / (N D^2) for a field of gradient g near the swarm: its direction leans
+    from g toward the formation's long axis, by up to tens of degrees for an elongated swarm
+    (a wind that shears the formation as it turns in makes one), and the swarm flies a curve.
+    Whitened, L_hat reads s (C + r I)^-1 C g / (N D^2), along g up to the ridge r; for a round
+    formation (C = c I) it is eq. 4 exactly. The ridge bounds the stretch across a thin
+    formation to (1 + r) / r, about 21: a collinear swarm, which sees nothing across its
+    line, stays as eq. 4 has it. Absent robots' offsets are 0 already (`_offsets`)."""
+    c_xx = np.einsum("...n,...n->...", x[..., 0], x[..., 0])
+    c_xy = np.einsum("...n,...n->...", x[..., 0], x[..., 1])
+    c_yy = np.einsum("...n,...n->...", x[..., 1], x[..., 1])
+    trace = c_xx + c_yy
+    ridge = WHITEN_RIDGE * trace
+    a, b, c = c_xx + ridge, c_xy, c_yy + ridge
+    det = a * c - b * b
+    s = np.where(det > 0, (0.5 * trace + ridge) / np.where(det > 0, det, 1.0), 0.0)
+    return np.stack([(c[..., None] * x[..., 0] - b[..., None] * x[..., 1]),
+                     (a[..., None] * x[..., 1] - b[..., None] * x[..., 0])], axis=-1
+                    ) * s[..., None, None]
 
 
 def curvature_weights(x: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:

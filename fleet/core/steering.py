@@ -13,6 +13,12 @@ that gives it:
 (V_g ground speed, V_a airspeed; from d/dt of V_g = V_a m(psi) + w with a steady wind w), and
 the bank for that heading rate as under Turning. "heading" steers by the heading, as the paper's
 unicycle in still air. Angles are the paper's (CCW from East, radians); pure numpy.
+
+The course steered by is that of the aircraft's velocity through the air plus the swarm's
+smoothed wind estimate (`made_good`), V_a m(psi) + w: in a steady wind the reported ground
+velocity itself, but in gusts the course the aircraft makes good on average. The instantaneous
+ground velocity swings with every gust (2 m/s across 13 m/s is 9 degrees), and a law steering
+by it would chase them.
 """
 
 from __future__ import annotations
@@ -24,6 +30,19 @@ from fleet import angles
 STEERS = ("course", "heading")
 MIN_GROUND_SPEED = 1.0  # m/s: below it the course is noise, and the heading is used
 MIN_COS_CRAB = 0.25  # the heading-rate factor's crab angle is held within acos of it (75 deg)
+
+
+def made_good(headings: np.ndarray, airspeeds: np.ndarray, wind: np.ndarray | None,
+              velocities: np.ndarray) -> np.ndarray:
+    """(N, 2) m/s: the ground velocity each aircraft makes good, V_a (cos alpha, sin alpha) + w
+    from its heading (N,) rad, airspeed (N,) m/s and the swarm's wind (2,) m/s; the reported
+    ground velocity (N, 2) where the airspeed or the wind is not known."""
+    airspeeds = np.asarray(airspeeds, dtype=float)
+    if wind is None or not np.all(np.isfinite(wind)) or not len(headings):
+        return velocities
+    model = airspeeds[:, None] * np.column_stack((np.cos(headings), np.sin(headings))) + wind
+    ok = (airspeeds > 0) & np.isfinite(headings)
+    return np.where(ok[:, None], model, velocities)
 
 
 def courses(velocities: np.ndarray) -> np.ndarray:

@@ -227,6 +227,9 @@ def parse_mission(text: str, path: Path | None = None, read_key: bool = True) ->
 def _check_comms(m: Mission, check: _Checker) -> None:
     if m.comms.model == "range" and not m.comms.range > 0:
         raise check.fail("[comms] range", "model 'range' needs the metres a vehicle hears within")
+    if m.control.estimation == "consensus" and m.control.gradient != "paper":
+        raise check.fail("[control] gradient", "'consensus' forms eq. 4 by averages with the "
+                         f"robots heard; it takes gradient 'paper', not {m.control.gradient!r}")
     if m.control.estimation == "consensus" and (
             m.control.filter, m.control.search, m.control.feed_forward) != ("none",) * 3:
         raise check.fail("[control] estimation", "'consensus' flies each vehicle's own m_d: "

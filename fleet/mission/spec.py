@@ -57,9 +57,11 @@ class ControlSpec:
     square where no gradient stands out of the noise, fleet.core.search); search_after:
     seconds untrusted before a search starts, search_spacing: the square's leg unit, metres
     (0: derived, see fleet.core.search).
-    gradient: how L_hat is formed from the readings: "paper" (eq. 4) or "curvature" (eq. 4
+    gradient: how L_hat is formed from the readings: "paper" (eq. 4), "curvature" (eq. 4
     less its curvature term, so the swarm closes on the source itself rather than where its
-    formation's L_hat vanishes; four vehicles or more; fleet.core.seeking.reading_weights).
+    formation's L_hat vanishes; four vehicles or more; fleet.core.seeking.reading_weights) or
+    "whitened" (eq. 4 whitened by the formation's shape, so an elongated swarm flies along the
+    gradient, not toward its long axis; fleet.core.seeking.whitened_offsets).
     estimation: "central" (one m_d from every reading, the paper's) or "consensus" (each
     vehicle its own, by consensus with those [comms] lets it hear; fleet.core.consensus).
     steer: what delta_i is measured from, "course" (the ground track, from the reported ground

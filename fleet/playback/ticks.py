@@ -109,7 +109,7 @@ class RecordedTicks:
             m_d=np.full(2, np.nan), m_d_valid=False, delta=np.full(n, np.nan),
             omega=self.omega[snap.ids[part]])
         if rp.recompute is not None:
-            frame = self._recompute(frame, snap, n, record.now)
+            frame = self._recompute(frame, snap, n, record.now, record.wind)
         frame = replace(frame, wind=record.wind, wind_spread=record.wind_spread)
         rp.recorder.log_frame(frame)
         rp.recorder.log_prediction(record.t, errors)
@@ -117,10 +117,11 @@ class RecordedTicks:
                                   label="recorded")
         rp.tick_links(now)
 
-    def _recompute(self, frame: ControlFrame, snap, n: int, now: float) -> ControlFrame:
+    def _recompute(self, frame: ControlFrame, snap, n: int, now: float, wind: np.ndarray
+                   ) -> ControlFrame:
         """The controller's frame on the tick's carried states; logs the commands in effect
         that its pacing gives (the vehicles flying back turned toward its centroid, as the
-        station turns them)."""
+        station turns them), steered in the station's `wind` (2,) m/s (NaN: none yet)."""
         rc, recorder = self.replayer.recompute, self.replayer.recorder
         sensor = rc.sensor
         values = frame.values if sensor is None else sensor.read(frame.positions,
@@ -128,7 +129,8 @@ class RecordedTicks:
         usable = np.isfinite(values)
         ids = frame.ids[usable]
         steer = rc.controller.config.steer  # the angles the station steered by
-        steered = steering.steered_angles(snap.headings, snap.velocities, steer)
+        ground = steering.made_good(snap.headings, snap.speeds, wind, snap.velocities)
+        steered = steering.steered_angles(snap.headings, ground, steer)
         new, events = rc.controller.tick(
             frame.t_vehicle, frame.t_wall, ids, frame.positions[usable], steered[:n][usable],
             frame.altitudes[usable], values[usable])
@@ -147,7 +149,7 @@ class RecordedTicks:
         rows = np.concatenate([np.flatnonzero(usable), np.arange(n, len(snap.ids))])
         speeds = snap.speeds[rows]
         omega = steering.heading_rates(np.concatenate([new.omega, toward]), snap.headings[rows],
-                                       snap.velocities[rows], speeds, steer)
+                                       ground[rows], speeds, steer)
         rejoining = np.arange(len(flying)) >= len(ids)
         paced(rc.turns, rc.pacing, flying, omega, speeds, rejoining, now)
         recorder.log_commanded(frame.t_vehicle, ids, rc.pacing.omega[ids], label="recomputed")

@@ -112,7 +112,8 @@ class Swarm:
         usable = np.isfinite(values)
         keep = np.flatnonzero(members)[usable]
         steer = st.controller.config.steer
-        steered = steering.steered_angles(snap.headings, snap.velocities, steer)
+        ground = steering.made_good(snap.headings, snap.speeds, self.wind.vector, snap.velocities)
+        steered = steering.steered_angles(snap.headings, ground, steer)
         frame, events = st.controller.tick(
             t, wall, snap.ids[keep], snap.positions[keep], steered[keep],
             snap.altitudes[keep], values[usable])
@@ -124,8 +125,8 @@ class Swarm:
             omega = np.concatenate([frame.omega, self._toward(snap, back, frame.centroid,
                                                               steered)])
             speeds = snap.speeds[flown]  # the turn's course rate as the heading rate flying it
-            omega = steering.heading_rates(omega, snap.headings[flown], snap.velocities[flown],
-                                           speeds, steer)
+            omega = steering.heading_rates(omega, snap.headings[flown], ground[flown], speeds,
+                                           steer)
             rejoining = np.arange(len(ids)) >= len(keep)
             self.ticklog.write(stamp, t, now, rate, snap.ids[keep], snap.ids[back],
                                self.wind.vector, self.wind.spread)
