@@ -16,6 +16,7 @@ LINE = (0.8, 0.6)
 
 
 def fly_in(tmp_path, name: str, wind: tuple[float, float], *, seed: int = 3, **sections):
+    tmp_path.mkdir(parents=True, exist_ok=True)
     vehicles = {"wind": list(wind), **sections.pop("vehicles", {})}
     swarm = {"seed": seed, **sections.pop("swarm", {})}
     mission = mission_copy(MISSIONS / "gaussian-5.toml", tmp_path / f"{name}.toml",
@@ -58,3 +59,22 @@ def test_a_mission_too_short_for_its_headwind_is_told_so_at_the_start(tmp_path):
     assert warned and "warn" in warned[0], run.stderr
     assert float(warned[0].split("]")[0].strip("[ s")) < 15.0  # at the start of seeking
     assert_estimate(run.manifest["summary"]["wind"], wind)
+
+
+@pytest.mark.parametrize("wind", [(-4.8, 6.4), (4.8, -6.4)], ids=["from-SE", "from-NW"])
+def test_an_8_m_s_crosswind_flight_makes_good_the_line(tmp_path, wind):
+    """Today the swarm drifted sideways in an 8 m/s crosswind (1.34-1.58 of the bound on seed
+    2, pointing noses along m_d). Steering the ground track with the formation-whitened L_hat,
+    seeds 1-3 fly within 1.00-1.15 of the wind-aware bound by hand (median 1.05); a loaded
+    machine moves each by a few hundredths, hence the margins."""
+    ratios = []
+    for seed in (1, 2, 3):
+        run = fly_in(tmp_path / f"seed{seed}", "crosswind", wind, seed=seed,
+                     control={"steer": "course", "gradient": "whitened"})
+        assert run.returncode == 0, run.stdout + run.stderr
+        summary = run.manifest["summary"]
+        assert_estimate(summary["wind"], wind)
+        # crabbing: sqrt(15^2 - 8^2) = 12.7 m/s, give or take the start's few degrees off the line
+        assert summary["wind"]["ground_speed"] == pytest.approx(math.sqrt(15**2 - 8**2), abs=1.0)
+        ratios.append(summary["time_to_source"] / summary["straight_line_bound"])
+    assert max(ratios) <= 1.20 and sorted(ratios)[1] <= 1.10, ratios
