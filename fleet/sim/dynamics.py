@@ -3,9 +3,8 @@
 Free dynamics (Theorem 3.1, Corollary 3.2): every robot moves with L_hat (or the exact L), so the
 geometry X never changes and only the centroid is integrated:  r_c' = L_hat(r_c, X).
 
-Constant-speed unicycles (eq. 2, Theorem 3.5 with m_hat_d of eq. 11):
+Constant-speed unicycles (eq. 2, Theorem 3.5 with m_hat_d of eq. 11; in wind, fleet.sim.wind):
     r_i' = u_r (cos a_i, sin a_i),   a_i' = omega_i = -k_gamma delta_i  (saturated at max_rate).
-
 The heading error, two ways (`UnicycleDynamics.heading`):
 - "wrapped" (default) is what the station does each tick: delta_i = seeking.heading_error in
   (-pi, pi], so every robot turns the short way toward m_hat_d. It jumps at +-pi (a robot
@@ -40,7 +39,8 @@ import numpy as np
 
 from fleet.angles import wrap_pi
 from fleet.core import feedforward, seeking
-from fleet.sim.stats import SwarmStats, Tracker, stats_from_events
+from fleet.sim.stats import SwarmStats, Tracker, crossing_events, stats_from_events
+from fleet.sim.wind import SimWind, windy_rhs
 
 HEADINGS = ("wrapped", "augmented")
 
@@ -65,8 +65,12 @@ class UnicycleDynamics:
     feed_forward: str = "none"  # "none", "estimate" or "exact" (fleet.core.feedforward)
     feed_tau: float = 0.0  # s, the estimate's low-pass time constant (0: two steps)
     gradient: str = "paper"  # how L_hat is formed (fleet.core.seeking.GRADIENTS)
+    wind: SimWind | None = None  # moving air, r_i' = u_r m(a_i) + w_i(t) (fleet.sim.wind)
+    steer: str = "course"  # delta from the course made good, or the heading
 
     def __post_init__(self) -> None:
+        if self.wind is not None and (self.heading != "wrapped" or self.feed_forward != "none"):
+            raise ValueError("in wind the unicycles fly the wrapped delta, no feed-forward")
         if self.heading not in HEADINGS:
             raise ValueError(f"heading must be one of {HEADINGS}, got {self.heading!r}")
         if self.feed_forward not in feedforward.MODES:
@@ -110,14 +114,16 @@ class SimResult:
     consensus: dict | None = None
 
 
-def _unicycle_rhs(field, dyn: UnicycleDynamics, pos, alpha, theta, bias=None, seen=None):
+def _unicycle_rhs(field, dyn: UnicycleDynamics, pos, alpha, theta, clock=None, bias=None,
+                  seen=None):
     """Derivatives (r', a', theta_d') of the augmented unicycle system and the centroid velocity.
 
     pos (..., N, 2), alpha (..., N), theta (...). Where |L_hat| vanishes (under 1e-12 of its
     scale), m_hat_d falls back to the direction theta_d (the last guiding direction; in the
     wrapped form, which holds theta_d still, the first one) and omega_d is 0. The feed-forward
     added to every omega: omega_d itself ("exact"), `bias` (...) rad/s held over the step
-    ("estimate"), or none. `seen`, a dict, receives L_hat, m_d and valid.
+    ("estimate"), or none. `seen`, a dict, receives L_hat, m_d and valid. In wind, `clock` (...)
+    s is the time, the robots move with the air and steer as `dyn.steer` says.
     """
     values = field.value(pos)
     l_hat, scale = seeking.ascending_and_scale(pos, values, gradient=dyn.gradient)
@@ -126,8 +132,10 @@ def _unicycle_rhs(field, dyn: UnicycleDynamics, pos, alpha, theta, bias=None, se
     if dyn.heading == "augmented":
         # theta_d = branch of angle(m_d) nearest theta; delta_* = a - theta_d.
         delta = (alpha - theta[..., None]) + seeking.heading_error(theta[..., None], m_d)
-    else:
+    elif dyn.wind is None:
         delta = seeking.heading_error(alpha, m_d)
+    else:
+        return windy_rhs(dyn, pos, alpha, clock, m_d, seen, l_hat, valid)
     vel = swarm_major(seeking.unicycle_velocity(alpha, dyn.speed))
     v_c = seeking.centroid(vel)
     needed = dyn.feed_forward == "exact" or dyn.heading == "augmented"
@@ -267,6 +275,8 @@ class _System:
             if dynamics.heading == "augmented":  # delta_*(0) = delta(0) in (-pi, pi], eq. 9
                 alpha = swarm_major(theta[:, None] + wrap_pi(alpha - theta[:, None]))
             self.state0 = (pos, alpha, theta)
+            if dynamics.wind is not None:  # the clock the wind is a function of
+                self.state0 += (np.zeros(len(pos)),)
         else:
             self.state0 = (seeking.centroid(pos),)
         self.bias = np.zeros(len(pos))  # the feed-forward "estimate", rad/s, held over a step
@@ -291,6 +301,10 @@ class _System:
 
     def rhs(self, s: tuple) -> tuple[tuple, np.ndarray]:
         """(derivatives of the state, centroid velocities (S, 2))."""
+        if self.unicycle and self.dynamics.wind is not None:
+            vel, omega, omega_d, v_c, tick = _unicycle_rhs(self.field, self.dynamics, *s,
+                                                           seen=self.seen)
+            return (vel, omega, omega_d, tick), v_c
         if self.unicycle:
             vel, omega, omega_d, v_c = _unicycle_rhs(self.field, self.dynamics, *s,
                                                      bias=self.bias, seen=self.seen)
@@ -370,7 +384,7 @@ def simulate_reference(
     y0 = np.concatenate([y.ravel() for y in system.state0])
     sol = solve_ivp(
         fun, (0.0, duration), y0, method="RK45", rtol=rtol, atol=atol,
-        events=_crossings(centre, source, epsilons), dense_output=True,
+        events=crossing_events(centre, source, epsilons), dense_output=True,
     )
     if sol.status < 0:
         raise RuntimeError(f"solve_ivp failed: {sol.message}")
@@ -384,17 +398,3 @@ def simulate_reference(
     return stats_from_events(
         source, epsilons, t, cents, sol.t_events, deform, tail_start=duration * (1 - tail)
     )
-
-
-def _crossings(centre, source: np.ndarray, epsilons: Sequence[float]) -> list:
-    """solve_ivp events of the centroid `centre(y)` entering, then leaving, each epsilon disc
-    around `source` (in that order for each epsilon, as stats_from_events reads them)."""
-    events = []
-    for eps in epsilons:
-        for direction in (-1.0, 1.0):
-            def event(_t, y, eps=eps):
-                return float(np.hypot(*(centre(y) - source)) - eps)
-
-            event.direction = direction
-            events.append(event)
-    return events

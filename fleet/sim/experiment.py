@@ -8,18 +8,21 @@ text `fleet sim` prints and `summary` the JSON it writes.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from fleet.core import wind as air
 from fleet.sim import dynamics as sim
 from fleet.sim import swarms
 from fleet.sim.adaptive import simulate_adaptive
 from fleet.sim.outages import Outage, simulate_outages
 from fleet.sim.sampled import SampledLaw, simulate_sampled
 from fleet.sim.stats import summarize
+from fleet.sim.wind import SimWind
 
 PLOTTED = 30  # swarms drawn in the centroid figures
 INTEGRATORS = ("auto", "rk45", "rk4")  # of the continuous law ([sim] integrator)
@@ -57,6 +60,18 @@ class Experiment:
     integrator: str = "auto"  # of the continuous law: one of INTEGRATORS
     gradient: str = "paper"  # how L_hat is formed (fleet.core.seeking.GRADIENTS)
     rtol: float = 1e-9  # rk45's tolerance, relative and absolute
+    wind: SimWind | None = None  # the unicycles fly in it (fleet.sim.wind); free dynamics not
+    steer: str = "course"  # the unicycles' steering in wind (fleet.core.steering)
+
+    def bound_speeds(self, pos: np.ndarray) -> float | np.ndarray:
+        """The speed of the straight-line bound: the airspeed, or in wind (S, 1) the ground
+        speed the steady wind at the start allows from each swarm's centroid to the source."""
+        if self.wind is None:
+            return self.speed
+        line = np.asarray(self.field.source, dtype=float) - pos.mean(axis=1)
+        u = line / np.maximum(np.hypot(line[:, 0], line[:, 1]), 1e-12)[:, None]
+        steady = self.wind.mean(0.0)
+        return np.array([[air.ground_speed(row, steady, self.speed)] for row in u])
 
     @property
     def method(self) -> str:
@@ -72,7 +87,8 @@ class Experiment:
         """The unicycle dynamics of this experiment (with another gain, for Figure 6)."""
         return sim.UnicycleDynamics(self.speed, self.k_gamma if k_gamma is None else k_gamma,
                                     self.max_rate, heading=self.heading,
-                                    feed_forward=self.feed_forward, gradient=self.gradient)
+                                    feed_forward=self.feed_forward, gradient=self.gradient,
+                                    wind=self.wind, steer=self.steer)
 
     def initial(self) -> tuple[np.ndarray, np.ndarray]:
         """The swarms: positions (S, N, 2) metres and headings (S, N) radians, the given ones
@@ -95,7 +111,8 @@ def run(exp: Experiment) -> tuple[dict, dict, np.ndarray, np.ndarray]:
         res, searching = fly(exp, pos, headings, models[dyn],
                              exp.law if dyn == "unicycle" else None, record)
         results[dyn] = res
-        summaries[dyn] = summarize(res.stats, exp.speed if dyn == "unicycle" else None)
+        summaries[dyn] = summarize(res.stats, exp.bound_speeds(pos) if dyn == "unicycle"
+                                   else None)
         summaries[dyn]["seconds"] = round(time.perf_counter() - started, 2)
         if res.consensus is not None:
             worst, split = np.degrees(res.consensus["worst_angle"]), res.consensus["split"]
@@ -158,16 +175,31 @@ def table(summaries: dict, exp: Experiment) -> str:
             f"  {_fmt(s['deformation']['max']):>8} {bound}"
         )
     lines.append(
-        f"ratio: time to the first epsilon ({exp.epsilons[0]:g} m) over (d0 - eps)/u_r, median"
+        f"ratio: time to the first epsilon ({exp.epsilons[0]:g} m) over (d0 - eps)/"
+        + ("u_r" if exp.wind is None else "g, g the ground speed the wind leaves along the line")
+        + ", median"
         f" and 90th percentile; orbit: median over swarms of the mean centroid distance over the"
         f" last 20% of {exp.duration:g} s; deform: largest max|x_i(t) - x_i(0)|; unicycles"
         f" with the {exp.heading} heading error, feed-forward {exp.feed_forward}"
-        + ("" if exp.gradient == "paper" else f", L_hat less its {exp.gradient} term")
+        + {"paper": "", "curvature": ", L_hat less its curvature term",
+           "whitened": ", L_hat whitened by the formation"}[exp.gradient]
+        + ("" if exp.wind is None else f"; in wind {_wind_text(exp.wind)}, steering the "
+           f"{exp.steer}")
         + ("" if exp.law is not None else f"; {integrator_text(exp)}")
         + ("" if exp.law is None else "; " + law_text(exp.law))
         + ("" if exp.start_file is None else f"; swarms from {exp.start_file}")
     )
     return "\n".join(lines)
+
+
+def _wind_text(w: SimWind) -> str:
+    """The wind of a table's foot: speed and origin, its turn and gusts."""
+    text = air.describe(w.steady)
+    if w.turn_rate:
+        text += f" veering {-math.degrees(w.turn_rate):g} deg/s"
+    if w.gust:
+        text += f", gusts {w.gust:g} m/s over {w.tau:g} s"
+    return text
 
 
 def integrator_text(exp: Experiment) -> str:

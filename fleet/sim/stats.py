@@ -213,3 +213,17 @@ def summarize(stats: SwarmStats, speed: float | None = None) -> dict:
         a = getattr(stats, name)
         out[name] = {"median": q(a, 50), "p90": q(a, 90), "max": float(np.max(a))}
     return out
+
+
+def crossing_events(centre, source: np.ndarray, epsilons: Sequence[float]) -> list:
+    """solve_ivp events of the centroid `centre(y)` entering, then leaving, each epsilon disc
+    around `source` (in that order for each epsilon, as stats_from_events reads them)."""
+    events = []
+    for eps in epsilons:
+        for direction in (-1.0, 1.0):
+            def event(_t, y, eps=eps):
+                return float(np.hypot(*(centre(y) - source)) - eps)
+
+            event.direction = direction
+            events.append(event)
+    return events
