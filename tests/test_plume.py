@@ -86,8 +86,8 @@ def test_a_plume_table_takes_the_mission_wind_and_names_bad_keys():
     m = parse_mission((MISSIONS / "plume.toml").read_text(), MISSIONS / "plume.toml")
     f = m.field_model
     assert isinstance(f, PlumeField)
-    assert f.wind == (-4.0, -3.0) and f.height == pytest.approx(120.0)
-    text = (MISSIONS / "plume.toml").read_text().replace('stability = "D"', 'stability = "G"')
+    assert f.wind == (-4.0, -3.0) and f.height == pytest.approx(106.0)  # the middle layer
+    text = (MISSIONS / "plume.toml").read_text().replace('stability = "B"', 'stability = "G"')
     with pytest.raises(MissionError, match=r"\[field\] stability: expected a Pasquill class"):
         parse_mission(text, MISSIONS / "plume.toml")
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 from e2e_util import MISSIONS, fleet_run, mission_copy
 from fakes_util import free_base_port
@@ -78,3 +79,28 @@ def test_an_8_m_s_crosswind_flight_makes_good_the_line(tmp_path, wind):
         assert summary["wind"]["ground_speed"] == pytest.approx(math.sqrt(15**2 - 8**2), abs=1.0)
         ratios.append(summary["time_to_source"] / summary["straight_line_bound"])
     assert max(ratios) <= 1.20 and sorted(ratios)[1] <= 1.10, ratios
+
+
+def test_a_gusty_windy_run_replays_with_the_same_commands(tmp_path):
+    """missions/windy.toml (8 m/s across, 2 m/s gusts, the track steered with the whitened
+    L_hat): its replay with the mission carries every report in the wind the tick recorded
+    and steers by the same courses, so the recomputed commands are the recorded ones."""
+    from replay_util import replay, ticks
+
+    from fleet.record import blueprint as bp
+    from fleet.record.rrd import RrdRecording
+
+    run = fleet_run(MISSIONS / "windy.toml", tmp_path / "runs", "--base-port",
+                    str(free_base_port(5)))
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert run.manifest["summary"]["wind"]["speed"] > 6.0
+    proc = replay(run.folder / "session.tlog", tmp_path / "replay.rrd", "--mission",
+                  str(MISSIONS / "windy.toml"))
+    assert proc.returncode == 0, proc.stderr
+    rec = RrdRecording(tmp_path / "replay.rrd")
+    recorded = ticks(rec, f"{bp.COMMANDED}/recorded").omega
+    recomputed = ticks(rec, f"{bp.COMMANDED}/recomputed").omega
+    assert recorded.shape == recomputed.shape and np.isfinite(recorded).sum() > 100
+    np.testing.assert_allclose(recomputed, recorded, atol=1e-6)
+    times, winds = rec.scalars(bp.WIND_SPEED)
+    assert len(times) > 100 and np.nanmedian(winds[:, 0]) > 6.0  # the estimate, recorded
