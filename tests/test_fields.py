@@ -96,7 +96,7 @@ def test_spec_errors_name_the_key():
     with pytest.raises(FieldError, match="unknown key 'sdt'"):
         field_from_spec({"kind": "gaussian", "sdt": 3})
     with pytest.raises(FieldError, match="kind"):
-        field_from_spec({"kind": "plume"})
+        field_from_spec({"kind": "smoke"})
     with pytest.raises(FieldError, match="positive definite"):
         field_from_spec({"kind": "quadratic", "matrix": [[1, 0], [0, -1]]})
     f = field_from_spec({"kind": "gaussian_sum", "components": [{"std": 3}, {"centre": [9, 9]}]})

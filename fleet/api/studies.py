@@ -111,8 +111,7 @@ def experiment_for(mission: Mission | None = None, *, swarms: int | None = None,
         outages=tuple(outages), rejoin=rejoin, heading=heading, feed_forward=feed, start=start,
         start_file=start_file, law=law, integrator=method, gradient=gradient,
         rtol=_tolerance(_pick(rtol, sim.rtol)), wind=_wind(mission, law, outages),
-        steer=mission.control.steer,
-    )
+        steer=mission.control.steer)
 
 
 def _wind(mission: Mission, law, outages) -> SimWind | None:

@@ -18,11 +18,8 @@ from typing import Protocol
 
 import numpy as np
 
-from fleet.errors import FleetError
-
-
-class FieldError(FleetError):
-    """A field specification or query that cannot be honoured."""
+from fleet.core.field_base import FieldError, as_pair
+from fleet.core.plume import PlumeField
 
 
 class Field(Protocol):
@@ -281,19 +278,6 @@ class GridField:
         return np.where(inside[..., None], g, 0.0)
 
 
-def as_pair(value, what: str = "centre") -> tuple[float, float]:
-    """`value` as two finite floats (east, north) metres; FieldError naming `what` otherwise."""
-    try:
-        x, y = (float(v) for v in value)
-        if not (math.isfinite(x) and math.isfinite(y)):
-            raise ValueError
-    except (TypeError, ValueError):
-        raise FieldError(
-            f"{what} must be two numbers [east, north] in metres, got {value!r}"
-        ) from None
-    return x, y
-
-
 def length_scale(field: Field) -> float:
     """The distance in metres over which the field changes by its own size: a Gaussian's
     smallest standard deviation (the smallest component's, for a sum); otherwise
@@ -351,8 +335,6 @@ def from_description(d: dict) -> Field:
             return GridField(values=np.asarray(d["values"], dtype=float), extent=d["extent"],
                              fill=d["fill"], name=d.get("name", "grid"))
         if model == "plume":
-            from fleet.core.plume import PlumeField
-
             return PlumeField.from_description(d)
     except (KeyError, TypeError, ValueError) as exc:
         raise FieldError(f"not a field description: {exc!r}") from None

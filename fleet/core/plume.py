@@ -41,7 +41,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fleet.core.fields import FieldError, as_pair
+from fleet.core.field_base import FieldError, as_pair
 
 MIN_WIND = 0.5  # m/s: below it a plume is no longer carried (the formula's 1 / U)
 BRIGGS = {  # class: (a_y, a_z, b_z, power_z), s_y = a_y x (1 + 1e-4 x)^-1/2,

@@ -90,13 +90,7 @@ class Summary:
         out = [f"{self.mission}: {state} ({self.reason}) after {self.duration:.1f} s of "
                f"vehicle time, {len(self.vehicles)} vehicles {self._ids()}"]
         if self.time_to_source is not None:
-            bound = ""
-            if self.straight_line_bound:
-                over = (f" at {self.wind['ground_speed']:.1f} m/s over ground"
-                        if self.wind else "")
-                bound = (f" (straight-line bound {self.straight_line_bound:.1f} s{over}, ratio "
-                         f"{self.time_to_source / self.straight_line_bound:.2f})")
-            out.append(f"time to source: {self.time_to_source:.1f} s{bound}")
+            out.append(self._time_line())
         if self.wind:
             out.append(self._wind_line())
         if math.isfinite(self.final_distance):
@@ -146,6 +140,16 @@ class Summary:
             out.append(f"not confirmed in {self.end_mode}: "
                        + ", ".join(f"v{i} ({why})" for i, why in self.unconfirmed.items()))
         return out
+
+    def _time_line(self) -> str:
+        """The time to the source, against the straight-line bound (at the ground speed the
+        wind allowed, when it was estimated)."""
+        bound = ""
+        if self.straight_line_bound:
+            over = f" at {self.wind['ground_speed']:.1f} m/s over ground" if self.wind else ""
+            bound = (f" (straight-line bound {self.straight_line_bound:.1f} s{over}, ratio "
+                     f"{self.time_to_source / self.straight_line_bound:.2f})")
+        return f"time to source: {self.time_to_source:.1f} s{bound}"
 
     def _wind_line(self) -> str:
         """The wind the swarm estimated, and what it allowed toward the source."""
