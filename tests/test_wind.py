@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 
 from fleet.core import steering, wind
 from fleet.core.predict import advance
+from fleet.link.state import StateUpdater, VehicleState
 
 
 def fly(v_air: float, heading: float, w, psi_dot: float, seconds: float, steps: int = 20000):
@@ -54,8 +55,9 @@ def test_wind_messages_and_the_compass_agree_with_arduplane():
     # ArduPlane: direction = degrees(atan2(-wind.y, -wind.x)) of the NED vector (x north, y east)
     east, north = 6.0, -8.0
     direction = math.degrees(math.atan2(-east, -north))
-    np.testing.assert_allclose(wind.from_message([direction], [10.0])[0], [east, north],
-                               atol=1e-12)
+    s = VehicleState(1)  # the link's reading of a WIND message (fleet.link.state)
+    StateUpdater(None).wind(s, direction, 10.0, 1.0)
+    np.testing.assert_allclose([s.wind_east, s.wind_north], [east, north], atol=1e-12)
     assert wind.compass_from((east, north)) == pytest.approx(direction % 360)
     assert wind.describe((0.0, -8.0)) == "8.0 m/s from 0 deg"  # blowing south: from the north
 

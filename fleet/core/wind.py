@@ -48,14 +48,6 @@ def aircraft_winds(reported: np.ndarray, ages: np.ndarray, velocities: np.ndarra
     return np.where(own[:, None], reported, air_data(velocities, headings, airspeeds))
 
 
-def from_message(directions, speeds) -> np.ndarray:
-    """(N, 2) m/s ENU wind velocities of WIND messages: `directions` (N,) degrees the wind
-    comes from, clockwise from North; `speeds` (N,) m/s."""
-    d = np.radians(np.asarray(directions, dtype=float))
-    s = np.asarray(speeds, dtype=float)
-    return np.column_stack((-s * np.sin(d), -s * np.cos(d)))
-
-
 def compass_from(wind) -> float:
     """Degrees, clockwise from North in [0, 360), the wind (2,) m/s ENU comes from."""
     return math.degrees(math.atan2(-wind[0], -wind[1])) % 360.0
