@@ -100,3 +100,25 @@ def test_arrival_and_hold():
     assert not ctl.holding_done
     tick(ctl, 12.3, [1, 2, 3, 4, 5], near, np.zeros(5))
     assert ctl.holding_done and ctl.arrived_at == 10.0
+
+
+def test_a_tick_fits_the_curvature_across_the_wind_it_is_given():
+    """gradient "crosswind": each tick's L_hat is the law's with the wind the station gives the
+    tick (its estimate), and eq. 4 when it has none yet (NaN), with the filter's noise level
+    taken from the same weights."""
+    rng = np.random.default_rng(6)
+    pos = rng.normal(size=(6, 2)) * 40.0
+    headings = rng.uniform(-np.pi, np.pi, 6)
+    values = FIELD.value(pos)
+    for wind in (np.array([-4.0, -3.0]), np.full(2, np.nan)):
+        ctl = controller(gradient="crosswind")
+        frame, _ = ctl.tick(0.0, 0.0, np.arange(1, 7), pos, headings, np.zeros(6), values, wind)
+        want = seeking.step_command(pos, headings, values, 0.5, 0.6, gradient="crosswind",
+                                    wind=wind)
+        np.testing.assert_allclose(frame.l_hat, want[0], rtol=1e-12)
+        np.testing.assert_allclose(frame.omega, want[4], rtol=1e-12)
+    paper = seeking.step_command(pos, headings, values, 0.5, 0.6)
+    np.testing.assert_allclose(frame.l_hat, paper[0], rtol=1e-12)  # NaN: no axis yet
+    windy = seeking.step_command(pos, headings, values, 0.5, 0.6, gradient="crosswind",
+                                 wind=np.array([-4.0, -3.0]))
+    assert not np.allclose(windy[0], paper[0], rtol=1e-6)

@@ -49,3 +49,21 @@ def test_steering_the_course_makes_good_the_line_in_a_crosswind():
         times[steer] = np.median(res.stats.first_time)
     bound = np.median(res.stats.d0 - 100.0) / math.sqrt(15.0**2 - 8.0**2)
     assert times["course"] < 1.1 * bound < times["heading"]
+
+
+def test_the_crosswind_fit_takes_the_winds_axis_and_is_eq_4_in_a_calm():
+    """gradient "crosswind" in fleet sim: the unicycles' L_hat fits the curvature across the
+    steady wind (its mean at each instant, as the station's smoothed estimate); without wind
+    it is eq. 4, so the flight is the paper's."""
+    rng = np.random.default_rng(3)
+    pos, head = rng.normal(size=(6, 5, 2)) * 40, rng.uniform(-math.pi, math.pi, (6, 5))
+
+    def fly(wind, gradient):
+        dyn = sim.UnicycleDynamics(15.0, 0.5, 0.65, wind=wind, gradient=gradient)
+        return sim.simulate(FIELD, pos, dyn, 30.0, head, dt=0.05).final_positions
+
+    calm = SimWind()
+    np.testing.assert_allclose(fly(calm, "crosswind"), fly(calm, "paper"), atol=1e-6)
+    windy = SimWind(steady=(-4.0, -3.0))
+    moved = np.linalg.norm(fly(windy, "crosswind") - fly(windy, "paper"), axis=-1)
+    assert np.max(moved) > 1.0  # the fit changed the flight

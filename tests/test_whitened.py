@@ -1,4 +1,4 @@
-"""The ascending direction whitened by the formation's shape (fleet.core.seeking.whitened_offsets,
+"""The ascending direction whitened by the formation's shape (fleet.core.gradients.whitened_offsets,
 [control] gradient = "whitened"): along the gradient for an elongated swarm, eq. 4 itself for a
 round or a collinear one. Pure math."""
 

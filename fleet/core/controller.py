@@ -27,8 +27,9 @@ class ControllerConfig:
     None. epsilon: metres. hold: seconds within epsilon that count as arrived (0: first entry).
     feed_forward, feed_tau, noise_std: the feed-forward of omega_d (fleet.core.feedforward).
     guidance: the noise-robust L_hat and the faint-plume search (fleet.core.guidance), None
-    for the paper's law as it is. gradient: how L_hat is formed, "paper" (eq. 4) or
-    "curvature" (eq. 4 less its curvature term; fleet.core.seeking.reading_weights).
+    for the paper's law as it is. gradient: how L_hat is formed, "paper" (eq. 4) or another
+    of fleet.core.gradients.GRADIENTS ("crosswind" takes its axis from the wind given to
+    `tick`).
     comms: each vehicle turns toward its own m_d^i, by consensus with those it hears
     (fleet.core.onboard; the central m_d is then formed for comparison only), None for the
     central law; comms_seed seeds its lost messages. steer: what the headings given to `tick`
@@ -83,22 +84,18 @@ class SwarmController:
         self._own = (None if config.comms is None
                      else OwnDirections(config.comms, config.comms_seed))
         self._parts = 1  # the comms graph's parts at the last tick under consensus
+        self._wind = None  # this tick's wind estimate, m/s (gradient "crosswind")
 
-    def tick(
-        self,
-        t_vehicle: float,
-        t_wall: float,
-        ids: np.ndarray,
-        positions: np.ndarray,
-        headings: np.ndarray,
-        altitudes: np.ndarray,
-        values: np.ndarray,
-    ) -> tuple[ControlFrame, list[Event]]:
+    def tick(self, t_vehicle: float, t_wall: float, ids: np.ndarray, positions: np.ndarray,
+             headings: np.ndarray, altitudes: np.ndarray, values: np.ndarray,
+             wind: np.ndarray | None = None) -> tuple[ControlFrame, list[Event]]:
         """One control step for N live vehicles.
 
         positions (N, 2) metres ENU, headings (N,) rad (CCW from East), altitudes (N,) metres,
-        values (N,) field readings. Returns the frame (with omega (N,) rad/s to send) and the
-        events this tick caused (too few vehicles, degenerate geometry, L_hat ~ 0, arrival).
+        values (N,) field readings, wind (2,) m/s the swarm's wind estimate (the axis of
+        gradient "crosswind"; None or NaN: not known). Returns the frame (with omega (N,)
+        rad/s to send) and the events this tick caused (too few vehicles, degenerate
+        geometry, L_hat ~ 0, arrival).
         """
         cfg = self.config
         ids = np.asarray(ids, dtype=int)
@@ -107,8 +104,9 @@ class SwarmController:
         headings = np.asarray(headings, dtype=float).reshape(n)
         values = np.asarray(values, dtype=float).reshape(n)
         events = self._watch_count(t_vehicle, n)
-        centroid, l_hat, m_d, valid, delta, omega, degen = self._law(positions, headings, values)
-        events += self._guide(t_vehicle, positions, values, l_hat, m_d, n)
+        centroid, l_hat, m_d, valid, delta, omega, degen = self._law(positions, headings, values,
+                                                                     wind)
+        events += self._guide(t_vehicle, positions, values, l_hat, m_d, n, wind)
         if self._guidance is not None and n >= 3:
             l_hat, m_d, valid = self._guided
             delta = seeking.heading_error(headings, m_d)
@@ -173,12 +171,12 @@ class SwarmController:
         weight = 0.0
         if valid:
             noise = (feedforward.noise_level(self.config.noise_std, positions,
-                                             self.config.gradient)
+                                             self.config.gradient, self._wind)
                      if self._noise is None else self._noise)
             weight = feedforward.trust(l_hat, noise, True)
         return float(self._turn.update(np.asarray(m_d), valid, max(dt, 0.0), weight))
 
-    def _guide(self, t: float, positions, values, l_hat, m_d, n: int) -> list[Event]:
+    def _guide(self, t: float, positions, values, l_hat, m_d, n: int, wind=None) -> list[Event]:
         """Run the guidance (filter and search) on this tick's readings and the law's raw
         L_hat and m_d (the first direction, before there is a previous one) when the
         controller has one and three vehicles or more fly; keeps (L_hat, m_d, valid) for the
@@ -191,7 +189,7 @@ class SwarmController:
         dt = 0.0 if self._guided_t is None else max(t - self._guided_t, 0.0)
         self._guided_t = t
         fallback = self._m_d if self._m_d is not None else m_d
-        g = self._guidance.step(positions, values, l_hat, dt, fallback)
+        g = self._guidance.step(positions, values, l_hat, dt, fallback, wind)
         valid = bool(g.valid)
         if valid:
             self._m_d = np.asarray(g.m_d, dtype=float)
@@ -209,7 +207,7 @@ class SwarmController:
         return [Event(t, EventKind.SEARCH, "info",
                       f"gradient found (signal/noise {float(g.snr):.1f}): seeking")]
 
-    def _law(self, positions: np.ndarray, headings: np.ndarray, values: np.ndarray):
+    def _law(self, positions: np.ndarray, headings: np.ndarray, values: np.ndarray, wind=None):
         """The law over the N vehicles of this tick: (centroid, L_hat, m_d, valid, delta, omega,
         degeneracy). Fewer than three hold the last valid direction (m_d is not valid then)."""
         cfg, n = self.config, len(positions)
@@ -217,8 +215,9 @@ class SwarmController:
             m_d = self._m_d if self._m_d is not None else np.array([1.0, 0.0])
             return np.full(2, np.nan), np.zeros(2), m_d, False, np.zeros(0), np.zeros(0), 0.0
         centroid, degen, l_hat, m_d, valid, delta, omega = seeking.swarm_step(
-            positions, headings, values, cfg.k_gamma, cfg.max_rate, self._m_d, cfg.gradient
-        )
+            positions, headings, values, cfg.k_gamma, cfg.max_rate, self._m_d, cfg.gradient,
+            wind=wind)
+        self._wind = wind
         degen = float(degen)
         valid = bool(valid) and n >= 3
         if n < 3 and self._m_d is not None:

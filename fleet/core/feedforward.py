@@ -42,16 +42,17 @@ def default_limit(k_gamma: float) -> float:
     return float(k_gamma) * math.pi / 2
 
 
-def noise_level(noise_std: float, positions: np.ndarray, gradient: str = "paper"
-                ) -> np.ndarray:
+def noise_level(noise_std: float, positions: np.ndarray, gradient: str = "paper",
+                wind: np.ndarray | None = None) -> np.ndarray:
     """The size |L_hat| takes from reading noise alone: sigma_noise sqrt(sum |x_i|^2) / (N D^2)
     for independent reading errors of std `noise_std` at positions (..., N, 2) metres -> (...).
-    With gradient "curvature" (fleet.core.seeking.reading_weights), sqrt(sum |a_i|^2) in place
-    of the paper's sqrt(sum |x_i|^2) / (N D^2): L_hat is linear in the readings either way.
+    With another gradient (fleet.core.seeking.reading_weights; `wind` (..., 2) m/s the axis of
+    "crosswind"), sqrt(sum |a_i|^2) in place of the paper's sqrt(sum |x_i|^2) / (N D^2): L_hat
+    is linear in the readings either way.
     """
     positions = np.asarray(positions, dtype=float)
     if gradient != "paper":
-        a = seeking.reading_weights(positions, gradient=gradient)
+        a = seeking.reading_weights(positions, gradient=gradient, wind=wind)
         total = np.sqrt(np.einsum("...ni,...ni->...", a, a))
         return np.where(total > 0, noise_std * total, np.inf)
     x = positions - positions.mean(axis=-2, keepdims=True)

@@ -81,12 +81,13 @@ class Guidance:
                        if config.search == "square" else None)
 
     def step(self, positions: np.ndarray, values: np.ndarray, l_hat: np.ndarray, dt: float,
-             fallback: np.ndarray) -> GuidanceStep:
+             fallback: np.ndarray, wind: np.ndarray | None = None) -> GuidanceStep:
         """positions (..., N, 2) metres, values (..., N) the readings, l_hat (..., 2) this
         tick's L_hat (from those readings; the simulator may have turned it by its heading
-        noise), dt seconds since the previous tick, fallback (..., 2) the previous m_d."""
+        noise), dt seconds since the previous tick, fallback (..., 2) the previous m_d, wind
+        (..., 2) m/s the swarm's wind estimate (gradient "crosswind"; None: not known)."""
         cfg = self.config
-        noise = (noise_level(cfg.noise_std, positions, cfg.gradient) if cfg.noise_std > 0
+        noise = (noise_level(cfg.noise_std, positions, cfg.gradient, wind) if cfg.noise_std > 0
                  else 0.0)
         if self.filter is not None:
             seen = np.where(np.isfinite(self.filter.variance)[..., None], self.filter.value, l_hat)
@@ -101,7 +102,8 @@ class Guidance:
             variance = robust.measurement_variance(noise, l_hat, cfg.heading_noise)
         snr = robust.snr(used, variance)
         m_d, valid = seeking.guiding_direction(
-            used, fallback, scale=seeking.reading_scale(positions, values, gradient=cfg.gradient))
+            used, fallback, scale=seeking.reading_scale(positions, values, gradient=cfg.gradient,
+                                                        wind=wind))
         searching = np.zeros(np.shape(valid), dtype=bool)
         if self.search is not None:
             centre = seeking.centroid(positions)

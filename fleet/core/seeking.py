@@ -17,13 +17,9 @@ from __future__ import annotations
 import numpy as np
 
 from fleet.angles import wrap_pi
+from fleet.core.gradients import GRADIENTS as GRADIENTS  # how L_hat may be formed
+from fleet.core.gradients import offsets_weights
 
-# How L_hat is formed from the readings: eq. 4 as the paper has it, less its curvature term
-# (`curvature_weights`), or whitened by the formation's shape (`whitened_offsets`; [control]
-# gradient).
-GRADIENTS = ("paper", "curvature", "whitened")
-CURVATURE_RIDGE = 1e-3  # of sum q_i^2: how far the curvature fit may lean on a near-circle
-WHITEN_RIDGE = 0.05  # of trace C: how far the whitening may stretch a thin formation
 
 def centroid(positions: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
     """r_c = 1/N sum r_i. positions (..., N, 2) metres -> (..., 2) metres. With `weights`
@@ -64,32 +60,35 @@ def _scale(n, d: np.ndarray) -> np.ndarray:
 
 
 def ascending_direction(positions: np.ndarray, values: np.ndarray,
-                        weights: np.ndarray | None = None, gradient: str = "paper"
-                        ) -> np.ndarray:
+                        weights: np.ndarray | None = None, gradient: str = "paper",
+                        wind: np.ndarray | None = None) -> np.ndarray:
     """L_hat(r_c, X) = 1/(N D^2) sum_i sigma(r_i) (r_i - r_c)   (paper eq. 4).
 
     positions: (..., N, 2) metres ENU; values: (..., N) the readings sigma(r_i).
     weights: (..., N) of 0 and 1, or None for all: the robots in the sums (the others are
     absent: N, r_c and D are those of the robots weighted 1). gradient: "paper" (eq. 4) or
-    "curvature" (eq. 4 less its curvature term, `reading_weights`).
+    another of fleet.core.gradients.GRADIENTS (`reading_weights`); wind (..., 2) m/s: the
+    swarm's wind estimate, the axis of gradient "crosswind" (None: not known).
     Returns (..., 2), field units per metre.
     """
-    vectors, factor = _basis(positions, weights, gradient)
+    vectors, factor = _basis(positions, weights, gradient, wind=wind)
     return _along(vectors, factor, values, weights)
 
 
 def ascending_and_scale(positions: np.ndarray, values: np.ndarray,
                         weights: np.ndarray | None = None, gradient: str = "paper",
-                        offsets=None) -> tuple[np.ndarray, np.ndarray]:
+                        offsets=None, wind: np.ndarray | None = None
+                        ) -> tuple[np.ndarray, np.ndarray]:
     """(ascending_direction, reading_scale) of the same readings, the geometry (and the
     curvature fit) worked out once for both: what every tick of the law needs. `offsets`:
-    `_offsets(positions, weights)` if known."""
-    vectors, factor = _basis(positions, weights, gradient, offsets)
+    `_offsets(positions, weights)` if known; wind as for ascending_direction."""
+    vectors, factor = _basis(positions, weights, gradient, offsets, wind)
     return (_along(vectors, factor, values, weights),
             _spread(vectors, factor, values))
 
 
-def _basis(positions, weights, gradient: str, offsets=None) -> tuple[np.ndarray, np.ndarray]:
+def _basis(positions, weights, gradient: str, offsets=None, wind=None
+           ) -> tuple[np.ndarray, np.ndarray]:
     """(vectors (..., N, 2), factor (...)) with L_hat = factor sum_i sigma(r_i) vectors_i:
     the offsets x_i and 1/(N D^2) for eq. 4; the weights a_i (`reading_weights`) and 1 for
     the curvature term taken out. `offsets`: `_offsets(positions, weights)` if known."""
@@ -98,7 +97,7 @@ def _basis(positions, weights, gradient: str, offsets=None) -> tuple[np.ndarray,
     n = positions.shape[-2] if weights is None else np.sum(weights, axis=-1)
     if gradient == "paper":
         return x, _scale(n, d)
-    return _weights(x, d, n, weights, gradient), np.ones(np.shape(d))
+    return _weights(x, d, n, weights, gradient, wind), np.ones(np.shape(d))
 
 
 def _along(vectors, factor, values, weights) -> np.ndarray:
@@ -136,11 +135,13 @@ def exact_ascending_direction(positions: np.ndarray, grad_centroid: np.ndarray) 
 
 
 def reading_scale(positions: np.ndarray, values: np.ndarray,
-                  weights: np.ndarray | None = None, gradient: str = "paper") -> np.ndarray:
+                  weights: np.ndarray | None = None, gradient: str = "paper",
+                  wind: np.ndarray | None = None) -> np.ndarray:
     """1/(N D^2) sum_i |sigma(r_i)| |x_i|: the size L_hat would have if every reading pulled
     the same way; |L_hat| far below it means the readings cancel. (..., N, 2), (..., N) -> (...).
-    `weights` and `gradient` as for ascending_direction (|a_i| in place of |x_i| / (N D^2))."""
-    vectors, factor = _basis(positions, weights, gradient)
+    `weights`, `gradient` and `wind` as for ascending_direction (|a_i| in place of
+    |x_i| / (N D^2))."""
+    vectors, factor = _basis(positions, weights, gradient, wind=wind)
     return _spread(vectors, factor, values)
 
 
@@ -232,14 +233,16 @@ def step_command(
     previous_m_d: np.ndarray | None = None,
     gradient: str = "paper",
     offsets=None,
+    wind: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """One tick of the unicycle controller (Theorem 3.5 with m_hat_d, eq. 11).
 
     positions (..., N, 2) metres, headings (..., N) rad, values (..., N) readings; gradient
-    as for ascending_direction; offsets: `_offsets(positions)` if known.
+    and wind as for ascending_direction; offsets: `_offsets(positions)` if known.
     Returns (l_hat (..., 2), m_d (..., 2), valid (...), delta (..., N), omega (..., N) rad/s).
     """
-    l_hat, scale = ascending_and_scale(positions, values, gradient=gradient, offsets=offsets)
+    l_hat, scale = ascending_and_scale(positions, values, gradient=gradient, offsets=offsets,
+                                       wind=wind)
     m_d, valid = guiding_direction(l_hat, previous_m_d, scale=scale)
     delta = heading_error(headings, m_d)
     return l_hat, m_d, valid, delta, turn_rate(delta, k_gamma, max_rate)
@@ -253,6 +256,7 @@ def swarm_step(
     max_rate: float | None = None,
     previous_m_d: np.ndarray | None = None,
     gradient: str = "paper",
+    wind: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """`step_command` with the centroid and the `degeneracy` of the same robots, their offsets
     worked out once for all three (what a tick of the station's controller needs), the same
@@ -265,93 +269,26 @@ def swarm_step(
     offsets = _offsets_about(positions, rc)
     degen = _degeneracy(*offsets, positions.shape[-2])
     return rc, degen, *step_command(positions, headings, values, k_gamma, max_rate,
-                                    previous_m_d, gradient, offsets)
+                                    previous_m_d, gradient, offsets, wind)
 
 
 def reading_weights(positions: np.ndarray, weights: np.ndarray | None = None,
-                    gradient: str = "paper") -> np.ndarray:
+                    gradient: str = "paper", wind: np.ndarray | None = None) -> np.ndarray:
     """a_i (..., N, 2), the weight of each reading in L_hat = sum_i sigma(r_i) a_i.
 
     "paper": a_i = x_i / (N D^2), eq. 4. "curvature": the same less the curvature term
-    (`curvature_weights`), so that L_hat is the paper's exact L (Prop. 2.3), up to the ridge,
-    wherever the field is a quadratic with an isotropic Hessian around the swarm. Both sum to
-    0 over the robots, so a common offset of the readings changes nothing. `weights` as for
-    ascending_direction (absent robots weigh 0).
+    (fleet.core.gradients.curvature_weights), so that L_hat is the paper's exact L (Prop.
+    2.3), up to the ridge, wherever the field is a quadratic with an isotropic Hessian around
+    the swarm; "crosswind" where its Hessian is across the `wind` (..., 2) m/s; "whitened"
+    (fleet.core.gradients.whitened_offsets). All sum to 0 over the robots, so a common offset
+    of the readings changes nothing. `weights` as for ascending_direction (absent robots
+    weigh 0).
     """
     positions = np.asarray(positions, dtype=float)
     x, d = _offsets(positions, weights)
     n = positions.shape[-2] if weights is None else np.sum(weights, axis=-1)
-    return _weights(x, d, n, weights, gradient)
+    return _weights(x, d, n, weights, gradient, wind)
 
 
-def _weights(x, d, n, weights, gradient: str) -> np.ndarray:
-    if gradient not in GRADIENTS:
-        raise ValueError(f"gradient must be one of {GRADIENTS}, got {gradient!r}")
-    if gradient == "whitened":
-        a = whitened_offsets(x)
-    else:
-        a = x - curvature_weights(x, weights) if gradient == "curvature" else x
-    return a * _scale(n, d)[..., None, None]
-
-
-def whitened_offsets(x: np.ndarray) -> np.ndarray:
-    """The offsets x_i (..., N, 2) whitened by the formation's shape: s (C + r I)^-1 x_i with
-    C = sum x_i x_i^T, r = WHITEN_RIDGE tr C and s = tr C / 2 + r.
-
-    Eq. 4 reads C g / (N D^2) for a field of gradient g near the swarm: its direction leans
-    from g toward the formation's long axis, by up to tens of degrees for an elongated swarm
-    (a wind that shears the formation as it turns in makes one), and the swarm flies a curve.
-    Whitened, L_hat reads s (C + r I)^-1 C g / (N D^2), along g up to the ridge r; for a round
-    formation (C = c I) it is eq. 4 exactly. The ridge bounds the stretch across a thin
-    formation to (1 + r) / r, about 21: a collinear swarm, which sees nothing across its
-    line, stays as eq. 4 has it. Absent robots' offsets are 0 already (`_offsets`)."""
-    c_xx = np.einsum("...n,...n->...", x[..., 0], x[..., 0])
-    c_xy = np.einsum("...n,...n->...", x[..., 0], x[..., 1])
-    c_yy = np.einsum("...n,...n->...", x[..., 1], x[..., 1])
-    trace = c_xx + c_yy
-    ridge = WHITEN_RIDGE * trace
-    a, b, c = c_xx + ridge, c_xy, c_yy + ridge
-    det = a * c - b * b
-    s = np.where(det > 0, (0.5 * trace + ridge) / np.where(det > 0, det, 1.0), 0.0)
-    return np.stack([(c[..., None] * x[..., 0] - b[..., None] * x[..., 1]),
-                     (a[..., None] * x[..., 1] - b[..., None] * x[..., 0])], axis=-1
-                    ) * s[..., None, None]
-
-
-def curvature_weights(x: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
-    """The part of x_i (..., N, 2) that carries the field's curvature into L_hat.
-
-    Around the centroid sigma(r_i) = s + g . x_i + x_i^T H x_i / 2 + ...; eq. 4 reads
-    C g / (N D^2) (C = sum x_i x_i^T) plus sum_i x_i (x_i^T H x_i) / (2 N D^2), which does not
-    vanish at the source unless the formation is symmetric: the swarm parks where the two
-    cancel (the README measures it). With H = h I the second sum is h p / 2, p = sum q_i x_i,
-    q_i = |x_i|^2 - mean |x|^2: fitting sigma_i = s + g . x_i + c q_i by least squares
-    (four unknowns; N >= 4) and keeping C g takes it out. In closed form C g = sum_i sigma_i
-    (x_i - p w_i) with w_i = u_i / sum_j u_j^2, u_i = q_i - p^T C^-1 x_i: this returns
-    p w_i (..., N, 2). Where the q_i are a linear function of the x_i (robots on one circle,
-    fewer than four) the curvature cannot be told from the gradient; a ridge of
-    CURVATURE_RIDGE sum q_i^2 added to sum u_j^2 fades the correction out smoothly on the way
-    there, and shrinks it by sum u^2 / (sum u^2 + ridge) elsewhere. It is 0 on a circle and
-    under four robots (eq. 4 as it is), and where C is singular (a collinear swarm, for which
-    eq. 4 itself sees the field only along the line).
-    """
-    w = np.ones(x.shape[:-1]) if weights is None else (np.asarray(weights) > 0) * 1.0
-    n = np.sum(w, axis=-1)
-    r2 = np.einsum("...ni,...ni->...n", x, x)
-    mean = np.einsum("...n,...n->...", w, r2) / np.where(n > 0, n, 1.0)
-    q = (r2 - mean[..., None]) * w
-    c_xx = np.einsum("...n,...n->...", x[..., 0], x[..., 0])
-    c_xy = np.einsum("...n,...n->...", x[..., 0], x[..., 1])
-    c_yy = np.einsum("...n,...n->...", x[..., 1], x[..., 1])
-    det = c_xx * c_yy - c_xy * c_xy
-    p = np.einsum("...n,...ni->...i", q, x)
-    ok = det > 1e-12 * np.square(c_xx + c_yy)
-    inv = 1.0 / np.where(ok, det, 1.0)
-    cp = np.stack([(c_yy * p[..., 0] - c_xy * p[..., 1]) * inv,
-                   (c_xx * p[..., 1] - c_xy * p[..., 0]) * inv], axis=-1)  # C^-1 p
-    u = q - np.einsum("...ni,...i->...n", x, cp) * w
-    s = np.einsum("...n,...n->...", u, u)
-    big_q = np.einsum("...n,...n->...", q, q)
-    ok = ok & (n >= 4) & (s > 0)
-    scale = np.where(ok, 1.0 / np.where(ok, s + CURVATURE_RIDGE * big_q, 1.0), 0.0)
-    return p[..., None, :] * (u * scale[..., None])[..., None]
+def _weights(x, d, n, weights, gradient: str, wind=None) -> np.ndarray:
+    return offsets_weights(x, weights, gradient, wind) * _scale(n, d)[..., None, None]

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from fleet.core import consensus, feedforward, robust, search, seeking, steering
+from fleet.core.gradients import FITTED
 from fleet.errors import LinkError, MissionError
 from fleet.link.budget import plan
 from fleet.link.endpoint import parse_endpoint
@@ -239,10 +240,11 @@ def _check_comms(m: Mission, check: _Checker) -> None:
 def _cross_check(m: Mission, check: _Checker) -> None:
     s = m.swarm
     _check_comms(m, check)
-    if m.control.gradient == "curvature" and min(s.count, m.sim.robots) < 4:
+    if m.control.gradient in FITTED and min(s.count, m.sim.robots) < 4:
         which = "[swarm] count" if s.count < 4 else "[sim] robots"
-        raise check.fail("[control] gradient", f"'curvature' fits four unknowns and needs four "
-                         f"vehicles or more, but {which} is {min(s.count, m.sim.robots)}")
+        raise check.fail("[control] gradient", f"{m.control.gradient!r} fits four unknowns and "
+                         f"needs four vehicles or more, but {which} is "
+                         f"{min(s.count, m.sim.robots)}")
     if s.layout == "explicit":
         if not s.positions:
             raise check.fail("[swarm] positions", "layout 'explicit' needs positions")

@@ -59,9 +59,11 @@ class ControlSpec:
     (0: derived, see fleet.core.search).
     gradient: how L_hat is formed from the readings: "paper" (eq. 4), "curvature" (eq. 4
     less its curvature term, so the swarm closes on the source itself rather than where its
-    formation's L_hat vanishes; four vehicles or more; fleet.core.seeking.reading_weights) or
-    "whitened" (eq. 4 whitened by the formation's shape, so an elongated swarm flies along the
-    gradient, not toward its long axis; fleet.core.seeking.whitened_offsets).
+    formation's L_hat vanishes; four vehicles or more; fleet.core.seeking.reading_weights),
+    "crosswind" (eq. 4 less the curvature across the swarm's wind estimate, a plume's; four
+    vehicles or more; eq. 4 in a calm; fleet.core.gradients) or "whitened" (eq. 4 whitened by
+    the formation's shape, so an elongated swarm flies along the gradient, not toward its long
+    axis; fleet.core.gradients.whitened_offsets).
     estimation: "central" (one m_d from every reading, the paper's) or "consensus" (each
     vehicle its own, by consensus with those [comms] lets it hear; fleet.core.consensus).
     steer: what delta_i is measured from, "course" (the ground track, from the reported ground

@@ -133,7 +133,7 @@ class RecordedTicks:
         steered = steering.steered_angles(snap.headings, ground, steer)
         new, events = rc.controller.tick(
             frame.t_vehicle, frame.t_wall, ids, frame.positions[usable], steered[:n][usable],
-            frame.altitudes[usable], values[usable])
+            frame.altitudes[usable], values[usable], wind)
         for e in events:
             recorder.log_event(e)
         if rc.turns is None or rc.pacing is None:

@@ -27,7 +27,7 @@ Everything is vectorised over S swarms of N robots: positions (S, N, 2) metres E
 (S, N) radians counter-clockwise from East, and calls the same fleet.seeking functions as the
 station. `simulate` integrates with fixed-step RK4; `simulate_reference` integrates one swarm
 with scipy's solve_ivp (RK45, as the paper) and finds the epsilon crossings with events.
-Statistics (fleet.sim_stats) are accumulated on the fly so no full history is kept.
+Statistics (fleet.sim.stats) are accumulated on the fly so no full history is kept.
 """
 
 from __future__ import annotations
@@ -77,8 +77,7 @@ class UnicycleDynamics:
             raise ValueError(f"feed_forward must be one of {feedforward.MODES}, got "
                              f"{self.feed_forward!r}")
         if self.gradient not in seeking.GRADIENTS:
-            raise ValueError(f"gradient must be one of {seeking.GRADIENTS}, got "
-                             f"{self.gradient!r}")
+            raise ValueError(f"gradient must be one of {seeking.GRADIENTS}: {self.gradient!r}")
         if self.gradient != "paper" and (self.feed_forward == "exact"
                                          or self.heading == "augmented"):
             raise ValueError("the analytic omega_d (the feed-forward \"exact\", the augmented "
@@ -123,10 +122,11 @@ def _unicycle_rhs(field, dyn: UnicycleDynamics, pos, alpha, theta, clock=None, b
     wrapped form, which holds theta_d still, the first one) and omega_d is 0. The feed-forward
     added to every omega: omega_d itself ("exact"), `bias` (...) rad/s held over the step
     ("estimate"), or none. `seen`, a dict, receives L_hat, m_d and valid. In wind, `clock` (...)
-    s is the time, the robots move with the air and steer as `dyn.steer` says.
-    """
+    s is the time, the robots move with the air, steer as `dyn.steer` says, and "crosswind"
+    fits across the mean wind (the station's smoothed estimate, gusts left out)."""
     values = field.value(pos)
-    l_hat, scale = seeking.ascending_and_scale(pos, values, gradient=dyn.gradient)
+    known = None if dyn.wind is None or clock is None else dyn.wind.mean(clock)
+    l_hat, scale = seeking.ascending_and_scale(pos, values, gradient=dyn.gradient, wind=known)
     last = np.stack([np.cos(theta), np.sin(theta)], axis=-1)
     m_d, valid = seeking.guiding_direction(l_hat, fallback=last, scale=scale)
     if dyn.heading == "augmented":

@@ -182,6 +182,7 @@ def table(summaries: dict, exp: Experiment) -> str:
         f" last 20% of {exp.duration:g} s; deform: largest max|x_i(t) - x_i(0)|; unicycles"
         f" with the {exp.heading} heading error, feed-forward {exp.feed_forward}"
         + {"paper": "", "curvature": ", L_hat less its curvature term",
+           "crosswind": ", L_hat less its curvature across the wind",
            "whitened": ", L_hat whitened by the formation"}[exp.gradient]
         + ("" if exp.wind is None else f"; in wind {_wind_text(exp.wind)}, steering the "
            f"{exp.steer}")

@@ -116,7 +116,7 @@ class Swarm:
         steered = steering.steered_angles(snap.headings, ground, steer)
         frame, events = st.controller.tick(
             t, wall, snap.ids[keep], snap.positions[keep], steered[keep],
-            snap.altitudes[keep], values[usable])
+            snap.altitudes[keep], values[usable], self.wind.vector)
         self._watch_lock(frame)
         ids = np.concatenate([snap.ids[keep], snap.ids[back]])
         flown = np.concatenate([keep, back])
