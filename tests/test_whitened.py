@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from fleet.core import seeking
@@ -55,3 +55,25 @@ def test_a_collinear_swarm_stays_as_eq_4_has_it_and_absent_robots_are_left_out()
     np.testing.assert_allclose(
         seeking.ascending_direction(positions, values, weights, gradient="whitened"),
         seeking.ascending_direction(positions[:4], values[:4], gradient="whitened"), rtol=1e-9)
+
+
+@settings(deadline=None)
+@given(st.integers(0, 10_000), st.floats(-math.pi, math.pi), st.integers(5, 9))
+def test_with_the_curvature_term_out_it_is_along_the_gradient_where_whitening_alone_parks(
+        seed, bearing, n):
+    """An isotropic quadratic field: eq. 4 reads C g / (N D^2) plus the third-moment term that
+    parks a swarm short of the source, and whitening alone stretches that term too. With the
+    curvature term fitted out first ("whitened-curvature"), L_hat is s (C + r I)^-1 C g, along
+    g up to the whitening's ridge."""
+    rng = np.random.default_rng(seed)
+    positions = rng.normal(size=(n, 2)) * [60.0, 20.0] + [200.0, 50.0]
+    x = positions - positions.mean(axis=0)
+    g = 0.01 * np.array([math.cos(bearing), math.sin(bearing)])
+    values = 1.0 + x @ g - 0.5 * 2e-4 * np.sum(x**2, axis=1)
+    c = x.T @ x
+    ridge = 0.05 * np.trace(c)
+    want = np.linalg.solve(c + ridge * np.eye(2), c @ g)
+    both = seeking.ascending_direction(positions, values, gradient="whitened-curvature")
+    whitened = seeking.ascending_direction(positions, values, gradient="whitened")
+    assume(angle(whitened, want) > 2.0)  # a curvature term to take out
+    assert angle(both, want) < 0.2 * angle(whitened, want)

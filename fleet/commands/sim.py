@@ -53,12 +53,14 @@ def _law_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--feed-forward", choices=("none", "estimate", "exact"),
                         help="omega_i = -k_gamma delta_i + A: none (the paper's A = 0), "
                         "estimate (A from the turn of m_d, as the station) or exact (omega_d)")
-    parser.add_argument("--gradient", choices=("paper", "curvature", "crosswind", "whitened"),
+    parser.add_argument("--gradient", choices=("paper", "curvature", "crosswind", "whitened",
+                                                "whitened-curvature"),
                         help="L_hat as eq. 4 (paper), less its curvature term (curvature: "
                         "the swarm closes on the source, not where its formation's L_hat "
                         "vanishes), less its curvature across the wind (crosswind: a plume's; "
-                        "eq. 4 in a calm), or whitened by the formation's shape (whitened: "
-                        "along the gradient for an elongated swarm)")
+                        "eq. 4 in a calm), whitened by the formation's shape (whitened: "
+                        "along the gradient for an elongated swarm), or both the first and the "
+                        "last (whitened-curvature)")
     parser.add_argument("--integrator", choices=("auto", "rk45", "rk4"),
                         help="the continuous law's integrator: adaptive Dormand-Prince 5(4) per "
                         "swarm (rk45, to --rtol; agrees with a tight solve_ivp swarm by swarm), "

@@ -18,7 +18,11 @@ changes nothing:
   across the wind (four unknowns, four robots or more), L_hat is C g again. In a calm (or
   before the station has a wind estimate) there is no axis and it is eq. 4;
 - "whitened": eq. 4 with the formation's shape taken out (`whitened_offsets`), so L_hat lies
-  along g and not toward the formation's long axis.
+  along g and not toward the formation's long axis;
+- "whitened-curvature": both, the isotropic curvature term taken out and the rest whitened,
+  so L_hat lies along g and does not vanish short of the source (a formation split in two
+  groups orbiting either side of the source is where eq. 4's third moments park a swarm;
+  whitened alone stretches them across the thin formation's line).
 
 Pure numpy, vectorised over any leading shape.
 """
@@ -27,9 +31,9 @@ from __future__ import annotations
 
 import numpy as np
 
-GRADIENTS = ("paper", "curvature", "crosswind", "whitened")
+GRADIENTS = ("paper", "curvature", "crosswind", "whitened", "whitened-curvature")
 # the options that fit a curvature: four unknowns (a level, g and h), so four robots or more
-FITTED = ("curvature", "crosswind")
+FITTED = ("curvature", "crosswind", "whitened-curvature")
 CURVATURE_RIDGE = 1e-3  # of sum q_i^2: how far the curvature fit may lean on a near-circle
 WHITEN_RIDGE = 0.05  # of trace C: how far the whitening may stretch a thin formation
 CALM = 0.5  # m/s: a wind estimate below it sets no crosswind axis
@@ -55,6 +59,8 @@ def offsets_weights(x: np.ndarray, weights: np.ndarray | None, gradient: str,
         raise ValueError(f"gradient must be one of {GRADIENTS}, got {gradient!r}")
     if gradient == "whitened":
         return whitened_offsets(x)
+    if gradient == "whitened-curvature":
+        return whitened_offsets(x, x - curvature_weights(x, weights))
     if gradient == "curvature":
         return x - curvature_weights(x, weights)
     if gradient == "crosswind":
@@ -62,9 +68,10 @@ def offsets_weights(x: np.ndarray, weights: np.ndarray | None, gradient: str,
     return x
 
 
-def whitened_offsets(x: np.ndarray) -> np.ndarray:
+def whitened_offsets(x: np.ndarray, v: np.ndarray | None = None) -> np.ndarray:
     """The offsets x_i (..., N, 2) whitened by the formation's shape: s (C + r I)^-1 x_i with
-    C = sum x_i x_i^T, r = WHITEN_RIDGE tr C and s = tr C / 2 + r.
+    C = sum x_i x_i^T, r = WHITEN_RIDGE tr C and s = tr C / 2 + r; with `v` (..., N, 2), the
+    weights v_i whitened by the same formation's shape, s (C + r I)^-1 v_i.
 
     Eq. 4 reads C g / (N D^2) for a field of gradient g near the swarm: its direction leans
     from g toward the formation's long axis, by up to tens of degrees for an elongated swarm
@@ -72,7 +79,12 @@ def whitened_offsets(x: np.ndarray) -> np.ndarray:
     Whitened, L_hat reads s (C + r I)^-1 C g / (N D^2), along g up to the ridge r; for a round
     formation (C = c I) it is eq. 4 exactly. The ridge bounds the stretch across a thin
     formation to (1 + r) / r, about 21: a collinear swarm, which sees nothing across its
-    line, stays as eq. 4 has it. Absent robots' offsets are 0 already (`_offsets`)."""
+    line, stays as eq. 4 has it. Absent robots' offsets are 0 already (`_offsets`).
+
+    Whitening takes out the lean, not eq. 4's curvature term: whitening x_i - p w_i (the
+    weights with it taken out, `curvature_weights`) gives s (C + r I)^-1 C g, that is g,
+    where eq. 4 would park the swarm (gradient "whitened-curvature")."""
+    v = x if v is None else v
     c_xx = np.einsum("...n,...n->...", x[..., 0], x[..., 0])
     c_xy = np.einsum("...n,...n->...", x[..., 0], x[..., 1])
     c_yy = np.einsum("...n,...n->...", x[..., 1], x[..., 1])
@@ -81,8 +93,8 @@ def whitened_offsets(x: np.ndarray) -> np.ndarray:
     a, b, c = c_xx + ridge, c_xy, c_yy + ridge
     det = a * c - b * b
     s = np.where(det > 0, (0.5 * trace + ridge) / np.where(det > 0, det, 1.0), 0.0)
-    return np.stack([(c[..., None] * x[..., 0] - b[..., None] * x[..., 1]),
-                     (a[..., None] * x[..., 1] - b[..., None] * x[..., 0])], axis=-1
+    return np.stack([(c[..., None] * v[..., 0] - b[..., None] * v[..., 1]),
+                     (a[..., None] * v[..., 1] - b[..., None] * v[..., 0])], axis=-1
                     ) * s[..., None, None]
 
 

@@ -63,7 +63,8 @@ class ControlSpec:
     "crosswind" (eq. 4 less the curvature across the swarm's wind estimate, a plume's; four
     vehicles or more; eq. 4 in a calm; fleet.core.gradients) or "whitened" (eq. 4 whitened by
     the formation's shape, so an elongated swarm flies along the gradient, not toward its long
-    axis; fleet.core.gradients.whitened_offsets).
+    axis; fleet.core.gradients.whitened_offsets) or "whitened-curvature" (the curvature term
+    taken out, then whitened; four vehicles or more).
     estimation: "central" (one m_d from every reading, the paper's) or "consensus" (each
     vehicle its own, by consensus with those [comms] lets it hear; fleet.core.consensus).
     steer: what delta_i is measured from, "course" (the ground track, from the reported ground

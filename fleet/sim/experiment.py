@@ -183,7 +183,8 @@ def table(summaries: dict, exp: Experiment) -> str:
         f" with the {exp.heading} heading error, feed-forward {exp.feed_forward}"
         + {"paper": "", "curvature": ", L_hat less its curvature term",
            "crosswind": ", L_hat less its curvature across the wind",
-           "whitened": ", L_hat whitened by the formation"}[exp.gradient]
+           "whitened": ", L_hat whitened by the formation",
+           "whitened-curvature": ", L_hat less its curvature term and whitened"}[exp.gradient]
         + ("" if exp.wind is None else f"; in wind {_wind_text(exp.wind)}, steering the "
            f"{exp.steer}")
         + ("" if exp.law is not None else f"; {integrator_text(exp)}")
