@@ -136,3 +136,17 @@ def record_with_pymavlink(path: Path, base_port: int, vehicles: int, sim_seconds
         for c in clients:
             c.close()
         log.close()
+
+
+def assert_recomputes_the_commands(folder: Path, mission: Path, out: Path) -> RrdRecording:
+    """Replay the run in `folder` with `mission` into `out` (an .rrd) and check that the
+    recomputed commands are the recorded ones (atol 1e-6 rad/s) over more than 100 samples;
+    returns the replay's recording."""
+    proc = replay(folder / "session.tlog", out, "--mission", str(mission))
+    assert proc.returncode == 0, proc.stderr
+    rec = RrdRecording(out)
+    recorded = ticks(rec, f"{bp.COMMANDED}/recorded").omega
+    recomputed = ticks(rec, f"{bp.COMMANDED}/recomputed").omega
+    assert recorded.shape == recomputed.shape and np.isfinite(recorded).sum() > 100
+    np.testing.assert_allclose(recomputed, recorded, atol=1e-6)
+    return rec

@@ -99,10 +99,7 @@ def test_the_plume_mission_finds_the_source_and_replays_its_commands(tmp_path):
     ([control] gradient = "crosswind"): the flight finds the source, and its replay with the
     mission recomputes the recorded commands from the readings and the wind each tick
     recorded (the law's fit depends on it)."""
-    from replay_util import replay, ticks
-
-    from fleet.record import blueprint as bp
-    from fleet.record.rrd import RrdRecording
+    from replay_util import assert_recomputes_the_commands
 
     run = fleet_run(MISSIONS / "plume.toml", tmp_path / "runs", "--base-port",
                     str(free_base_port(5)))
@@ -110,11 +107,4 @@ def test_the_plume_mission_finds_the_source_and_replays_its_commands(tmp_path):
     summary = run.manifest["summary"]
     assert summary["converged"] and summary["final_distance"] < 100.0
     assert summary["time_to_source"] / summary["straight_line_bound"] < 1.3
-    proc = replay(run.folder / "session.tlog", tmp_path / "replay.rrd", "--mission",
-                  str(MISSIONS / "plume.toml"))
-    assert proc.returncode == 0, proc.stderr
-    rec = RrdRecording(tmp_path / "replay.rrd")
-    recorded = ticks(rec, f"{bp.COMMANDED}/recorded").omega
-    recomputed = ticks(rec, f"{bp.COMMANDED}/recomputed").omega
-    assert recorded.shape == recomputed.shape and np.isfinite(recorded).sum() > 100
-    np.testing.assert_allclose(recomputed, recorded, atol=1e-6)
+    assert_recomputes_the_commands(run.folder, MISSIONS / "plume.toml", tmp_path / "replay.rrd")

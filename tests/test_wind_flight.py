@@ -85,22 +85,15 @@ def test_a_gusty_windy_run_replays_with_the_same_commands(tmp_path):
     """missions/windy.toml (8 m/s across, 2 m/s gusts, the track steered with the whitened
     L_hat): its replay with the mission carries every report in the wind the tick recorded
     and steers by the same courses, so the recomputed commands are the recorded ones."""
-    from replay_util import replay, ticks
+    from replay_util import assert_recomputes_the_commands
 
     from fleet.record import blueprint as bp
-    from fleet.record.rrd import RrdRecording
 
     run = fleet_run(MISSIONS / "windy.toml", tmp_path / "runs", "--base-port",
                     str(free_base_port(5)))
     assert run.returncode == 0, run.stdout + run.stderr
     assert run.manifest["summary"]["wind"]["speed"] > 6.0
-    proc = replay(run.folder / "session.tlog", tmp_path / "replay.rrd", "--mission",
-                  str(MISSIONS / "windy.toml"))
-    assert proc.returncode == 0, proc.stderr
-    rec = RrdRecording(tmp_path / "replay.rrd")
-    recorded = ticks(rec, f"{bp.COMMANDED}/recorded").omega
-    recomputed = ticks(rec, f"{bp.COMMANDED}/recomputed").omega
-    assert recorded.shape == recomputed.shape and np.isfinite(recorded).sum() > 100
-    np.testing.assert_allclose(recomputed, recorded, atol=1e-6)
+    rec = assert_recomputes_the_commands(run.folder, MISSIONS / "windy.toml",
+                                         tmp_path / "replay.rrd")
     times, winds = rec.scalars(bp.WIND_SPEED)
     assert len(times) > 100 and np.nanmedian(winds[:, 0]) > 6.0  # the estimate, recorded
