@@ -104,8 +104,8 @@ def test_arrival_and_hold():
 
 def test_a_tick_fits_the_curvature_across_the_wind_it_is_given():
     """gradient "crosswind": each tick's L_hat is the law's with the wind the station gives the
-    tick (its estimate), and eq. 4 when it has none yet (NaN), with the filter's noise level
-    taken from the same weights."""
+    tick (its estimate), and eq. 4 when it has none yet (NaN); the filter's noise in the same
+    wind is tests/test_robust.py's."""
     rng = np.random.default_rng(6)
     pos = rng.normal(size=(6, 2)) * 40.0
     headings = rng.uniform(-np.pi, np.pi, 6)

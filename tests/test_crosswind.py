@@ -130,3 +130,24 @@ def test_a_mission_fitting_the_crosswind_curvature_needs_four_vehicles():
             '[control]\ngradient = "crosswind"\n[vehicles]\nwind = [4.0, 0.0]\n')
     with pytest.raises(MissionError, match=r"'crosswind' fits four unknowns.*\[swarm\] count is 3"):
         parse_mission(text, Path("m.toml"))
+
+
+def test_a_wind_known_in_one_component_only_sets_no_axis():
+    np.testing.assert_array_equal(gradients.crosswind_axis(np.array([np.nan, 6.0])), np.zeros(2))
+    many = gradients.crosswind_axis(np.array([[np.inf, 1.0], [0.0, 6.0]]))
+    np.testing.assert_allclose(many, [[0.0, 0.0], [-1.0, 0.0]])
+
+
+def test_absent_robots_leave_the_fit():
+    """Weights of 0 (absent robots, their positions anything): the fit over the robots present
+    is the fit of those robots alone."""
+    rng = np.random.default_rng(12)
+    positions = rng.normal(size=(7, 2)) * 30.0
+    values = rng.normal(size=7)
+    weights = np.array([1, 1, 0, 1, 1, 0, 1.0])
+    wind = np.array([3.0, -5.0])
+    here = weights > 0
+    np.testing.assert_allclose(
+        seeking.ascending_direction(positions, values, weights, "crosswind", wind),
+        seeking.ascending_direction(positions[here], values[here], gradient="crosswind",
+                                    wind=wind), rtol=1e-10, atol=1e-15)

@@ -181,3 +181,32 @@ def test_a_planar_field_filters_without_end():
     for _ in range(3):
         filt.update(np.array([1.0, 0.0]), 0.01, 0.1)
     assert filt.variance < 0.01 / 2.5
+
+
+def test_the_filters_noise_is_that_of_the_crosswind_fit_in_the_wind_it_is_given():
+    """Gradient "crosswind": the filter's first variance is the measurement noise of the L_hat
+    the controller formed, sigma_noise sqrt(sum |a_i|^2) with the crosswind fit's weights in
+    the tick's wind; without a wind the weights, and so the noise, are eq. 4's; and the
+    station's controller passes its tick's wind to the guidance."""
+    from fleet.core.controller import ControllerConfig, SwarmController
+
+    rng = np.random.default_rng(9)
+    positions = rng.normal(size=(6, 2)) * 40.0
+    values = rng.normal(size=6)
+    wind = np.array([-4.0, -3.0])
+    cfg = GuidanceConfig(noise_std=0.05, filter="kalman", hessian=1e-4, scale=100.0,
+                         speed=15.0, k_gamma=0.5, gradient="crosswind")
+    noise = {}
+    for name, w in (("wind", wind), ("none", None)):
+        l_hat = seeking.ascending_direction(positions, values, gradient="crosswind", wind=w)
+        step = Guidance(cfg).step(positions, values, l_hat, 0.1, np.array([1.0, 0.0]), w)
+        noise[name] = float(step.noise)
+        assert noise[name] == pytest.approx(
+            float(feedforward.noise_level(0.05, positions, "crosswind", w)), rel=1e-12)
+    assert noise["none"] == pytest.approx(float(feedforward.noise_level(0.05, positions)),
+                                          rel=1e-12)
+    assert abs(noise["wind"] - noise["none"]) > 1e-3 * noise["none"]
+    ctl = SwarmController(ControllerConfig(k_gamma=0.5, guidance=cfg, noise_std=0.05,
+                                           gradient="crosswind"))
+    ctl.tick(0.0, 0.0, np.arange(1, 7), positions, np.zeros(6), np.zeros(6), values, wind)
+    assert ctl._noise == pytest.approx(noise["wind"], rel=1e-12)

@@ -70,7 +70,8 @@ def experiment_for(mission: Mission | None = None, *, swarms: int | None = None,
     or "exact"; noise_std field units and heading_noise_deg degrees of the sampled law's
     sensor, filter "none" or "kalman", search "none" or "square", sampled: the sampled law
     even without noise; fleet.sim.sampled; integrator "auto", "rk45" or "rk4" and rk45's
-    rtol, for the continuous law; gradient "paper" or "curvature", how L_hat is formed).
+    rtol, for the continuous law; gradient, how L_hat is formed: one of
+    fleet.core.gradients.GRADIENTS).
     `initial`: the swarms to fly, an .npz file (fleet.sim.initial: its field, when it has one,
     replaces the mission's) or (positions (S, N, 2) m, headings (S, N) rad); their count and
     size replace swarms and [sim] robots. `comms` (a fleet.core.consensus.CommsConfig): each
@@ -159,7 +160,7 @@ def _heading_and_feed(mission: Mission, heading, feed_forward) -> tuple[str, str
 
 def _gradient(mission: Mission, gradient, heading: str, feed: str) -> str:
     """How L_hat is formed: the mission's, or the override; FleetError for an unknown one, or
-    "curvature" with what needs the analytic omega_d of the paper's L_hat."""
+    one other than "paper" with what needs the analytic omega_d of the paper's L_hat."""
     from fleet.core.seeking import GRADIENTS
 
     gradient = mission.control.gradient if gradient is None else gradient
@@ -244,7 +245,7 @@ def _sampled_law(mission: Mission, noise_std, heading_noise_deg, filter, search,
     if comms is not None and (kind != "none" or pattern != "none" or turn > 0
                               or gradient != "paper"):
         raise FleetError("estimation consensus flies each robot's own m_d: it takes no filter, "
-                         "search, heading noise or curvature gradient")
+                         "search, heading noise or gradient other than 'paper'")
     return SampledLaw(tick=1.0 / control.rate_hz, guidance=guidance, seed=mission.sensor.seed,
                       comms=comms)
 

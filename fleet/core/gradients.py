@@ -16,7 +16,9 @@ changes nothing:
   crosswind curvature through eq. 4's third moments as strongly as its slope upwind, which
   can turn L_hat by tens of degrees, at times away from the source. With the curvature fitted
   across the wind (four unknowns, four robots or more), L_hat is C g again. In a calm (or
-  before the station has a wind estimate) there is no axis and it is eq. 4;
+  before the station has a wind estimate) there is no axis and it is eq. 4, and so it is
+  wherever no wind is known: replay's recompute of an older tlog without tick records, and
+  fleet sim's free dynamics and its sampled law and drop-outs, which fly no wind;
 - "whitened": eq. 4 with the formation's shape taken out (`whitened_offsets`), so L_hat lies
   along g and not toward the formation's long axis;
 - "whitened-curvature": both, the isotropic curvature term taken out and the rest whitened,
@@ -41,10 +43,12 @@ CALM = 0.5  # m/s: a wind estimate below it sets no crosswind axis
 
 def crosswind_axis(wind: np.ndarray | None) -> np.ndarray:
     """The unit vector across the wind (..., 2), the wind (east, north) m/s turned a quarter
-    left; 0 where the wind is under CALM or not known (NaN, or None: a (2,) zero)."""
+    left; 0 where the wind is under CALM or not known (either component not finite, or None:
+    a (2,) zero)."""
     if wind is None:
         return np.zeros(2)
-    w = np.nan_to_num(np.asarray(wind, dtype=float), nan=0.0)
+    w = np.asarray(wind, dtype=float)
+    w = np.where(np.all(np.isfinite(w), axis=-1, keepdims=True), w, 0.0)
     speed = np.linalg.norm(w, axis=-1)
     unit = np.where(speed > CALM, 1.0 / np.where(speed > CALM, speed, 1.0), 0.0)
     return np.stack([-w[..., 1], w[..., 0]], axis=-1) * unit[..., None]
