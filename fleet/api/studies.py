@@ -70,8 +70,7 @@ def experiment_for(mission: Mission | None = None, *, swarms: int | None = None,
     or "exact"; noise_std field units and heading_noise_deg degrees of the sampled law's
     sensor, filter "none" or "kalman", search "none" or "square", sampled: the sampled law
     even without noise; fleet.sim.sampled; integrator "auto", "rk45" or "rk4" and rk45's
-    rtol, for the continuous law; gradient, how L_hat is formed: one of
-    fleet.core.gradients.GRADIENTS).
+    rtol, for the continuous law; gradient, how L_hat is formed, fleet.core.gradients).
     `initial`: the swarms to fly, an .npz file (fleet.sim.initial: its field, when it has one,
     replaces the mission's) or (positions (S, N, 2) m, headings (S, N) rad); their count and
     size replace swarms and [sim] robots. `comms` (a fleet.core.consensus.CommsConfig): each
