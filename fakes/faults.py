@@ -8,7 +8,9 @@ a STATUSTEXT such as ArduPilot's "GPS Glitch" at MAV_SEVERITY_CRITICAL), wild te
 reboot (`Reboot`: silent while it restarts, then its time_boot_ms from 0, its streams back to the
 heartbeat alone and its ground station forgotten, as ArduPlane after a reset) and a late
 power-on (`PowerOn`: nothing heard of it before). `Schedule` applies the timed ones after every
-physics step. Times are seconds of the fakes' simulation time since they started.
+physics step. Times are seconds of the fakes' simulation time since they started; a mode
+switch, a text, a disarm, a status or a landing with `after_guided` counts from the vehicle's
+first GUIDED instead (mid-flight however long its ground station took to start).
 """
 
 from __future__ import annotations
@@ -16,6 +18,8 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
+
+from fakes.aircraft import GUIDED
 
 log = logging.getLogger("fakes")
 
@@ -37,6 +41,7 @@ class ModeSwitch:
     sysid: int
     at: float
     mode: int
+    after_guided: bool = False
 
 
 @dataclass(frozen=True)
@@ -57,6 +62,7 @@ class Text:
     at: float
     severity: int
     text: str
+    after_guided: bool = False
 
 
 WILD_KINDS = ("clock", "attitude", "airspeed", "position", "jump", "reading")
@@ -105,6 +111,7 @@ class Disarm:
 
     sysid: int
     at: float
+    after_guided: bool = False
 
 
 @dataclass(frozen=True)
@@ -114,6 +121,7 @@ class Landed:
 
     sysid: int
     at: float
+    after_guided: bool = False
 
 
 @dataclass(frozen=True)
@@ -124,6 +132,7 @@ class Status:
     sysid: int
     at: float
     state: int
+    after_guided: bool = False
 
 
 @dataclass(frozen=True)
@@ -157,13 +166,17 @@ class Schedule:
         self.quiet = ([(f.sysid, f.silent_at, f.back_at) for f in faults]
                       + [(r.sysid, r.at, r.at + r.down) for r in reboots]
                       + [(p.sysid, -math.inf, p.at) for p in power_ons])
-        self._events = sorted([(sw.at, "mode", sw) for sw in switches]
-                              + [(tx.at, "text", tx) for tx in texts]
-                              + [(r.at + r.down, "boot", r) for r in reboots]
-                              + [(p.at, "boot", p) for p in power_ons]
-                              + [(d.at, "disarm", d) for d in disarms]
-                              + [(st.at, "status", st) for st in statuses]
-                              + [(ld.at, "landed", ld) for ld in landings], key=lambda e: e[0])
+        events = ([(sw.at, "mode", sw) for sw in switches]
+                  + [(tx.at, "text", tx) for tx in texts]
+                  + [(r.at + r.down, "boot", r) for r in reboots]
+                  + [(p.at, "boot", p) for p in power_ons]
+                  + [(d.at, "disarm", d) for d in disarms]
+                  + [(st.at, "status", st) for st in statuses]
+                  + [(ld.at, "landed", ld) for ld in landings])
+        # (sim time, kind, fault) in time order; those counted from a first GUIDED join it then
+        self._events = sorted((e for e in events if not getattr(e[2], "after_guided", False)),
+                              key=lambda e: e[0])
+        self._after_guided = [e for e in events if getattr(e[2], "after_guided", False)]
         self.wilds = list(wilds)
         self._next_wild = -math.inf
 
@@ -182,6 +195,8 @@ class Schedule:
             for i in (silent != srv.silent).nonzero()[0]:
                 log.info("sysid %d %s at t=%.2f s", i + 1, "silent" if silent[i] else "back", t)
             srv.silent[:] = silent
+        if self._after_guided:
+            self._start_after_guided(srv, t)
         while self._events and t >= self._events[0][0]:
             _, kind, item = self._events.pop(0)
             if not 1 <= item.sysid <= len(srv.vehicles):
@@ -207,6 +222,15 @@ class Schedule:
                 srv.status[item.sysid - 1] = item.state
             else:
                 vehicle.text(item.severity, item.text)
+
+    def _start_after_guided(self, srv, t: float) -> None:
+        """Schedule the faults of each vehicle that has just entered GUIDED, from now."""
+        guided = {i + 1 for i in (srv.fleet.mode == GUIDED).nonzero()[0]}
+        due = [e for e in self._after_guided if e[2].sysid in guided]
+        if due:
+            self._after_guided = [e for e in self._after_guided if e[2].sysid not in guided]
+            self._events = sorted(self._events + [(t + at, kind, item) for at, kind, item in due],
+                                  key=lambda e: e[0])
 
     def _send_wild(self, srv, t: float) -> None:
         for w in self.wilds:

@@ -52,30 +52,44 @@ def reject(text: str) -> Reject:
     return Reject(sysid, command, count)
 
 
+_WHEN = "+SECONDS: after the vehicle's first GUIDED"
+
+
+def when(text: str) -> tuple[float, bool]:
+    """A fault's time: (seconds >= 0, whether they count from the vehicle's first GUIDED, as a
+    leading + says) or ValueError."""
+    at = float(text)
+    if not math.isfinite(at) or at < 0:
+        raise ValueError(text)
+    return at, text.strip().startswith("+")
+
+
 def switch(text: str) -> ModeSwitch:
     parts = text.split(":")
     try:
-        sysid, at, mode = int(parts[0]), float(parts[1]), _NAMES[parts[2].upper()]
+        sysid, (at, after), mode = int(parts[0]), when(parts[1]), _NAMES[parts[2].upper()]
+        if len(parts) != 3:
+            raise ValueError(text)
     except (IndexError, ValueError, KeyError):
         raise argparse.ArgumentTypeError(
-            f"--mode-at wants SYSID:SIM_SECONDS:MODE (MODE one of {', '.join(_NAMES)}), "
-            f"got {text!r}") from None
-    return ModeSwitch(sysid, at, mode)
+            f"--mode-at wants SYSID:SIM_SECONDS:MODE ({_WHEN}; MODE one of "
+            f"{', '.join(_NAMES)}), got {text!r}") from None
+    return ModeSwitch(sysid, at, mode, after_guided=after)
 
 
 def text(text: str) -> Text:
     parts = text.split(":", 3)
     try:
-        sysid, at, level, message = int(parts[0]), float(parts[1]), parts[2], parts[3]
+        sysid, (at, after), level, message = int(parts[0]), when(parts[1]), parts[2], parts[3]
         severity = int(level) if level.isdigit() else getattr(mavlink,
                                                                "MAV_SEVERITY_" + level.upper())
         if not 0 <= severity <= 7 or not message:
             raise ValueError
     except (IndexError, ValueError, AttributeError):
         raise argparse.ArgumentTypeError(
-            f"--text wants SYSID:SIM_SECONDS:SEVERITY:TEXT (SEVERITY 0-7 or a name such as "
-            f"CRITICAL), got {text!r}") from None
-    return Text(sysid, at, severity, message)
+            f"--text wants SYSID:SIM_SECONDS:SEVERITY:TEXT ({_WHEN}; SEVERITY 0-7 or a name "
+            f"such as CRITICAL), got {text!r}") from None
+    return Text(sysid, at, severity, message, after_guided=after)
 
 
 def reboot(text: str) -> Reboot:
@@ -93,19 +107,23 @@ def reboot(text: str) -> Reboot:
     return Reboot(sysid, at, mode, down)
 
 
-def _at(flag: str, cls):
-    """The argument type of a fault given as SYSID:SIM_SECONDS (`cls(sysid, at)`)."""
+def _at(flag: str, cls, after_guided: bool = True):
+    """The argument type of a fault given as SYSID:SIM_SECONDS (`cls(sysid, at)`), the seconds
+    after the vehicle's first GUIDED with a leading + where `after_guided`."""
     def parse(text: str):
         try:
             sysid, at = text.split(":")
-            return cls(int(sysid), float(at))
+            at, after = when(at)
+            if after and not after_guided:
+                raise ValueError(text)
+            return cls(int(sysid), at, **({"after_guided": after} if after_guided else {}))
         except ValueError:
-            raise argparse.ArgumentTypeError(
-                f"{flag} wants SYSID:SIM_SECONDS, got {text!r}") from None
+            form = f"SIM_SECONDS ({_WHEN})" if after_guided else "SIM_SECONDS"
+            raise argparse.ArgumentTypeError(f"{flag} wants SYSID:{form}, got {text!r}") from None
     return parse
 
 
-power_on = _at("--power-on", PowerOn)
+power_on = _at("--power-on", PowerOn, after_guided=False)
 disarm = _at("--disarm", Disarm)
 landed = _at("--landed", Landed)
 
@@ -113,13 +131,14 @@ landed = _at("--landed", Landed)
 def status(text: str) -> Status:
     try:
         sysid, at, state = text.split(":")
-        state = getattr(mavlink, f"MAV_STATE_{state.upper()}") if state.isalpha() else int(state)
+        (at, after), state = when(at), (getattr(mavlink, f"MAV_STATE_{state.upper()}")
+                                        if state.isalpha() else int(state))
         if not 0 <= state <= 8:
             raise ValueError
-        return Status(int(sysid), float(at), state)
+        return Status(int(sysid), at, state, after_guided=after)
     except (ValueError, AttributeError):
         raise argparse.ArgumentTypeError(
-            f"--status wants SYSID:SIM_SECONDS:STATE (MAV_STATE 0-8 or a name such as "
+            f"--status wants SYSID:SIM_SECONDS:STATE ({_WHEN}; MAV_STATE 0-8 or a name such as "
             f"CRITICAL), got {text!r}") from None
 
 
@@ -181,7 +200,8 @@ def add_fault_arguments(ap: argparse.ArgumentParser) -> None:
                     "such commands, e.g. 3:DO_SET_MODE:2 (repeatable)")
     ap.add_argument("--mode-at", type=switch, action="append", default=[],
                     help="SYSID:SIM_SECONDS:MODE: the vehicle switches itself to MODE then, as "
-                    "a pilot or a failsafe would (repeatable)")
+                    "a pilot or a failsafe would (repeatable; +SECONDS counts from the vehicle's "
+                    "first GUIDED here and in --text, --disarm, --status, --landed)")
     ap.add_argument("--text", type=text, action="append", default=[],
                     help="SYSID:SIM_SECONDS:SEVERITY:TEXT: the vehicle reports TEXT as a "
                     "STATUSTEXT then, as ArduPilot reports e.g. 2:40:CRITICAL:GPS Glitch "

@@ -82,3 +82,24 @@ def test_latency_delays_both_ways_in_simulation_time_and_duplicates_repeat_datag
         c.interval(M.MAVLINK_MSG_ID_SYSTEM_TIME, 20)
         stamps = [m.time_boot_ms for m in drain(c, "SYSTEM_TIME", 1.5)]
         assert len(stamps) > 1.5 * len(set(stamps))
+
+
+def test_a_mode_switch_after_guided_counts_from_the_vehicles_first_guided():
+    """`--mode-at 1:+2:RTL` is a pilot's switch 2 s into the guided flight, however late the
+    ground station put the vehicle in GUIDED (here past 4 s of sim time)."""
+    with fakes("--mode-at", "1:+2:RTL", speedup=4) as (_, base):
+        c = Client(base)
+        c.interval(M.MAVLINK_MSG_ID_SYSTEM_TIME, 10)
+        c.recv("SYSTEM_TIME", cond=lambda m: m.time_boot_ms > 4000)
+        assert c.recv("HEARTBEAT", timeout=2).custom_mode == 12  # still LOITER: not guided yet
+        c.set_mode(15)
+        guided_at = c.recv("SYSTEM_TIME").time_boot_ms
+        now, mode = guided_at, 15
+        while mode != 11 and now - guided_at < 8000:
+            msg = c.recv(["SYSTEM_TIME", "HEARTBEAT"], timeout=2)
+            if msg.get_type() == "SYSTEM_TIME":
+                now = msg.time_boot_ms
+            else:
+                mode = msg.custom_mode
+        assert mode == 11  # RTL, and no sooner than 2 s after GUIDED (heartbeats come at 1 Hz)
+        assert 1700 <= now - guided_at <= 4000, now - guided_at

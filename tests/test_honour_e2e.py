@@ -14,10 +14,11 @@ pytestmark = pytest.mark.e2e
 @pytest.mark.slow
 def test_a_disarmed_vehicle_and_one_in_a_failsafe_leave_the_swarm(tmp_path):
     """Vehicle 3 is disarmed by force and vehicle 4 reports MAV_STATE_CRITICAL (ArduPilot in a
-    failsafe) 40 s in. Today the station kept a disarmed aircraft in the swarm and sent it
-    hundreds more turn commands. Now each leaves with an event naming why, its commands stop
-    within a control tick or two of the heartbeat that said so, and the other three seek on."""
-    run, _ = fly_against_fakes(tmp_path, "honour", "--disarm=3:40", "--status=4:40:CRITICAL")
+    failsafe) 30 s into their guided flight. Today the station kept a disarmed aircraft in the
+    swarm and sent it hundreds more turn commands. Now each leaves with an event naming why,
+    its commands stop within a control tick or two of the heartbeat that said so, and the
+    other three seek on."""
+    run, _ = fly_against_fakes(tmp_path, "honour", "--disarm=3:+30", "--status=4:+30:CRITICAL")
     assert "vehicle 3 disarmed: out of the swarm" in run.stderr, run.stderr
     assert "vehicle 4 reports CRITICAL: out of the swarm" in run.stderr, run.stderr
     assert run.returncode == 0 and run.manifest["summary"]["converged"], run.stdout
@@ -40,10 +41,11 @@ def test_a_disarmed_vehicle_and_one_in_a_failsafe_leave_the_swarm(tmp_path):
 
 @pytest.mark.slow
 def test_a_vehicle_that_reports_it_has_landed_leaves_the_swarm(tmp_path):
-    """Vehicle 2's EXTENDED_SYS_STATE says ON_GROUND 40 s in (its land detector's word) while
-    it still flies armed in GUIDED. Before, the station did not read the landed state and kept
-    it in the sums; now it leaves with an event, its turn commands stop, and the others seek on."""
-    run, _ = fly_against_fakes(tmp_path, "landed", "--landed=2:40")
+    """Vehicle 2's EXTENDED_SYS_STATE says ON_GROUND 30 s into its guided flight (its land
+    detector's word) while it still flies armed in GUIDED. Before, the station did not read the
+    landed state and kept it in the sums; now it leaves with an event, its turn commands stop,
+    and the others seek on."""
+    run, _ = fly_against_fakes(tmp_path, "landed", "--landed=2:+30")
     assert "vehicle 2 landed: out of the swarm" in run.stderr, run.stderr
     assert run.returncode == 0 and run.manifest["summary"]["converged"], run.stdout
     landed = min(t for t, m in packets(run, "EXTENDED_SYS_STATE")

@@ -222,9 +222,10 @@ def test_endpoints_mission_flies_separately_started_aircraft_without_guided_slew
 
 @pytest.mark.slow
 def test_a_pilot_taking_a_vehicle_out_of_guided_is_respected(tmp_path):
-    """Vehicle 2 switches itself to RTL mid-flight (a pilot's switch, or a failsafe): the
-    station names it, takes it out of the swarm and never switches it back."""
-    run, _ = fly_against_fakes(tmp_path, "pilot", "--mode-at", "2:30:RTL")
+    """Vehicle 2 switches itself to RTL 25 s into its guided flight (a pilot's switch, or a
+    failsafe; counted from its GUIDED so a slow start cannot make it precede the station's
+    GUIDED): the station names it, takes it out of the swarm and never switches it back."""
+    run, _ = fly_against_fakes(tmp_path, "pilot", "--mode-at", "2:+25:RTL")
     assert run.returncode == 0, run.stdout + run.stderr
     assert "vehicle 2 left GUIDED (now RTL): out of the swarm" in run.stderr
     conn = mavutil.mavlink_connection(str(run.folder / "session.tlog"))
