@@ -84,7 +84,6 @@ class SwarmController:
         self._own = (None if config.comms is None
                      else OwnDirections(config.comms, config.comms_seed))
         self._parts = 1  # the comms graph's parts at the last tick under consensus
-        self._wind = None  # this tick's wind estimate, m/s (gradient "crosswind")
 
     def tick(self, t_vehicle: float, t_wall: float, ids: np.ndarray, positions: np.ndarray,
              headings: np.ndarray, altitudes: np.ndarray, values: np.ndarray,
@@ -111,7 +110,7 @@ class SwarmController:
             l_hat, m_d, valid = self._guided
             delta = seeking.heading_error(headings, m_d)
             omega = seeking.turn_rate(delta, cfg.k_gamma, cfg.max_rate)
-        feed = self._feed(t_vehicle, positions, l_hat, m_d, valid)
+        feed = self._feed(t_vehicle, positions, l_hat, m_d, valid, wind)
         if feed:
             omega = seeking.turn_rate(delta, cfg.k_gamma, cfg.max_rate, feed)
         own = self._onboard(t_vehicle, ids, positions, headings, values, m_d if valid else None,
@@ -161,9 +160,10 @@ class SwarmController:
         self._parts = own.parts
         return own
 
-    def _feed(self, t: float, positions, l_hat, m_d, valid: bool) -> float:
+    def _feed(self, t: float, positions, l_hat, m_d, valid: bool, wind=None) -> float:
         """The feed-forward A of this tick (rad/s; 0 without one): the estimate of omega_d
-        from the turn of m_d since the previous tick, faded by |L_hat| against the noise."""
+        from the turn of m_d since the previous tick, faded by |L_hat| against the noise (of
+        the L_hat formed in the tick's `wind`)."""
         if self._turn is None:
             return 0.0
         dt = 0.0 if self._tick_t is None else t - self._tick_t
@@ -171,7 +171,7 @@ class SwarmController:
         weight = 0.0
         if valid:
             noise = (feedforward.noise_level(self.config.noise_std, positions,
-                                             self.config.gradient, self._wind)
+                                             self.config.gradient, wind)
                      if self._noise is None else self._noise)
             weight = feedforward.trust(l_hat, noise, True)
         return float(self._turn.update(np.asarray(m_d), valid, max(dt, 0.0), weight))
@@ -217,7 +217,6 @@ class SwarmController:
         centroid, degen, l_hat, m_d, valid, delta, omega = seeking.swarm_step(
             positions, headings, values, cfg.k_gamma, cfg.max_rate, self._m_d, cfg.gradient,
             wind=wind)
-        self._wind = wind
         degen = float(degen)
         valid = bool(valid) and n >= 3
         if n < 3 and self._m_d is not None:

@@ -54,6 +54,14 @@ def crosswind_axis(wind: np.ndarray | None) -> np.ndarray:
     return np.stack([-w[..., 1], w[..., 0]], axis=-1) * unit[..., None]
 
 
+def moments(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(C_xx, C_xy, C_yy) (...) m^2: the entries of C = sum_i x_i x_i^T for the offsets x_i
+    (..., N, 2) metres, the formation's second moments."""
+    return (np.einsum("...n,...n->...", x[..., 0], x[..., 0]),
+            np.einsum("...n,...n->...", x[..., 0], x[..., 1]),
+            np.einsum("...n,...n->...", x[..., 1], x[..., 1]))
+
+
 def offsets_weights(x: np.ndarray, weights: np.ndarray | None, gradient: str,
                     wind: np.ndarray | None = None) -> np.ndarray:
     """a_i (..., N, 2) of `gradient` for the offsets x_i (..., N, 2) metres (absent robots'
@@ -89,9 +97,7 @@ def whitened_offsets(x: np.ndarray, v: np.ndarray | None = None) -> np.ndarray:
     weights with it taken out, `curvature_weights`) gives s (C + r I)^-1 C g, that is g,
     where eq. 4 would park the swarm (gradient "whitened-curvature")."""
     v = x if v is None else v
-    c_xx = np.einsum("...n,...n->...", x[..., 0], x[..., 0])
-    c_xy = np.einsum("...n,...n->...", x[..., 0], x[..., 1])
-    c_yy = np.einsum("...n,...n->...", x[..., 1], x[..., 1])
+    c_xx, c_xy, c_yy = moments(x)
     trace = c_xx + c_yy
     ridge = WHITEN_RIDGE * trace
     a, b, c = c_xx + ridge, c_xy, c_yy + ridge
@@ -133,9 +139,7 @@ def curvature_weights(x: np.ndarray, weights: np.ndarray | None = None,
         r2 = np.square(np.einsum("...ni,...i->...n", x, np.asarray(across, dtype=float)))
     mean = np.einsum("...n,...n->...", w, r2) / np.where(n > 0, n, 1.0)
     q = (r2 - mean[..., None]) * w
-    c_xx = np.einsum("...n,...n->...", x[..., 0], x[..., 0])
-    c_xy = np.einsum("...n,...n->...", x[..., 0], x[..., 1])
-    c_yy = np.einsum("...n,...n->...", x[..., 1], x[..., 1])
+    c_xx, c_xy, c_yy = moments(x)
     det = c_xx * c_yy - c_xy * c_xy
     p = np.einsum("...n,...ni->...i", q, x)
     ok = det > 1e-12 * np.square(c_xx + c_yy)

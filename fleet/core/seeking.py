@@ -18,7 +18,7 @@ import numpy as np
 
 from fleet.angles import wrap_pi
 from fleet.core.gradients import GRADIENTS as GRADIENTS  # how L_hat may be formed
-from fleet.core.gradients import offsets_weights
+from fleet.core.gradients import moments, offsets_weights
 
 
 def centroid(positions: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
@@ -215,9 +215,7 @@ def _degeneracy(x: np.ndarray, d: np.ndarray, n: int) -> np.ndarray:
     if n < 2:
         return np.zeros(d.shape)
     # Smallest eigenvalue of the 2x2 Gram matrix X^T X, in closed form (no per-swarm SVD loop).
-    a = np.einsum("...n,...n->...", x[..., 0], x[..., 0])
-    b = np.einsum("...n,...n->...", x[..., 0], x[..., 1])
-    c = np.einsum("...n,...n->...", x[..., 1], x[..., 1])
+    a, b, c = moments(x)
     lam_min = 0.5 * (a + c) - np.sqrt(0.25 * (a - c) ** 2 + b**2)
     s_min = np.sqrt(np.clip(lam_min, 0.0, None))
     denom = np.sqrt(n) * d

@@ -135,7 +135,7 @@ def _unicycle_rhs(field, dyn: UnicycleDynamics, pos, alpha, theta, clock=None, b
     elif dyn.wind is None:
         delta = seeking.heading_error(alpha, m_d)
     else:
-        return windy_rhs(dyn, pos, alpha, clock, m_d, seen, l_hat, valid)
+        return windy_rhs(dyn, pos, alpha, clock, m_d, seen, l_hat, valid, known)
     vel = swarm_major(seeking.unicycle_velocity(alpha, dyn.speed))
     v_c = seeking.centroid(vel)
     needed = dyn.feed_forward == "exact" or dyn.heading == "augmented"

@@ -78,15 +78,15 @@ class SimWind:
         return mean + self.gust * math.sqrt(2.0 / GUST_TERMS) * waves.sum(axis=0)
 
 
-def windy_rhs(dyn, pos, alpha, clock, m_d, seen, l_hat, valid):
+def windy_rhs(dyn, pos, alpha, clock, m_d, seen, l_hat, valid, mean):
     """fleet.sim.dynamics._unicycle_rhs in wind (`dyn` a UnicycleDynamics with a wind): the
     ground velocity u_r m(a_i) + w_i(t); under "course" delta is measured from the course made
     good in the steady turning wind (the swarm's estimate) and the heading turns at the rate
-    that flies omega as a course rate (fleet.core.steering). The clock's derivative is 1."""
+    that flies omega as a course rate (fleet.core.steering). The clock's derivative is 1.
+    `mean` (..., 2) m/s: dyn.wind.mean(clock), which the caller's L_hat used already."""
     air = seeking.unicycle_velocity(alpha, dyn.speed)
     vel = air + dyn.wind.at(clock, alpha.shape)
-    mean = dyn.wind.mean(clock)[..., None, :]
-    good = air + mean
+    good = air + mean[..., None, :]
     steered = alpha if dyn.steer == "heading" else np.arctan2(good[..., 1], good[..., 0])
     omega = seeking.turn_rate(seeking.heading_error(steered, m_d), dyn.k_gamma, dyn.max_rate)
     if dyn.steer != "heading":
