@@ -16,6 +16,7 @@ arrive; replay feeds it the packets of a tlog, and both get the same events.
 from __future__ import annotations
 
 import enum
+import math
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -109,6 +110,10 @@ class Roster:
         self.strays: dict[int, int] = {}
         self._where: dict[str | None, int] = {}  # endpoint -> aircraft admitted on it
         self._refused: set[int] = set()
+        # No vehicle can be lost from _scanned to _quiet_until (mission time): the oldest
+        # `seen` of the last scan plus LOST_AFTER, since `seen` only grows (and a vehicle heard
+        # since, new or back, was heard after it).
+        self._scanned, self._quiet_until = math.inf, -math.inf
 
     def stray(self, sysid: int) -> None:
         """A packet from `sysid`, which is not an admitted vehicle, was dropped."""
@@ -217,13 +222,23 @@ class Roster:
         return s, events
 
     def expire(self, t: float) -> list[Event]:
-        """Mark lost every vehicle not heard at all for LOST_AFTER s at mission time `t`."""
-        events = []
+        """Mark lost every vehicle not heard at all for LOST_AFTER s at mission time `t`.
+
+        It runs every housekeeping (50 times a second): it scans the vehicles only once the
+        oldest heard at the last scan may be lost (or the time went back)."""
+        if self._scanned <= t <= self._quiet_until:
+            return []
+        events, oldest = [], math.inf
         for s in self.states.values():
-            if s.alive and t - s.seen > LOST_AFTER:
+            if not s.alive:
+                continue
+            if t - s.seen > LOST_AFTER:
                 s.alive = False
                 events.append(Event(t, EventKind.LOST, "warn", f"vehicle {s.sysid} lost: "
                                     f"nothing heard for {t - s.seen:.1f} s", s.sysid))
+            elif s.seen < oldest:
+                oldest = s.seen
+        self._scanned, self._quiet_until = t, min(oldest, t) + LOST_AFTER  # or joins after t
         return events
 
 
