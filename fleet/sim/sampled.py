@@ -15,6 +15,11 @@ Here every tick of `tick` seconds, for S swarms at once:
 5. every unicycle flies the exact arc of its constant turn rate for the tick (no integration
    error: positions and headings are the closed form of eq. 2 under a constant omega).
 
+In wind (the dynamics' fleet.sim.wind.SimWind) the air carries each robot by its wind over
+the tick, taken at the tick's midpoint (exact for a steady wind), the law forms L_hat in the
+mean wind (gradient "crosswind"), and under steer "course" delta is measured from the course
+made good and omega is flown as a course rate, as in fleet.sim.dynamics.
+
 With `comms` (fleet.core.consensus) there is no central L_hat: steps 2-3 are each robot's own
 m_d^i by consensus with the robots it hears, and omega_i = -k_gamma delta_i steers toward it (no
 filter, search or feed-forward). The central m_d is still formed, to measure how far the robots'
@@ -40,6 +45,7 @@ from fleet.core.consensus import CommsConfig, ConsensusEstimator, graph
 from fleet.core.guidance import Guidance, GuidanceConfig
 from fleet.sim.dynamics import SimResult, UnicycleDynamics, step_count, swarm_major
 from fleet.sim.stats import Tracker
+from fleet.sim.wind import heading_rates, steered
 
 
 @dataclass(frozen=True)
@@ -100,24 +106,36 @@ class _Law:
         self.split = np.zeros(s)  # ticks each swarm's graph was in parts
         self.ticks = 0
 
-    def omega(self, pos: np.ndarray, alpha: np.ndarray) -> np.ndarray:
-        """The turn rates (S, N) rad/s of this tick."""
+    def omega(self, pos: np.ndarray, alpha: np.ndarray, t: float = 0.0) -> np.ndarray:
+        """The heading rates (S, N) rad/s of the tick at time `t` (s)."""
         cfg = self.law.guidance
         values = self.field.value(pos)
         if cfg.noise_std > 0:
             values = values + self.rng.normal(0.0, cfg.noise_std, values.shape)
+        wind = self.dyn.wind
+        mean = None if wind is None else np.broadcast_to(wind.mean(t), (len(pos), 2))
+        angles, good = (alpha, None) if wind is None else steered(self.dyn, alpha, mean)
         if self.consensus is not None:
-            return self._distributed(pos, alpha, values)
-        l_hat = _turned(seeking.ascending_direction(pos, values, gradient=cfg.gradient),
-                        cfg.heading_noise, self.rng)
+            omega = self._distributed(pos, angles, values)
+        else:
+            omega = self._central(pos, angles, values, mean)
+        return omega if wind is None else heading_rates(self.dyn, omega, alpha, good)
+
+    def _central(self, pos: np.ndarray, angles: np.ndarray, values: np.ndarray,
+                 wind: np.ndarray | None) -> np.ndarray:
+        """The turn rates of the steered `angles` toward the central m_d, in the mean `wind`."""
+        cfg = self.law.guidance
+        l_hat = _turned(seeking.ascending_direction(pos, values, gradient=cfg.gradient,
+                                                    wind=wind), cfg.heading_noise, self.rng)
         if self.first:  # the first direction: no previous one to hold
-            self.m_d, _ = seeking.guiding_direction(
-                l_hat, scale=seeking.reading_scale(pos, values, gradient=cfg.gradient))
-        g = self.guidance.step(pos, values, l_hat, 0.0 if self.first else self.h, self.m_d)
+            self.m_d, _ = seeking.guiding_direction(l_hat, scale=seeking.reading_scale(
+                pos, values, gradient=cfg.gradient, wind=wind))
+        g = self.guidance.step(pos, values, l_hat, 0.0 if self.first else self.h, self.m_d,
+                               wind=wind)
         self.first = False
         self.m_d = np.where((g.valid | g.searching)[:, None], g.m_d, self.m_d)
         self.searching += g.searching
-        delta = seeking.heading_error(alpha, g.m_d)
+        delta = seeking.heading_error(angles, g.m_d)
         feed = 0.0
         if self.turn is not None:
             weight = feedforward.trust(g.l_hat, g.noise, g.valid)
@@ -125,9 +143,10 @@ class _Law:
         return seeking.turn_rate(delta, self.dyn.k_gamma, self.dyn.max_rate, feed)
 
 
-    def _distributed(self, pos: np.ndarray, alpha: np.ndarray, values: np.ndarray
+    def _distributed(self, pos: np.ndarray, angles: np.ndarray, values: np.ndarray
                      ) -> np.ndarray:
-        """Each robot's turn toward its own m_d^i (fleet.core.consensus)."""
+        """Each robot's turn of its steered `angles` toward its own m_d^i
+        (fleet.core.consensus)."""
         self.ticks += 1
         active = np.ones(values.shape, dtype=bool)
         heard = graph(pos, active, self.law.comms)
@@ -138,8 +157,14 @@ class _Law:
         if self.ticks * self.h > self.law.settle:
             cos = np.clip(np.einsum("sni,si->sn", own, central), -1.0, 1.0)
             self.worst_angle = np.fmax(self.worst_angle, np.arccos(cos).max(axis=-1))
-        delta = wrap_pi(alpha - np.arctan2(own[..., 1], own[..., 0]))
+        delta = wrap_pi(angles - np.arctan2(own[..., 1], own[..., 0]))
         return seeking.turn_rate(np.nan_to_num(delta), self.dyn.k_gamma, self.dyn.max_rate)
+
+
+def _ground_centroid(dyn: UnicycleDynamics, alpha: np.ndarray, t: float) -> np.ndarray:
+    """The centroid velocity (S, 2) m/s over ground at time `t` (s): air plus wind."""
+    vel = seeking.unicycle_velocity(alpha, dyn.speed)
+    return seeking.centroid(vel if dyn.wind is None else vel + dyn.wind.at(t, alpha.shape))
 
 
 def simulate_sampled(field, positions: np.ndarray, headings: np.ndarray, dyn: UnicycleDynamics,
@@ -163,12 +188,14 @@ def simulate_sampled(field, positions: np.ndarray, headings: np.ndarray, dyn: Un
     tracker = Tracker(np.asarray(field.source, dtype=float), epsilons, c,
                       pos - c[:, None, :], tail_start=duration * (1 - tail))
     control = _Law(field, dyn, law, pos, h)
-    v0 = seeking.centroid(seeking.unicycle_velocity(alpha, dyn.speed))
+    v0 = _ground_centroid(dyn, alpha, 0.0)
     times, cents, robots = [0.0], [c], [pos[rec]]
     for n in range(steps):
-        pos, alpha = arc(pos, alpha, control.omega(pos, alpha), dyn.speed, h)
+        pos, alpha = arc(pos, alpha, control.omega(pos, alpha, n * h), dyn.speed, h)
+        if dyn.wind is not None:  # the air's carry over the tick, at its midpoint
+            pos = pos + h * dyn.wind.at((n + 0.5) * h, alpha.shape)
         c1 = seeking.centroid(pos)
-        v1 = seeking.centroid(seeking.unicycle_velocity(alpha, dyn.speed))
+        v1 = _ground_centroid(dyn, alpha, (n + 1) * h)
         tracker.update(n * h, h, c, c1, v0, v1, pos - c1[:, None, :])
         c, v0 = c1, v1
         if (n + 1) % every == 0 or n + 1 == steps:

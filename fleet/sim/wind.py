@@ -78,22 +78,34 @@ class SimWind:
         return mean + self.gust * math.sqrt(2.0 / GUST_TERMS) * waves.sum(axis=0)
 
 
+def steered(dyn, alpha: np.ndarray, mean: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(angles, good): the angles (..., N) rad delta is measured from, under `dyn.steer` (the
+    heading, or the course made good in the mean wind), and the velocities made good (..., N, 2)
+    m/s, air + `mean` (..., 2) m/s, the swarm's estimate."""
+    good = seeking.unicycle_velocity(alpha, dyn.speed) + mean[..., None, :]
+    angles = alpha if dyn.steer == "heading" else np.arctan2(good[..., 1], good[..., 0])
+    return angles, good
+
+
+def heading_rates(dyn, omega: np.ndarray, alpha: np.ndarray, good: np.ndarray) -> np.ndarray:
+    """The heading rates (..., N) rad/s that fly the turn rates `omega` of the steered angles:
+    `omega` itself steering the heading, else as a course rate (fleet.core.steering)."""
+    if dyn.steer == "heading":
+        return omega
+    return steering.heading_rates(omega.ravel(), alpha.ravel(), good.reshape(-1, 2),
+                                  np.full(omega.size, dyn.speed), "course").reshape(omega.shape)
+
+
 def windy_rhs(dyn, pos, alpha, clock, m_d, seen, l_hat, valid, mean):
     """fleet.sim.dynamics._unicycle_rhs in wind (`dyn` a UnicycleDynamics with a wind): the
     ground velocity u_r m(a_i) + w_i(t); under "course" delta is measured from the course made
     good in the steady turning wind (the swarm's estimate) and the heading turns at the rate
     that flies omega as a course rate (fleet.core.steering). The clock's derivative is 1.
     `mean` (..., 2) m/s: dyn.wind.mean(clock), which the caller's L_hat used already."""
-    air = seeking.unicycle_velocity(alpha, dyn.speed)
-    vel = air + dyn.wind.at(clock, alpha.shape)
-    good = air + mean[..., None, :]
-    steered = alpha if dyn.steer == "heading" else np.arctan2(good[..., 1], good[..., 0])
-    omega = seeking.turn_rate(seeking.heading_error(steered, m_d), dyn.k_gamma, dyn.max_rate)
-    if dyn.steer != "heading":
-        flat = (-1, 2)
-        omega = steering.heading_rates(omega.ravel(), alpha.ravel(), good.reshape(flat),
-                                       np.full(omega.size, dyn.speed), "course"
-                                       ).reshape(omega.shape)
+    vel = seeking.unicycle_velocity(alpha, dyn.speed) + dyn.wind.at(clock, alpha.shape)
+    angles, good = steered(dyn, alpha, mean)
+    omega = seeking.turn_rate(seeking.heading_error(angles, m_d), dyn.k_gamma, dyn.max_rate)
+    omega = heading_rates(dyn, omega, alpha, good)
     if seen is not None:
         seen.update(l_hat=l_hat, m_d=m_d, valid=valid)
     return vel, omega, np.zeros(np.shape(valid)), seeking.centroid(vel), np.ones(np.shape(clock))
