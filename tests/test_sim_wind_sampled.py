@@ -1,6 +1,7 @@
-"""Wind under the sampled law (fleet.sim.sampled): the air carries the unicycles between the
-ticks, and `fleet sim` flies a mission's wind with its noise, filter and search. Before, it
-refused: "fleet sim flies wind ... with the continuous law only"."""
+"""Wind under the sampled law (fleet.sim.sampled) and through drop-outs (fleet.sim.outages):
+the air carries the unicycles, and `fleet sim` flies a mission's wind with its noise, filter,
+search and outages. Before, it refused: "fleet sim flies wind ... with the continuous law
+only"."""
 
 from __future__ import annotations
 
@@ -14,6 +15,8 @@ import fleet as api
 from fleet.core.fields import GaussianField
 from fleet.core.guidance import GuidanceConfig
 from fleet.sim import dynamics as sim
+from fleet.sim.experiment import OUTAGE_ROW
+from fleet.sim.outages import Outage, simulate_outages
 from fleet.sim.sampled import SampledLaw, simulate_sampled
 from fleet.sim.wind import SimWind
 
@@ -74,3 +77,29 @@ def test_fleet_sim_flies_the_windy_mission_with_sensor_noise():
     moved = np.linalg.norm(out.results["unicycle"].final_positions
                            - calm.results["unicycle"].final_positions, axis=-1)
     assert np.median(moved) > 10.0  # the wind changed the flights
+
+
+def test_out_of_contact_a_robot_flies_straight_on_and_drifts_with_the_air():
+    """A robot out of contact for the whole flight under fleet.sim.outages: its heading held,
+    the steady wind carries it 20 s x (3, -4) m/s (RK4 is exact for a straight line)."""
+    rng = np.random.default_rng(5)
+    pos, head = rng.normal(size=(4, 5, 2)) * 40, rng.uniform(-math.pi, math.pi, (4, 5))
+    dyn = sim.UnicycleDynamics(15.0, 0.5, 0.65, wind=SimWind(steady=(3.0, -4.0)))
+    res = simulate_outages(FIELD, pos, head, dyn, 20.0, [Outage(4, 0.0)], dt=0.05)
+    straight = pos[:, 4] + 15.0 * 20.0 * np.stack([np.cos(head[:, 4]), np.sin(head[:, 4])], -1)
+    np.testing.assert_allclose(res.final_positions[:, 4], straight + [60.0, -80.0], atol=1e-6)
+    np.testing.assert_allclose(res.final_headings[:, 4], head[:, 4], atol=1e-12)
+
+
+@pytest.mark.slow
+def test_fleet_sim_flies_drop_outs_in_the_windy_mission():
+    """Robot 2 of every swarm out of contact from 20 s to 60 s in missions/windy.toml's 8 m/s
+    crosswind (its gusts left out, for time): the others seek on in the wind and it rejoins
+    (before: refused, no wind with drop-outs)."""
+    windy = api.load_mission(MISSIONS / "windy.toml").replace(
+        {"sim.dynamics": "unicycle", "sim.epsilons": [100.0], "vehicles.gust": 0.0})
+    out = api.simulate(windy, swarms=10, duration=150.0, dt=0.1, integrator="rk4",
+                       outages=(Outage(1, 20.0, 60.0),))
+    dropped = out.summaries[OUTAGE_ROW]["epsilon"]["100"]
+    assert dropped["reached"] >= 0.9, dropped
+    assert dropped["ratio_median"] < 1.5, dropped  # against the ground speed the wind leaves

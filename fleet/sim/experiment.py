@@ -126,11 +126,11 @@ def run(exp: Experiment) -> tuple[dict, dict, np.ndarray, np.ndarray]:
     if exp.outages:
         started = time.perf_counter()
         wrapped = sim.UnicycleDynamics(exp.speed, exp.k_gamma, exp.max_rate, heading="wrapped",
-                                       gradient=exp.gradient)
+                                       gradient=exp.gradient, wind=exp.wind, steer=exp.steer)
         res = simulate_outages(exp.field, pos, headings, wrapped, exp.duration, exp.outages,
                                exp.rejoin, dt=exp.dt, epsilons=exp.epsilons)
         results[OUTAGE_ROW] = res
-        summaries[OUTAGE_ROW] = summarize(res.stats, exp.speed)
+        summaries[OUTAGE_ROW] = summarize(res.stats, exp.bound_speeds(pos))
         summaries[OUTAGE_ROW]["seconds"] = round(time.perf_counter() - started, 2)
         summaries[OUTAGE_ROW]["outages"] = [vars(o) | {"robot": o.robot + 1} for o in exp.outages]
         summaries[OUTAGE_ROW]["rejoin"] = exp.rejoin

@@ -9,7 +9,9 @@ fleet.core.formation), the margin being 2 u_r / k_gamma.
 
 The unicycles follow the wrapped heading error (as the station); the membership of each swarm
 is held over each RK4 step and updated after it. The statistics are those of the members'
-centroid, the one the station steers and reports.
+centroid, the one the station steers and reports. In wind (the dynamics' fleet.sim.wind.SimWind)
+every robot moves with the air, the members steer as `dyn.steer` says in the mean wind (as
+fleet.sim.dynamics) and a robot flying back steers its heading toward the members' centroid.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from fleet.core import formation, seeking
 from fleet.errors import FleetError
 from fleet.sim.dynamics import SimResult, UnicycleDynamics, step_count, swarm_major
 from fleet.sim.stats import Tracker
+from fleet.sim.wind import heading_rates, steered
 
 REJOIN = ("gate", "immediate")
 
@@ -65,13 +68,17 @@ def _rhs(field, dyn: UnicycleDynamics, members: np.ndarray, joining: np.ndarray)
     """The right-hand side of S swarms with the given membership masks (S, N)."""
     weights = members.astype(float)
 
-    def rhs(state):
+    def rhs(state, t: float):
         pos, alpha, last = state
         values = field.value(pos)
-        l_hat, scale = seeking.ascending_and_scale(pos, values, weights, dyn.gradient)
+        mean = None if dyn.wind is None else np.broadcast_to(dyn.wind.mean(t), (len(pos), 2))
+        l_hat, scale = seeking.ascending_and_scale(pos, values, weights, dyn.gradient, wind=mean)
         m_d, valid = seeking.guiding_direction(l_hat, fallback=last, scale=scale)
         m_d = np.where(valid[..., None], m_d, last)
-        omega = seeking.turn_rate(seeking.heading_error(alpha, m_d), dyn.k_gamma, dyn.max_rate)
+        angles, good = (alpha, None) if mean is None else steered(dyn, alpha, mean)
+        omega = seeking.turn_rate(seeking.heading_error(angles, m_d), dyn.k_gamma, dyn.max_rate)
+        if mean is not None:
+            omega = heading_rates(dyn, omega, alpha, good)
         centre = seeking.centroid(pos, weights)
         if joining.any():
             target = np.broadcast_to(np.nan_to_num(centre)[:, None, :], pos.shape)
@@ -81,6 +88,8 @@ def _rhs(field, dyn: UnicycleDynamics, members: np.ndarray, joining: np.ndarray)
             omega[joining] = back
         omega = np.where(members | joining, omega, 0.0)  # out of contact: straight on
         vel = swarm_major(seeking.unicycle_velocity(alpha, dyn.speed))
+        if dyn.wind is not None:
+            vel = vel + dyn.wind.at(t, alpha.shape)
         v_c = seeking.centroid(vel, weights)
         # The last guiding direction is held (not integrated) over the step.
         return (vel, omega, np.zeros_like(last)), np.nan_to_num(v_c), m_d
@@ -120,19 +129,20 @@ def simulate_outages(field, positions: np.ndarray, headings: np.ndarray,
     margin = 2.0 * dynamics.speed / dynamics.k_gamma
     c = seeking.centroid(pos, members.astype(float))
     values = field.value(pos)
-    last, _ = seeking.guiding_direction(seeking.ascending_direction(pos, values, members * 1.0,
-                                                                    dynamics.gradient))
+    wind0 = None if dynamics.wind is None else dynamics.wind.mean(np.zeros(len(pos)))
+    last, _ = seeking.guiding_direction(seeking.ascending_direction(
+        pos, values, members * 1.0, dynamics.gradient, wind=wind0))
     tracker = Tracker(np.asarray(field.source, dtype=float), epsilons, c, None,
                       tail_start=duration * (1 - tail))
     state, every = (pos, alpha, last), max(1, round(0.1 / dt))
     times, cents = [0.0], [c]
     rhs = _rhs(field, dynamics, members, joining)
-    k1, v0, m_d = rhs(state)
+    k1, v0, m_d = rhs(state, 0.0)
     for n in range(steps):
-        h = dt
-        k2 = rhs(tuple(y + 0.5 * h * k for y, k in zip(state, k1, strict=True)))[0]
-        k3 = rhs(tuple(y + 0.5 * h * k for y, k in zip(state, k2, strict=True)))[0]
-        k4 = rhs(tuple(y + h * k for y, k in zip(state, k3, strict=True)))[0]
+        h, t = dt, n * dt
+        k2 = rhs(tuple(y + 0.5 * h * k for y, k in zip(state, k1, strict=True)), t + 0.5 * h)[0]
+        k3 = rhs(tuple(y + 0.5 * h * k for y, k in zip(state, k2, strict=True)), t + 0.5 * h)[0]
+        k4 = rhs(tuple(y + h * k for y, k in zip(state, k3, strict=True)), t + h)[0]
         pos, alpha, _ = (y + (h / 6.0) * (a + 2 * b + 2 * cc + d)
                          for y, a, b, cc, d in zip(state, k1, k2, k3, k4, strict=True))
         state = (pos, alpha, m_d)  # the guiding direction of this step is the last one
@@ -141,7 +151,7 @@ def simulate_outages(field, positions: np.ndarray, headings: np.ndarray,
         if changed:
             members, joining = _membership(pos, members, joining, now, rejoin, margin)
             rhs = _rhs(field, dynamics, members, joining)
-        k1, v1, m_d = rhs(state)
+        k1, v1, m_d = rhs(state, t + h)
         c1 = seeking.centroid(pos, members.astype(float))
         c1 = np.where(np.isfinite(c1), c1, c)
         tracker.update(n * dt, dt, c, c1, v0, v1)
