@@ -9,15 +9,15 @@ reboot (`Reboot`: silent while it restarts, then its time_boot_ms from 0, its st
 heartbeat alone and its ground station forgotten, as ArduPlane after a reset) and a late
 power-on (`PowerOn`: nothing heard of it before). `Schedule` applies the timed ones after every
 physics step. Times are seconds of the fakes' simulation time since they started; a mode
-switch, a text, a disarm, a status or a landing with `after_guided` counts from the vehicle's
-first GUIDED instead (mid-flight however long its ground station took to start).
+switch, a text, a disarm, a status, a landing or wild telemetry with `after_guided` counts from
+the vehicle's first GUIDED instead (mid-flight however long its ground station took to start).
 """
 
 from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from fakes.aircraft import GUIDED
 
@@ -82,6 +82,7 @@ class Wild:
     start: float
     end: float
     kind: str
+    after_guided: bool = False
 
 
 def wild_message(kind: str, mav, uptime: float, home: tuple[float, float, float]):
@@ -177,8 +178,9 @@ class Schedule:
         self._events = sorted((e for e in events if not getattr(e[2], "after_guided", False)),
                               key=lambda e: e[0])
         self._after_guided = [e for e in events if getattr(e[2], "after_guided", False)]
-        self.wilds = list(wilds)
+        self.wilds = [w for w in wilds if not w.after_guided]
         self._next_wild = -math.inf
+        self._wilds_after_guided = [w for w in wilds if w.after_guided]
 
     def apply(self, srv) -> None:
         """Carry out on `srv` (a fakes.server.Server) every fault due at its time."""
@@ -195,7 +197,7 @@ class Schedule:
             for i in (silent != srv.silent).nonzero()[0]:
                 log.info("sysid %d %s at t=%.2f s", i + 1, "silent" if silent[i] else "back", t)
             srv.silent[:] = silent
-        if self._after_guided:
+        if self._after_guided or self._wilds_after_guided:
             self._start_after_guided(srv, t)
         while self._events and t >= self._events[0][0]:
             _, kind, item = self._events.pop(0)
@@ -226,6 +228,9 @@ class Schedule:
     def _start_after_guided(self, srv, t: float) -> None:
         """Schedule the faults of each vehicle that has just entered GUIDED, from now."""
         guided = {i + 1 for i in (srv.fleet.mode == GUIDED).nonzero()[0]}
+        for w in [w for w in self._wilds_after_guided if w.sysid in guided]:
+            self._wilds_after_guided.remove(w)
+            self.wilds.append(replace(w, start=t + w.start, end=t + w.end, after_guided=False))
         due = [e for e in self._after_guided if e[2].sysid in guided]
         if due:
             self._after_guided = [e for e in self._after_guided if e[2].sysid not in guided]

@@ -145,14 +145,16 @@ def status(text: str) -> Status:
 def wild(text: str) -> Wild:
     try:
         sysid, start, end, kind = text.split(":")
-        w = Wild(int(sysid), float(start), float(end), kind)
-        if kind not in WILD_KINDS or not w.start < w.end:
+        (start, after), (end, until_after) = when(start), when(end)
+        w = Wild(int(sysid), start, end, kind, after_guided=after)
+        if kind not in WILD_KINDS or not w.start < w.end or after != until_after:
             raise ValueError
         return w
     except ValueError:
         raise argparse.ArgumentTypeError(
-            f"--wild wants SYSID:FROM:UNTIL:KIND (sim seconds FROM < UNTIL, KIND one of "
-            f"{', '.join(WILD_KINDS)}), got {text!r}") from None
+            f"--wild wants SYSID:FROM:UNTIL:KIND (sim seconds FROM < UNTIL, both after the "
+            f"vehicle's first GUIDED with a +, KIND one of {', '.join(WILD_KINDS)}), "
+            f"got {text!r}") from None
 
 
 def link(text: str) -> LinkSpec:

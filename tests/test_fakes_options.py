@@ -17,6 +17,8 @@ def test_a_plus_counts_from_the_first_guided_for_the_one_shot_faults():
     assert options.disarm("3:+40").at == pytest.approx(40.0)
     assert options.status("4:+40:CRITICAL").after_guided
     assert not options.landed("2:40").after_guided
+    w = options.wild("1:+15:+35:clock")
+    assert w.after_guided and (w.start, w.end) == (15.0, 35.0)
 
 
 @pytest.mark.parametrize("parse, text, form", [
@@ -25,6 +27,7 @@ def test_a_plus_counts_from_the_first_guided_for_the_one_shot_faults():
     (options.power_on, "2:+3", "--power-on wants SYSID:SIM_SECONDS, got '2:+3'"),
     (options.disarm, "3:nan", "--disarm wants SYSID:SIM_SECONDS (+SECONDS"),
     (options.status, "1:+x:CRITICAL", "--status wants SYSID:SIM_SECONDS:STATE"),
+    (options.wild, "1:+15:35:clock", "--wild wants SYSID:FROM:UNTIL:KIND"),
 ])
 def test_bad_fault_times_are_refused_naming_the_form(parse, text, form):
     with pytest.raises(argparse.ArgumentTypeError) as err:

@@ -16,14 +16,15 @@ WILD = ("clock", "attitude", "airspeed", "position", "jump")
 
 @pytest.mark.slow
 def test_wild_telemetry_is_dropped_counted_and_never_reaches_the_controller(tmp_path):
-    """Each vehicle sends one kind of wild value for 20 s mid-mission, among its good
-    telemetry: a time_boot_ms 50 days ahead (today's station ended the mission, "all vehicles
-    lost"), a NaN yaw 49 days ahead (the vehicle left for good, NaN in the recording),
-    infinite airspeed (45 degree banks), lat/lon at the int32 limit (positions of 3e7 m) and a
-    5 km GPS glitch. Now every such reading is dropped and counted per vehicle, the recording
-    holds only sane positions and finite turn rates, and the swarm reaches the source. Its
-    replay drops the same readings."""
-    wild = [f"--wild={i}:25:45:{kind}" for i, kind in enumerate(WILD, start=1)]
+    """Each vehicle sends one kind of wild value for 20 s mid-mission (from 10 s into its guided
+    flight, however long the station took to start), among its good telemetry: a time_boot_ms
+    50 days ahead (today's station ended the mission, "all vehicles lost"), a NaN yaw 49 days
+    ahead (the vehicle left for good, NaN in the recording), infinite airspeed (45 degree
+    banks), lat/lon at the int32 limit (positions of 3e7 m) and a 5 km GPS glitch. Now every
+    such reading is dropped and counted per vehicle, the recording holds only sane positions
+    and finite turn rates, and the swarm reaches the source. Its replay drops the same
+    readings."""
+    wild = [f"--wild={i}:+10:+30:{kind}" for i, kind in enumerate(WILD, start=1)]
     run, _ = fly_against_fakes(tmp_path, "wild", *wild)
     assert run.returncode == 0, run.stdout + run.stderr
     summary = run.manifest["summary"]
