@@ -227,7 +227,10 @@ class Schedule:
 
     def _start_after_guided(self, srv, t: float) -> None:
         """Schedule the faults of each vehicle that has just entered GUIDED, from now."""
-        guided = {i + 1 for i in (srv.fleet.mode == GUIDED).nonzero()[0]}
+        mode, n = srv.fleet.mode, len(srv.vehicles)
+        waiting = {e[2].sysid for e in self._after_guided} | {
+            w.sysid for w in self._wilds_after_guided}
+        guided = {i for i in waiting if 1 <= i <= n and mode[i - 1] == GUIDED}
         for w in [w for w in self._wilds_after_guided if w.sysid in guided]:
             self._wilds_after_guided.remove(w)
             self.wilds.append(replace(w, start=t + w.start, end=t + w.end, after_guided=False))

@@ -30,8 +30,8 @@ _NAMES = {name: number for number, name in A.MODE_NAMES.items()}
 def fault(text: str) -> Fault:
     parts = text.split(":")
     try:
-        sysid, silent = int(parts[0]), float(parts[1])
-        back = math.inf if parts[2].lower() == "never" else float(parts[2])
+        sysid, silent = int(parts[0]), absolute(parts[1])
+        back = math.inf if parts[2].lower() == "never" else absolute(parts[2])
     except (IndexError, ValueError):
         raise argparse.ArgumentTypeError(
             f"--fault wants SYSID:SILENT_AT:BACK_AT (BACK_AT may be 'never'), got {text!r}"
@@ -62,6 +62,15 @@ def when(text: str) -> tuple[float, bool]:
     if not math.isfinite(at) or at < 0:
         raise ValueError(text)
     return at, text.strip().startswith("+")
+
+
+def absolute(text: str) -> float:
+    """A time of the fakes' own clock: seconds >= 0 with no + (which would count from a first
+    GUIDED, as only `when` does), or ValueError."""
+    at, after = when(text)
+    if after:
+        raise ValueError(text)
+    return at
 
 
 def switch(text: str) -> ModeSwitch:
@@ -95,7 +104,7 @@ def text(text: str) -> Text:
 def reboot(text: str) -> Reboot:
     parts = text.split(":")
     try:
-        sysid, at = int(parts[0]), float(parts[1])
+        sysid, at = int(parts[0]), absolute(parts[1])
         mode = _NAMES[parts[2].upper()] if len(parts) > 2 and parts[2] else None
         down = float(parts[3]) if len(parts) > 3 else 2.0
         if len(parts) > 4 or down < 0:
@@ -203,7 +212,7 @@ def add_fault_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--mode-at", type=switch, action="append", default=[],
                     help="SYSID:SIM_SECONDS:MODE: the vehicle switches itself to MODE then, as "
                     "a pilot or a failsafe would (repeatable; +SECONDS counts from the vehicle's "
-                    "first GUIDED here and in --text, --disarm, --status, --landed)")
+                    "first GUIDED here and in --text, --disarm, --status, --landed, --wild)")
     ap.add_argument("--text", type=text, action="append", default=[],
                     help="SYSID:SIM_SECONDS:SEVERITY:TEXT: the vehicle reports TEXT as a "
                     "STATUSTEXT then, as ArduPilot reports e.g. 2:40:CRITICAL:GPS Glitch "
@@ -216,9 +225,10 @@ def add_fault_arguments(ap: argparse.ArgumentParser) -> None:
                     help="SYSID:SIM_SECONDS: nothing is heard of the vehicle before then; its "
                     "time_boot_ms starts then (repeatable)")
     ap.add_argument("--wild", type=wild, action="append", default=[],
-                    help="SYSID:FROM:UNTIL:KIND: from FROM to UNTIL sim seconds the vehicle "
-                    "also sends values no aircraft sends, KIND one of clock, attitude, "
-                    "airspeed, position, jump, reading (repeatable)")
+                    help="SYSID:FROM:UNTIL:KIND: from FROM to UNTIL sim seconds (+FROM:+UNTIL: "
+                    "after its first GUIDED) the vehicle also sends values no aircraft sends, "
+                    "KIND one of clock, attitude, airspeed, position, jump, reading "
+                    "(repeatable)")
     ap.add_argument("--disarm", type=disarm, action="append", default=[],
                     help="SYSID:SIM_SECONDS: the vehicle is disarmed by force then (a kill "
                     "switch): its motor stops and it is down (repeatable)")

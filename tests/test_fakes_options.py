@@ -28,6 +28,8 @@ def test_a_plus_counts_from_the_first_guided_for_the_one_shot_faults():
     (options.disarm, "3:nan", "--disarm wants SYSID:SIM_SECONDS (+SECONDS"),
     (options.status, "1:+x:CRITICAL", "--status wants SYSID:SIM_SECONDS:STATE"),
     (options.wild, "1:+15:35:clock", "--wild wants SYSID:FROM:UNTIL:KIND"),
+    (options.fault, "2:+5:+10", "--fault wants SYSID:SILENT_AT:BACK_AT"),
+    (options.reboot, "2:+30", "--reboot wants SYSID:SIM_SECONDS"),
 ])
 def test_bad_fault_times_are_refused_naming_the_form(parse, text, form):
     with pytest.raises(argparse.ArgumentTypeError) as err:

@@ -12,8 +12,10 @@ import pytest
 from e2e_util import MISSIONS
 
 import fleet as api
+from fleet.api.studies import experiment_for
 from fleet.core.fields import GaussianField
 from fleet.core.guidance import GuidanceConfig
+from fleet.errors import FleetError
 from fleet.sim import dynamics as sim
 from fleet.sim.experiment import OUTAGE_ROW
 from fleet.sim.outages import Outage, simulate_outages
@@ -103,3 +105,13 @@ def test_fleet_sim_flies_drop_outs_in_the_windy_mission():
     dropped = out.summaries[OUTAGE_ROW]["epsilon"]["100"]
     assert dropped["reached"] >= 0.9, dropped
     assert dropped["ratio_median"] < 1.5, dropped  # against the ground speed the wind leaves
+
+
+def test_a_feed_forward_in_wind_is_refused_in_one_line():
+    """The unicycles fly wind with the wrapped delta and no feed-forward: a windy mission
+    asking for the estimate is a FleetError naming both, not a traceback."""
+    windy = api.load_mission(MISSIONS / "windy.toml").replace(
+        {"control.feed_forward": "estimate", "sensor.noise_std": 0.02})
+    with pytest.raises(FleetError, match="no feed-forward, not heading 'wrapped' with "
+                                         "feed_forward 'estimate'"):
+        experiment_for(windy)

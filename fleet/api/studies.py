@@ -110,17 +110,22 @@ def experiment_for(mission: Mission | None = None, *, swarms: int | None = None,
         out=out if out is not None else Path(mission.run.out) / f"sim-{stamp}",
         outages=tuple(outages), rejoin=rejoin, heading=heading, feed_forward=feed, start=start,
         start_file=start_file, law=law, integrator=method, gradient=gradient,
-        rtol=_tolerance(_pick(rtol, sim.rtol)), wind=_wind(mission),
+        rtol=_tolerance(_pick(rtol, sim.rtol)), wind=_wind(mission, heading, feed),
         steer=mission.control.steer)
 
 
-def _wind(mission: Mission) -> SimWind | None:
+def _wind(mission: Mission, heading: str, feed: str) -> SimWind | None:
     """The unicycles' wind: the mission's [vehicles] wind, gust, gust_tau and wind_turn (the
     fakes' own, fleet.sim.wind; veering clockwise is a negative turn in the paper's angles),
-    None when calm."""
+    None when calm; FleetError with another `heading` error than the wrapped one or a `feed`
+    forward, which fly no wind."""
     v = mission.vehicles
     if v.wind == (0.0, 0.0) and not v.gust:
         return None
+    if heading != "wrapped" or feed != "none":
+        raise FleetError(f"fleet sim flies wind ([vehicles] wind, gust) with the wrapped heading "
+                         f"error and no feed-forward, not heading {heading!r} with feed_forward "
+                         f"{feed!r}")
     return SimWind(steady=(float(v.wind[0]), float(v.wind[1])),
                    turn_rate=-math.radians(v.wind_turn), gust=float(v.gust), tau=v.gust_tau,
                    seed=mission.swarm.seed)

@@ -18,7 +18,7 @@ changes nothing:
   across the wind (four unknowns, four robots or more), L_hat is C g again. In a calm (or
   before the station has a wind estimate) there is no axis and it is eq. 4, and so it is
   wherever no wind is known: replay's recompute of an older tlog without tick records, and
-  fleet sim's free dynamics and its sampled law and drop-outs, which fly no wind;
+  fleet sim's free dynamics, which fly no wind;
 - "whitened": eq. 4 with the formation's shape taken out (`whitened_offsets`), so L_hat lies
   along g and not toward the formation's long axis;
 - "whitened-curvature": both, the isotropic curvature term taken out and the rest whitened,

@@ -226,7 +226,7 @@ class Roster:
 
         It runs every housekeeping (50 times a second): it scans the vehicles only once the
         oldest heard at the last scan may be lost (or the time went back)."""
-        if self._scanned <= t <= self._quiet_until:
+        if self._scanned <= t < self._quiet_until:
             return []
         events, oldest = [], math.inf
         for s in self.states.values():

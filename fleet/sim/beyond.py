@@ -25,8 +25,8 @@ from fleet.sim.stats import summarize
 NOISE_STEPS = (0.0, 0.25, 0.5, 1.0, 2.0)  # times the experiment's reading noise
 
 
-def _row(exp: Experiment, res) -> dict:
-    s = summarize(res.stats, exp.speed)
+def _row(exp: Experiment, res, pos: np.ndarray) -> dict:
+    s = summarize(res.stats, exp.bound_speeds(pos))  # in wind, its ground speed's bound
     first = s["epsilon"][f"{exp.epsilons[0]:g}"]
     return {"reached": first["reached"], "ratio_median": first.get("ratio_median"),
             "orbit_median": s["orbit_radius"]["median"]}
@@ -43,7 +43,8 @@ def compare(exp: Experiment, results: dict, pos: np.ndarray, headings: np.ndarra
     if exp.feed_forward != "none":
         dyn = dataclasses.replace(exp.unicycle(), feed_forward="none")
         base, _ = fly(exp, pos, headings, dyn, exp.law)
-        rows["feed_forward"] = {exp.feed_forward: _row(exp, own), "none": _row(exp, base)}
+        rows["feed_forward"] = {exp.feed_forward: _row(exp, own, pos),
+                                "none": _row(exp, base, pos)}
         if draw:
             paths.append(_feedforward_figure(exp, own, base))
     if exp.law is not None and exp.law.guidance.noise_std > 0:
@@ -61,7 +62,7 @@ def _noise_rows(exp: Experiment, pos, headings) -> list[dict]:
                                     filter=filt, search=pattern)
             res, _ = fly(exp, pos, headings, exp.unicycle(),
                          dataclasses.replace(law, guidance=g))
-            out.append({"noise_std": g.noise_std, "law": name, **_row(exp, res)})
+            out.append({"noise_std": g.noise_std, "law": name, **_row(exp, res, pos)})
     return out
 
 

@@ -16,9 +16,10 @@ Here every tick of `tick` seconds, for S swarms at once:
    error: positions and headings are the closed form of eq. 2 under a constant omega).
 
 In wind (the dynamics' fleet.sim.wind.SimWind) the air carries each robot by its wind over
-the tick, taken at the tick's midpoint (exact for a steady wind), the law forms L_hat in the
-mean wind (gradient "crosswind"), and under steer "course" delta is measured from the course
-made good and omega is flown as a course rate, as in fleet.sim.dynamics.
+the tick, taken at the tick's midpoint (exact for a steady wind), the central law forms L_hat
+in the mean wind (gradient "crosswind"; consensus forms eq. 4, which needs none), and under
+steer "course" delta is measured from the course made good and omega is flown as a course rate,
+as in fleet.sim.dynamics.
 
 With `comms` (fleet.core.consensus) there is no central L_hat: steps 2-3 are each robot's own
 m_d^i by consensus with the robots it hears, and omega_i = -k_gamma delta_i steers toward it (no
