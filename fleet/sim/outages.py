@@ -75,7 +75,8 @@ def _rhs(field, dyn: UnicycleDynamics, members: np.ndarray, joining: np.ndarray)
         l_hat, scale = seeking.ascending_and_scale(pos, values, weights, dyn.gradient, wind=mean)
         m_d, valid = seeking.guiding_direction(l_hat, fallback=last, scale=scale)
         m_d = np.where(valid[..., None], m_d, last)
-        angles, good = (alpha, None) if mean is None else steered(dyn, alpha, mean)
+        vel = swarm_major(seeking.unicycle_velocity(alpha, dyn.speed))  # in the air
+        angles, good = (alpha, None) if mean is None else steered(dyn, alpha, mean, vel)
         omega = seeking.turn_rate(seeking.heading_error(angles, m_d), dyn.k_gamma, dyn.max_rate)
         if mean is not None:
             omega = heading_rates(dyn, omega, alpha, good)
@@ -87,7 +88,6 @@ def _rhs(field, dyn: UnicycleDynamics, members: np.ndarray, joining: np.ndarray)
             omega = np.where(joining, 0.0, omega)
             omega[joining] = back
         omega = np.where(members | joining, omega, 0.0)  # out of contact: straight on
-        vel = swarm_major(seeking.unicycle_velocity(alpha, dyn.speed))
         if dyn.wind is not None:
             vel = vel + dyn.wind.at(t, alpha.shape)
         v_c = seeking.centroid(vel, weights)

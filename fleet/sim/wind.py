@@ -78,11 +78,15 @@ class SimWind:
         return mean + self.gust * math.sqrt(2.0 / GUST_TERMS) * waves.sum(axis=0)
 
 
-def steered(dyn, alpha: np.ndarray, mean: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def steered(dyn, alpha: np.ndarray, mean: np.ndarray, air: np.ndarray | None = None
+            ) -> tuple[np.ndarray, np.ndarray]:
     """(angles, good): the angles (..., N) rad delta is measured from, under `dyn.steer` (the
     heading, or the course made good in the mean wind), and the velocities made good (..., N, 2)
-    m/s, air + `mean` (..., 2) m/s, the swarm's estimate."""
-    good = seeking.unicycle_velocity(alpha, dyn.speed) + mean[..., None, :]
+    m/s, air + `mean` (..., 2) m/s, the swarm's estimate; `air`, the air velocities u_r m(a_i),
+    where the caller has them already."""
+    if air is None:
+        air = seeking.unicycle_velocity(alpha, dyn.speed)
+    good = air + mean[..., None, :]
     angles = alpha if dyn.steer == "heading" else np.arctan2(good[..., 1], good[..., 0])
     return angles, good
 
@@ -102,8 +106,9 @@ def windy_rhs(dyn, pos, alpha, clock, m_d, seen, l_hat, valid, mean):
     good in the steady turning wind (the swarm's estimate) and the heading turns at the rate
     that flies omega as a course rate (fleet.core.steering). The clock's derivative is 1.
     `mean` (..., 2) m/s: dyn.wind.mean(clock), which the caller's L_hat used already."""
-    vel = seeking.unicycle_velocity(alpha, dyn.speed) + dyn.wind.at(clock, alpha.shape)
-    angles, good = steered(dyn, alpha, mean)
+    air = seeking.unicycle_velocity(alpha, dyn.speed)
+    vel = air + dyn.wind.at(clock, alpha.shape)
+    angles, good = steered(dyn, alpha, mean, air)
     omega = seeking.turn_rate(seeking.heading_error(angles, m_d), dyn.k_gamma, dyn.max_rate)
     omega = heading_rates(dyn, omega, alpha, good)
     if seen is not None:
