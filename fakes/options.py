@@ -122,10 +122,10 @@ def _at(flag: str, cls, after_guided: bool = True):
     def parse(text: str):
         try:
             sysid, at = text.split(":")
+            if not after_guided:
+                return cls(int(sysid), absolute(at))
             at, after = when(at)
-            if after and not after_guided:
-                raise ValueError(text)
-            return cls(int(sysid), at, **({"after_guided": after} if after_guided else {}))
+            return cls(int(sysid), at, after_guided=after)
         except ValueError:
             form = f"SIM_SECONDS ({_WHEN})" if after_guided else "SIM_SECONDS"
             raise argparse.ArgumentTypeError(f"{flag} wants SYSID:{form}, got {text!r}") from None
